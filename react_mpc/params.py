@@ -63,7 +63,7 @@ def participant_type(kind: str) -> ParticipantType:
 
 @dataclass(frozen=True)
 class VehicleParameters:
-    """Ego geometry and actuator limits (``models/vehicles.toml``), SI units."""
+    """Ego geometry and physical actuator limits (``models/vehicles.toml``), SI units."""
 
     mass: float  # [kg]
     length: float  # [m]
@@ -74,21 +74,15 @@ class VehicleParameters:
     max_steer_rate: float  # [rad/s]
     max_accel: float  # [m/s^2]
     max_brake: float  # positive deceleration [m/s^2]
-    comfort_accel: float  # [m/s^2]
-    comfort_brake: float  # [m/s^2]
     max_jerk: float  # [m/s^3]
     max_speed: float  # [m/s]
-    max_lateral_accel: float  # [m/s^2]
+    max_lateral_accel: float  # tyre limit on v² tan δ / L [m/s^2]
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
             check.positive(f"VehicleParameters.{field.name}", getattr(self, field.name))
         if self.lr >= self.wheelbase:
             raise ValueError(f"VehicleParameters.lr must be < wheelbase, got {self.lr!r}")
-        if self.comfort_brake > self.max_brake:
-            raise ValueError(f"VehicleParameters.comfort_brake must be <= max_brake, got {self.comfort_brake!r}")
-        if self.comfort_accel > self.max_accel:
-            raise ValueError(f"VehicleParameters.comfort_accel must be <= max_accel, got {self.comfort_accel!r}")
 
 
 @cache

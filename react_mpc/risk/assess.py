@@ -41,8 +41,15 @@ def normalise(raw_risk: float, ego: EgoState, params: RiskParameters) -> float:
     energy; κ (``reference_fraction``) is the fraction that maps to 1 − 1/e ≈ 0.63. The
     exponential keeps R_t in [0, 1) so the paper's thresholds T1 = 0.3, T2 = 0.7 apply.
     """
-    reference = params.reference_fraction * 0.5 * ego.mass * max(ego.speed, params.speed_floor) ** 2
-    return float(1.0 - math.exp(-raw_risk / reference))
+    return float(1.0 - math.exp(-raw_risk / reference_energy(ego.speed, ego.mass, params)))
+
+
+def reference_energy(speed: float, mass: float, params: RiskParameters) -> float:
+    """E_ref = κ·½·m·max(v, v_floor)² [J]: the risk energy that R_t maps to 1 − 1/e.
+
+    The planner divides its REACT cost by the same quantity, so the cost weight means
+    the same thing at every speed."""
+    return params.reference_fraction * 0.5 * mass * max(speed, params.speed_floor) ** 2
 
 
 def assess(

@@ -1,0 +1,287 @@
+"""Two backends for :class:`~react_mpc.ocp.problem.AvoidanceProblem`.
+
+* :class:`RTISolver` — sequential quadratic programming in the real-time-iteration style:
+  a convex QP at the current iterate (Gauss–Newton Hessian of the least-squares terms
+  plus the positive part of the REACT term's exact per-stage Hessian), solved with OSQP,
+  a full step, repeated up to ``max_iterations`` times or until the step is small. The QP matrices' sparsity is
+  fixed by the problem, so OSQP is set up once and afterwards only the numeric values
+  of P, A, q, l, u are updated; OSQP warm-starts from its previous solution.
+* :class:`IpoptSolver` — the reference: CasADi ``nlpsol`` with IPOPT and the exact
+  Hessian on the same NLP (same objective, same constraints, same bounds).
+
+Both take a wall-time budget per call and report, never raise, a failure: the planner
+turns any unsuccessful :class:`SolverResult` into a flagged fallback plan.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import osqp
+import scipy.sparse as sparse
+
+from .problem import AvoidanceProblem
+
+_OSQP_OK = {int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)}
+_OSQP_TIME = int(osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED)
+
+#: Added to the QP Hessian's diagonal [cost per unit²]: negligible beside the tracking weights (~1).
+_REGULARISATION = 1e-4
+
+
+@dataclass(frozen=True)
+class SolverResult:
+    z: np.ndarray  # decision vector (the last iterate, whatever the status)
+    status: str  # "ok", "time_budget", "solver_failed" or "non_finite"
+    detail: str  # the solver's own words
+    iterations: int  # SQP iterations (rti) or IPOPT iterations
+    solve_time: float  # wall time [s]
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def _csc(sparsity: ca.Sparsity) -> sparse.csc_matrix:
+    """A scipy CSC matrix with CasADi's sparsity pattern (values in the same order)."""
+    colind, row = sparsity.get_ccs()
+    return sparse.csc_matrix((np.ones(sparsity.nnz()), np.asarray(row), np.asarray(colind)),
+                             shape=(sparsity.size1(), sparsity.size2()))
+
+
+def _positions(matrix: sparse.csc_matrix, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Index into ``matrix.data`` of each (row, col) entry, which must be structural."""
+    out = np.empty(len(rows), dtype=np.int64)
+    for n, (r, c) in enumerate(zip(rows, cols)):
+        lo, hi = matrix.indptr[c], matrix.indptr[c + 1]
+        out[n] = lo + np.searchsorted(matrix.indices[lo:hi], r)
+    return out
+
+
+def positive_part(blocks: np.ndarray) -> np.ndarray:
+    """Project symmetric matrices (…, n, n) onto the PSD cone (negative eigenvalues to 0)."""
+    values, vectors = np.linalg.eigh(blocks)
+    return (vectors * np.maximum(values, 0.0)[..., None, :]) @ np.swapaxes(vectors, -1, -2)
+
+
+class RTISolver:
+    """Convexified SQP with OSQP, set up once per problem."""
+
+    name = "rti"
+
+    def __init__(self, problem: AvoidanceProblem, *, qp_solver: str = "daqp", tolerance: float = 1e-3,
+                 eps: float = 1e-3, max_qp_iterations: int = 4000):
+        self.problem = problem
+        self.tolerance = tolerance
+        # Scaled termination: measured on emergency-braking QPs (many active bounds), it cuts
+        # ADMM iterations by up to 3x at the same plan quality.
+        self._settings = dict(eps_abs=eps, eps_rel=eps, max_iter=max_qp_iterations, polishing=False,
+                              verbose=False, warm_starting=True, adaptive_rho=True, check_termination=10,
+                              scaled_termination=True)
+        self._lin = problem.linearisation
+        self._A = _csc(self._lin.sparsity_out("A"))
+        # P's pattern: the Gauss–Newton pattern united with a dense 4×4 block per stage for
+        # the risk term; fixed once, so OSQP is set up once and then only updated.
+        base = _csc(self._lin.sparsity_out("H")).tocoo()
+        blocks = problem.ix_states[1:]  # (N, 4) variable indices of x_1..x_N
+        i, j = np.triu_indices(4)
+        block_rows, block_cols = blocks[:, i].ravel(), blocks[:, j].ravel()
+        diagonal = np.arange(problem.nz)
+        pattern = sparse.coo_matrix((np.ones(len(base.row) + len(block_rows) + problem.nz),
+                                     (np.r_[base.row, block_rows, diagonal], np.r_[base.col, block_cols, diagonal])),
+                                    shape=(problem.nz, problem.nz)).tocsc()
+        pattern.sum_duplicates()
+        pattern.sort_indices()
+        self._P = pattern
+        self._base_at = _positions(pattern, base.row, base.col)
+        self._block_at = _positions(pattern, block_rows, block_cols)
+        self._block_upper = (i, j)
+        self._diagonal_at = _positions(pattern, diagonal, diagonal)
+        self._stage_states = blocks
+        if qp_solver == "osqp":
+            self._qp = _OSQP(self._P, self._A, self._settings)
+        elif qp_solver == "daqp":
+            self._qp = _DAQP(self._P, self._A, problem.nz)
+        else:
+            raise ValueError(f"qp_solver must be 'daqp' or 'osqp', got {qp_solver!r}")
+        self.qp_solver = qp_solver
+
+    def _evaluate(self, z: np.ndarray, p: np.ndarray):
+        """P's values, q, g(z) and A's values of the QP at z."""
+        H, q, risk_gradient, risk_hessian, g, A, _ = self._lin(z, p)
+        N = self.problem.size.horizon
+        Px = np.zeros(self._P.nnz)
+        Px[self._base_at] = np.asarray(H.nonzeros())
+        # A small proximal term makes the Hessian definite (longitudinal position has no
+        # cost of its own), which the dense active-set solver requires.
+        Px[self._diagonal_at] += _REGULARISATION
+        blocks = np.asarray(risk_hessian).reshape(4, N, 4).transpose(1, 0, 2)  # (N, 4, 4)
+        upper_i, upper_j = self._block_upper
+        Px[self._block_at] += positive_part(0.5 * (blocks + np.swapaxes(blocks, 1, 2)))[:, upper_i, upper_j].ravel()
+        q = np.asarray(q).ravel()
+        q[self._stage_states] += np.asarray(risk_gradient).T
+        return Px, q, np.asarray(g).ravel(), np.asarray(A.nonzeros())
+
+    def solve(self, z: np.ndarray, p: np.ndarray, bounds, time_budget: float, iterations: int = 1) -> SolverResult:
+        """Up to ``iterations`` SQP iterations from ``z`` within ``time_budget`` seconds."""
+        lbz, ubz, lbg, ubg = bounds
+        max_iterations = iterations
+        start = time.perf_counter()
+        z = np.clip(np.asarray(z, float), lbz, ubz)  # the fixed x_0 and the box hold at the start
+        lower = np.concatenate([lbg, lbz])
+        upper = np.concatenate([ubg, ubz])
+        detail, iterations = "", 0
+        for iterations in range(1, max_iterations + 1):
+            Hx, q, g, Ax = self._evaluate(z, p)
+            if not (np.all(np.isfinite(Hx)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Ax))):
+                return SolverResult(z, "non_finite", "non-finite linearisation", iterations,
+                                    time.perf_counter() - start)
+            current = np.concatenate([g, z])
+            l, u = lower - current, upper - current
+            remaining = time_budget - (time.perf_counter() - start)
+            if remaining <= 0.0:
+                return SolverResult(z, "time_budget", f"budget {time_budget:g} s spent after "
+                                    f"{iterations - 1} iteration(s)", iterations - 1, time.perf_counter() - start)
+            status, step, detail = self._qp.solve(Hx, q, Ax, l, u, remaining)
+            if status != "ok":
+                return SolverResult(z, status, detail, iterations, time.perf_counter() - start)
+            if not np.all(np.isfinite(step)):
+                return SolverResult(z, "non_finite", f"{detail}: non-finite step", iterations,
+                                    time.perf_counter() - start)
+            z = z + step
+            if np.max(np.abs(step)) < self.tolerance:
+                break
+        return SolverResult(z, "ok", detail, iterations, time.perf_counter() - start)
+
+    def reset(self) -> None:
+        """Forget the QP solver's warm start (a new episode, or after a failure)."""
+        self._qp.reset()
+
+
+class _OSQP:
+    """The QP subproblem with OSQP: set up on first use, then only its values are updated."""
+
+    def __init__(self, P: sparse.csc_matrix, A: sparse.csc_matrix, settings: dict):
+        self._P, self._A, self._settings = P.copy(), A.copy(), settings
+        self._qp: osqp.OSQP | None = None
+
+    def solve(self, Px, q, Ax, l, u, time_limit):
+        if self._qp is None:
+            self._P.data[:], self._A.data[:] = Px, Ax
+            self._qp = osqp.OSQP()
+            self._qp.setup(self._P, q, self._A, l, u, time_limit=time_limit, **self._settings)
+        else:
+            self._qp.update(Px=Px, Ax=Ax, q=q, l=l, u=u)
+            self._qp.update_settings(time_limit=time_limit)
+        result = self._qp.solve(raise_error=False)
+        info = result.info
+        detail = f"OSQP: {info.status}, {info.iter} ADMM iterations"
+        if info.status_val not in _OSQP_OK:
+            return ("time_budget" if info.status_val == _OSQP_TIME else "solver_failed"), None, detail
+        return "ok", np.asarray(result.x), detail
+
+    def reset(self) -> None:
+        self._qp = None
+
+
+class _DAQP:
+    """The QP subproblem with DAQP (dual active set, dense) through CasADi's ``conic``.
+
+    Bounds on z become DAQP's simple bounds rather than identity rows; the time budget is
+    checked between SQP iterations only (DAQP takes no time limit)."""
+
+    _BIG = 1e20  # DAQP wants finite bounds
+
+    def __init__(self, P: sparse.csc_matrix, A: sparse.csc_matrix, nz: int):
+        ng = A.shape[0] - nz
+        coo = P.tocoo()
+        # Full symmetric H from P's upper triangle: every (i, j) also feeds (j, i).
+        full = sparse.coo_matrix((np.ones(2 * coo.nnz), (np.r_[coo.row, coo.col], np.r_[coo.col, coo.row])),
+                                 shape=P.shape).tocsc()
+        full.sum_duplicates()
+        full.sort_indices()
+        self._full = full
+        self._from_upper = _positions(full, coo.row, coo.col), _positions(full, coo.col, coo.row)
+        self._diagonal = coo.row == coo.col
+        rows_of_A = A.indices
+        self._g_rows = rows_of_A < ng  # A's data in CSC order; the first ng rows are J_g
+        Jg = A[:ng]
+        Jg.sort_indices()
+        self._ng = ng
+        h_sp = ca.Sparsity(full.shape[0], full.shape[1], full.indptr.tolist(), full.indices.tolist())
+        a_sp = ca.Sparsity(Jg.shape[0], Jg.shape[1], Jg.indptr.tolist(), Jg.indices.tolist())
+        self._h_sp, self._a_sp = h_sp, a_sp
+        self._solver = ca.conic("react_mpc_qp", "daqp", {"h": h_sp, "a": a_sp},
+                                {"error_on_fail": False, "print_time": False})
+
+    def solve(self, Px, q, Ax, l, u, time_limit):
+        values = np.zeros(self._full.nnz)
+        upper_at, lower_at = self._from_upper
+        values[upper_at] = Px
+        off = ~self._diagonal
+        values[lower_at[off]] += Px[off]
+        ng, big = self._ng, self._BIG
+        out = self._solver(h=ca.DM(self._h_sp, values), g=q, a=ca.DM(self._a_sp, Ax[self._g_rows]),
+                           lba=np.maximum(l[:ng], -big), uba=np.minimum(u[:ng], big),
+                           lbx=np.maximum(l[ng:], -big), ubx=np.minimum(u[ng:], big))
+        stats = self._solver.stats()
+        detail = f"DAQP: {stats.get('return_status', '?')}, {stats.get('iter_count', '?')} iterations"
+        if not stats.get("success", False):
+            return "solver_failed", None, detail
+        return "ok", np.asarray(out["x"]).ravel(), detail
+
+    def reset(self) -> None:
+        pass
+
+
+class IpoptSolver:
+    """CasADi ``nlpsol`` + IPOPT on the same NLP, exact Hessian."""
+
+    name = "ipopt"
+
+    def __init__(self, problem: AvoidanceProblem, *, max_iterations: int = 200, tolerance: float = 1e-6):
+        self.problem = problem
+        self._options = {
+            "print_time": False,
+            "ipopt": {"print_level": 0, "sb": "yes", "max_iter": max_iterations, "tol": tolerance,
+                      "mu_strategy": "adaptive"},
+        }
+        nlp = {"x": problem.z, "p": problem.p, "f": problem.objective, "g": problem.g}
+        self._nlp = nlp
+        self._solvers: dict[float, ca.Function] = {}
+
+    def _solver(self, time_budget: float) -> ca.Function:
+        # IPOPT's wall-time limit is a creation option; budgets are few, so cache per value.
+        key = round(time_budget, 6)
+        if key not in self._solvers:
+            options = {**self._options, "ipopt": {**self._options["ipopt"], "max_wall_time": max(key, 1e-6)}}
+            self._solvers[key] = ca.nlpsol("react_mpc_ipopt", "ipopt", self._nlp, options)
+        return self._solvers[key]
+
+    def solve(self, z: np.ndarray, p: np.ndarray, bounds, time_budget: float, iterations: int = 0) -> SolverResult:
+        """IPOPT to convergence (``iterations`` is ignored) within ``time_budget`` seconds."""
+        lbz, ubz, lbg, ubg = bounds
+        solver = self._solver(time_budget)
+        start = time.perf_counter()
+        out = solver(x0=np.clip(z, lbz, ubz), p=p, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+        elapsed = time.perf_counter() - start
+        stats = solver.stats()
+        z_out = np.asarray(out["x"]).ravel()
+        message = str(stats.get("return_status", "unknown"))
+        iterations = int(stats.get("iter_count", 0))
+        if not np.all(np.isfinite(z_out)):
+            return SolverResult(z_out, "non_finite", f"IPOPT: {message}", iterations, elapsed)
+        if message == "Maximum_WallTime_Exceeded":
+            return SolverResult(z_out, "time_budget", f"IPOPT: {message}", iterations, elapsed)
+        if not stats.get("success", False):
+            return SolverResult(z_out, "solver_failed", f"IPOPT: {message}", iterations, elapsed)
+        return SolverResult(z_out, "ok", f"IPOPT: {message}", iterations, elapsed)
+
+    def reset(self) -> None:
+        pass
+
+
+BACKENDS = {"rti": RTISolver, "ipopt": IpoptSolver}

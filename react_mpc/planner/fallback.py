@@ -1,0 +1,45 @@
+"""Safe plans for when the optimiser cannot be trusted.
+
+The control loop must always get a finite, applicable plan. Two candidates, in order:
+
+1. the previous plan shifted by one stage and re-simulated from the current state, if
+   it still satisfies the collision constraints for the current predictions;
+2. maximum braking along the current lane, steering with a lane-keeping law.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..vehicle.bicycle import KinematicBicycle
+
+#: Lane-keeping law of the braking plan: δ = −k_ψ·e_ψ − k_l·e_l / max(v, v_min).
+_K_HEADING, _K_LATERAL, _V_MIN = 1.0, 0.5, 2.0
+
+
+def shifted_controls(controls: np.ndarray) -> np.ndarray:
+    """The controls one stage later, the last one held."""
+    return np.vstack([controls[1:], controls[-1:]])
+
+
+def braking_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, brake: float,
+                 road_frame: tuple[float, float, float], lateral_reference: float,
+                 heading_reference: float) -> tuple[np.ndarray, np.ndarray]:
+    """States (N+1, 4) and controls (N, 2) of full braking that holds the lane centre.
+
+    The recorded accelerations are the ones that take effect (braking ends at standstill).
+    """
+    x_road, y_road, road_heading = road_frame
+    max_steer = model.parameters.max_steer
+    states = [np.asarray(x0, float)]
+    controls = []
+    for _ in range(horizon):
+        x, y, psi, v = states[-1]
+        lateral = -math.sin(road_heading) * (x - x_road) + math.cos(road_heading) * (y - y_road)
+        steer = -_K_HEADING * (psi - heading_reference) - _K_LATERAL * (lateral - lateral_reference) / max(v, _V_MIN)
+        control = np.array([max(-brake, -v / model.dt), float(np.clip(steer, -max_steer, max_steer))])
+        controls.append(control)
+        states.append(model.step(states[-1], control))
+    return np.array(states), np.array(controls)

@@ -1,0 +1,106 @@
+"""From REACT's warning to the MPC's constraint mode (the paper's Table 2, made actionable).
+
+The paper ends at "emergency action toward opposite of d*". Here the warning level picks
+one of three modes of ``models/controller.toml`` and the dominant risk direction d*
+shapes it:
+
+* level 0 ``nominal`` — comfortable limits, the current lane, the desired speed;
+* level 1 ``decelerate`` — no acceleration, a lower target speed, stronger braking, the lane;
+* level 2 ``emergency`` — full braking; lateral room opened toward the side opposite d*
+  when a lane exists there behind a dashed marking (never past a solid line or the road
+  edge); for d* behind (B, RL, RR), forward acceleration and a higher target speed.
+
+A mode is only numbers — bounds and weight factors for the one compiled problem.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..params import VehicleParameters
+from ..scene import Road
+from .config import ControllerParameters
+
+#: Sides the emergency mode may open for each dominant direction: away from the threat.
+#: A threat straight ahead may be passed on either side; one straight behind is escaped
+#: forward, not sideways.
+SAFE_SIDES = {"F": ("left", "right"), "FL": ("right",), "L": ("right",), "RL": ("right",),
+              "B": (), "RR": ("left",), "R": ("left",), "FR": ("left",)}
+REAR = ("B", "RL", "RR")
+
+
+@dataclass(frozen=True)
+class ConstraintMode:
+    """The bounds and weights one planning step uses."""
+
+    name: str  # "nominal", "decelerate" or "emergency"
+    level: int  # the warning level that selected it
+    min_accel: float  # [m/s²], negative: the braking bound
+    max_accel: float  # [m/s²]
+    max_lateral_accel: float  # [m/s²] on v² tan δ / L
+    target_speed: float  # v_ref [m/s]
+    lane: int  # index of the lane being tracked
+    lateral_band: tuple[float, float]  # road-frame band the body must stay in [m]
+    opened: tuple[str, ...]  # sides opened beyond the current lane ("left", "right")
+    lateral_weight: float
+    risk_weight: float
+
+
+def current_lane(road: Road, x: float, y: float) -> int:
+    """The lane holding the point, or the nearest one when it is off the road."""
+    index = road.lane_index(x, y)
+    if index is not None:
+        return index
+    _, lateral = road.to_frame(x, y)
+    return min(range(len(road.lanes)), key=lambda i: abs(float(lateral) - road.lanes[i].offset))
+
+
+def select_mode(
+    level: int,
+    direction: str,
+    speed: float,
+    desired_speed: float,
+    lane: int,
+    road: Road,
+    controller: ControllerParameters,
+    vehicle: VehicleParameters,
+) -> ConstraintMode:
+    """The constraint mode for a warning ``level`` and dominant direction ``direction``."""
+    if not controller.mode_selection:
+        level = 0
+    mode = controller.mode(level)
+    rear_threat = level > 0 and direction in REAR and mode.rear_accel > 0.0
+    max_accel = min(mode.rear_accel if rear_threat else mode.max_accel, vehicle.max_accel)
+    if mode.target == "desired":
+        target = desired_speed
+    else:
+        target = mode.speed_factor * min(desired_speed, speed)
+    if rear_threat:
+        target = speed + mode.rear_speed_gain
+    target = min(target, vehicle.max_speed)
+
+    lanes = road.lanes
+    here = lanes[lane]
+    low, high = here.offset - here.width / 2, here.offset + here.width / 2
+    opened = []
+    if mode.open_lanes:
+        sides = SAFE_SIDES[direction]
+        if "left" in sides and here.left == "dashed" and lane + 1 < len(lanes):
+            high = lanes[lane + 1].offset + lanes[lane + 1].width / 2
+            opened.append("left")
+        if "right" in sides and here.right == "dashed" and lane > 0:
+            low = lanes[lane - 1].offset - lanes[lane - 1].width / 2
+            opened.append("right")
+    return ConstraintMode(
+        name=mode.name,
+        level=level,
+        min_accel=-min(mode.max_brake, vehicle.max_brake),
+        max_accel=max_accel,
+        max_lateral_accel=min(mode.max_lateral_accel, vehicle.max_lateral_accel),
+        target_speed=target,
+        lane=lane,
+        lateral_band=(low, high),
+        opened=tuple(opened),
+        lateral_weight=controller.lateral * mode.lateral_factor,
+        risk_weight=controller.risk * mode.risk_factor,
+    )

@@ -1,0 +1,275 @@
+"""The risk-aware avoidance planner: REACT's warning turned into a trajectory.
+
+One :meth:`Planner.step` = predict the participants, assess the scene with REACT
+(Algorithm 1), pick the constraint mode from the warning level and d*, and solve the
+OCP of :mod:`react_mpc.ocp.problem` from the shifted previous solution. Any solver
+failure becomes a flagged fallback plan; ``step`` raises only for invalid input.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from types import MappingProxyType
+from typing import Sequence
+
+import numpy as np
+
+from .. import _validate as check
+from ..ocp.problem import COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize
+from ..ocp.solvers import BACKENDS, SolverResult
+from ..params import RiskParameters, VehicleParameters, risk_parameters, vehicle_parameters
+from ..risk import Assessment, assess
+from ..risk.assess import reference_energy
+from ..risk.field import N_ROW, boundary_weights
+from ..risk.inputs import resolve_scene
+from ..scene import EgoState, Participant, Road
+from ..vehicle.bicycle import KinematicBicycle
+from .config import ControllerParameters, controller_parameters
+from .fallback import braking_plan, shifted_controls
+from .modes import ConstraintMode, current_lane, select_mode
+from .plan import Plan
+from .prediction import predict
+
+#: Where unused participant slots are parked (relative to the ego) [m]; their mass and
+#: severity are zero, so they carry no risk, and their collision rows are switched off.
+_PARKED = 1e3
+
+
+def _slots_for(n: int, cap: int) -> int:
+    """Compiled slot count: the next power of two ≥ n (≥ 1), so few problem sizes exist."""
+    slots = 1
+    while slots < min(n, cap):
+        slots *= 2
+    return slots
+
+
+class Planner:
+    """Risk-aware MPC, configured once from parameter sets and stepped in the loop.
+
+    ``parameters`` names a set of ``models/controller.toml`` (or is a
+    :class:`ControllerParameters`); ``backend`` overrides its solver ("rti" or "ipopt");
+    ``vehicle`` and ``risk`` name sets of ``models/vehicles.toml`` and ``models/risk.toml``.
+    The problem for each participant-slot count is compiled on first use and cached.
+    """
+
+    def __init__(self, parameters: ControllerParameters | str = "default", *, backend: str | None = None,
+                 vehicle: VehicleParameters | str = "sedan", risk: RiskParameters | str = "default"):
+        self.parameters = controller_parameters(parameters) if isinstance(parameters, str) else parameters
+        if not isinstance(self.parameters, ControllerParameters):
+            raise ValueError(f"parameters must be ControllerParameters or a set name, got {parameters!r}")
+        self.backend = check.one_of("Planner.backend", backend or self.parameters.backend, tuple(BACKENDS))
+        self.vehicle = vehicle_parameters(vehicle) if isinstance(vehicle, str) else vehicle
+        if not isinstance(self.vehicle, VehicleParameters):
+            raise ValueError(f"vehicle must be VehicleParameters or a set name, got {vehicle!r}")
+        self.risk = risk_parameters(risk) if isinstance(risk, str) else risk
+        if not isinstance(self.risk, RiskParameters):
+            raise ValueError(f"risk must be RiskParameters or a set name, got {risk!r}")
+        self.model = KinematicBicycle(self.vehicle, self.parameters.dt)
+        self.horizon = self.parameters.horizon
+        self._problems: dict[tuple[int, int], tuple[AvoidanceProblem, object]] = {}
+        self.reset()
+
+    # --- public API ---------------------------------------------------------------------
+    def reset(self) -> None:
+        """Start a new episode: forget the warm start and the previous plan."""
+        self._previous: Plan | None = None
+        self._guess: tuple[np.ndarray, np.ndarray] | None = None
+        self._warm = False
+        for _, solver in self._problems.values():
+            solver.reset()
+
+    def step(
+        self,
+        ego: EgoState,
+        participants: Sequence[Participant] = (),
+        road: Road | None = None,
+        *,
+        braking: float = 0.0,
+        desired_speed: float | None = None,
+        predictions: Sequence | None = None,
+    ) -> Plan:
+        """Plan from the current scene.
+
+        ``braking`` is the brake-pedal state S_brake ∈ [0, 1] of eq. 11; ``desired_speed``
+        [m/s] defaults to the current speed; ``predictions`` optionally gives, per
+        participant, an (N+1, 2..4) array of predicted x, y[, heading[, speed]] at
+        t_k = k·dt (``None`` entries use the configured motion model).
+        """
+        start = time.perf_counter()
+        ego, others, road, _ = resolve_scene(ego, participants, road, self.risk)
+        braking = check.in_range("braking", braking, 0.0, 1.0)
+        desired = ego.speed if desired_speed is None else check.in_range(
+            "desired_speed", desired_speed, 0.0, self.vehicle.max_speed)
+        predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions)
+        assessment = assess(ego, others, road, braking=braking, desired_speed=desired, parameters=self.risk)
+        lane = current_lane(road, ego.x, ego.y)
+        mode = select_mode(assessment.level, assessment.direction, ego.speed, desired, lane, road,
+                           self.parameters, self.vehicle)
+        x0 = np.array([ego.x, ego.y, ego.heading, ego.speed])
+        heading_ref = self._heading_reference(road, ego.heading)
+        try:
+            plan = self._optimise(ego, others, predicted, road, mode, assessment, x0, heading_ref, start)
+        except Exception as error:  # the loop must go on: any internal failure becomes a fallback
+            plan = self._fallback(SolverResult(np.zeros(0), "error", f"{type(error).__name__}: {error}", 0, 0.0),
+                                  None, None, x0, road, mode, assessment, heading_ref, start)
+        self._previous = plan
+        self._guess = (plan.states, plan.controls)  # a fallback plan is a better guess than coasting,
+        self._warm = not plan.fallback  # but after one the solver iterates as from a cold start
+        return plan
+
+    # --- internals ----------------------------------------------------------------------
+    @staticmethod
+    def _heading_reference(road: Road, heading: float) -> float:
+        """The road's direction of travel nearest the ego's heading, unwrapped to it."""
+        difference = math.remainder(road.heading - heading, 2 * math.pi)
+        if abs(difference) > math.pi / 2:  # driving against the road's s axis
+            difference = math.remainder(difference + math.pi, 2 * math.pi)
+        return heading + difference
+
+    def _problem(self, slots: int, boundaries: int):
+        key = (slots, boundaries)
+        if key not in self._problems:
+            size = ProblemSize(self.horizon, slots, boundaries, self.parameters.ego_discs)
+            problem = AvoidanceProblem(self.model, self.risk, size)
+            p = self.parameters
+            if self.backend == "rti":
+                solver = BACKENDS["rti"](problem, qp_solver=p.qp_solver, tolerance=p.tolerance, eps=p.osqp_eps,
+                                         max_qp_iterations=p.osqp_max_iter)
+            else:
+                solver = BACKENDS["ipopt"](problem, max_iterations=p.ipopt_max_iterations, tolerance=p.ipopt_tolerance)
+            self._problems[key] = (problem, solver)
+        return self._problems[key]
+
+    def _initial_guess(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The previous solution shifted one stage, or coasting straight ahead."""
+        N = self.horizon
+        if self._guess is None:
+            controls = np.zeros((N, 2))
+            return self.model.rollout(x0, controls), controls
+        states, controls = self._guess
+        controls = shifted_controls(controls)
+        shifted = np.vstack([states[1:], self.model.step(states[-1], controls[-1])[None, :]])
+        shifted[0] = x0
+        shifted[:, 3] = np.maximum(shifted[:, 3], 0.0)
+        return shifted, controls
+
+    def _parameters(self, problem: AvoidanceProblem, ego: EgoState, predicted: np.ndarray, others, road: Road,
+                    mode: ConstraintMode, x0: np.ndarray, heading_ref: float, slots: int) -> tuple[np.ndarray, np.ndarray]:
+        """The parameter vector and the (N, slots) mask of real participants."""
+        c = self.parameters
+        N = self.horizon
+        agents = np.zeros((N_ROW, slots, N))
+        agents[0], agents[1] = ego.x + _PARKED, ego.y + _PARKED
+        agents[6] = agents[7] = 1.0
+        active = np.zeros((N, slots), bool)
+        if len(others):
+            # The nearest participants over the horizon (to the coasting ego) take the slots.
+            coast = ego.x + ego.speed * np.cos(ego.heading) * self.parameters.dt * np.arange(N + 1)
+            coast_y = ego.y + ego.speed * np.sin(ego.heading) * self.parameters.dt * np.arange(N + 1)
+            gaps = np.hypot(predicted[:, :, 0] - coast, predicted[:, :, 1] - coast_y).min(axis=1)
+            chosen = np.argsort(gaps, kind="stable")[:slots]
+            for slot, index in enumerate(chosen):
+                other = others[index]
+                pose = predicted[index, 1:]  # stages 1..N
+                agents[0:4, slot, :] = pose.T
+                agents[4:8, slot, :] = np.array([other.severity, other.mass, other.length, other.width])[:, None]
+                active[:, slot] = True
+        offsets, markings = zip(*road.boundaries())
+        frame = (road.origin[0], road.origin[1], road.heading)
+        weights = dict(lateral=mode.lateral_weight, heading=c.heading, speed=c.speed, accel=c.accel,
+                       steer=c.steer, accel_rate=c.accel_rate, steer_rate=c.steer_rate,
+                       risk=mode.risk_weight / reference_energy(ego.speed, ego.mass, self.risk),
+                       terminal=c.terminal)
+        p = problem.pack(
+            x0=x0, u_prev=[ego.acceleration, ego.steering],
+            reference=[road.lanes[mode.lane].offset, heading_ref, mode.target_speed],
+            weights=[weights[name] for name in WEIGHTS], slack=[c.slack_linear, c.slack_quadratic],
+            body=[ego.length, ego.width, ego.mass], road=frame, offsets=offsets,
+            lambdas=boundary_weights(markings, self.risk), agents=agents.reshape(N_ROW, slots * N, order="F"),
+        )
+        return p, active
+
+    def _bounds(self, problem: AvoidanceProblem, ego: EgoState, mode: ConstraintMode, guess_states: np.ndarray,
+                x0: np.ndarray, active: np.ndarray):
+        v = self.vehicle
+        N, dt = self.horizon, self.parameters.dt
+        speeds = np.maximum(guess_states[:-1, 3], 1e-3)
+        steer = np.minimum(v.max_steer, np.arctan(mode.max_lateral_accel * v.wheelbase / speeds**2))
+        lower = np.column_stack([np.full(N, mode.min_accel), -steer])
+        upper = np.column_stack([np.full(N, mode.max_accel), steer])
+        # The first input may move from the applied one only as fast as the actuators allow;
+        # if that is incompatible with a new mode's box, the mode's box wins.
+        applied = np.array([ego.acceleration, ego.steering])
+        rate = np.array([v.max_jerk, v.max_steer_rate]) * dt
+        first_lo, first_hi = np.maximum(lower[0], applied - rate), np.minimum(upper[0], applied + rate)
+        ok = first_lo <= first_hi
+        lower[0] = np.where(ok, first_lo, lower[0])
+        upper[0] = np.where(ok, first_hi, upper[0])
+        return problem.bounds(x0, lower, upper, v.max_speed, mode.lateral_band[0], mode.lateral_band[1],
+                              active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width))
+
+    def _optimise(self, ego, others, predicted, road, mode, assessment, x0, heading_ref, start) -> Plan:
+        slots = _slots_for(len(others), self.parameters.max_participants)
+        problem, solver = self._problem(slots, len(road.lanes) + 1)
+        guess_states, guess_controls = self._initial_guess(x0)
+        p, active = self._parameters(problem, ego, predicted, others, road, mode, x0, heading_ref, slots)
+        bounds = self._bounds(problem, ego, mode, guess_states, x0, active)
+        budget = self.parameters.time_budget if self.backend == "rti" else self.parameters.ipopt_time_budget
+        iterations = self.parameters.max_iterations if self._warm else self.parameters.cold_iterations
+        result = solver.solve(problem.assemble(guess_states, guess_controls), p, bounds, budget, iterations)
+        context = (problem, p, bounds)
+        if not result.ok:
+            return self._fallback(result, context, solver, x0, road, mode, assessment, heading_ref, start)
+        lbz, ubz = bounds[0], bounds[1]
+        z = np.clip(result.z, lbz, ubz)  # solver tolerances may overshoot a bound by ~eps
+        states, controls = problem.states(z), problem.controls(z)
+        defect = problem.dynamics_defect(states, controls)
+        if defect > self.parameters.defect_tolerance:
+            failed = SolverResult(result.z, "defect", f"dynamics residual {defect:.3g} after {result.detail}",
+                                  result.iterations, result.solve_time)
+            return self._fallback(failed, context, solver, x0, road, mode, assessment, heading_ref, start)
+        return self._plan(states, controls, mode, assessment, result, problem, p, start)
+
+    def _plan(self, states, controls, mode, assessment, result, problem, p, start) -> Plan:
+        if problem is None:  # an internal error before the problem existed
+            cost = dict.fromkeys(COST_GROUPS, 0.0)
+            defect = 0.0
+        else:
+            z = problem.assemble(states, controls)
+            cost = {name: float(value) for name, value in zip(COST_GROUPS, problem.cost_terms(z, p))}
+            defect = problem.dynamics_defect(states, controls)
+        states, controls = np.array(states, float), np.array(controls, float)
+        states.flags.writeable = controls.flags.writeable = False
+        return Plan(states=states, controls=controls, dt=self.parameters.dt, level=assessment.level, mode=mode.name,
+                    status=result.status, detail=result.detail, backend=self.backend, iterations=result.iterations,
+                    solve_time=result.solve_time, step_time=time.perf_counter() - start,
+                    cost=MappingProxyType(cost), defect=defect, limits=mode, assessment=assessment)
+
+    def _collision_free(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states, controls) -> bool:
+        g = np.asarray(problem.constraints(problem.assemble(states, controls), p)).ravel()
+        rows = problem.constraint_slices["collision"]
+        return bool(np.all(np.isfinite(g)) and np.all(g[rows] >= bounds[2][rows] - 1e-6))
+
+    def _fallback(self, result: SolverResult, context, solver, x0, road, mode: ConstraintMode,
+                  assessment: Assessment, heading_ref: float, start: float) -> Plan:
+        """A safe plan in place of a failed solve; the solver starts afresh next step."""
+        if solver is not None:
+            solver.reset()
+        problem, p, bounds = context if context is not None else (None, None, None)
+        previous = self._previous
+        if problem is not None and previous is not None and not previous.fallback:
+            controls = shifted_controls(np.asarray(previous.controls))
+            states = self.model.rollout(x0, controls)
+            if self._collision_free(problem, p, bounds, states, controls):
+                what = f"shifted previous plan ({result.detail})"
+                return self._plan(states, controls, mode, assessment, _with(result, what), problem, p, start)
+        lane = road.lanes[mode.lane]
+        states, controls = braking_plan(self.model, x0, self.horizon, self.vehicle.max_brake,
+                                        (road.origin[0], road.origin[1], road.heading), lane.offset, heading_ref)
+        what = f"full braking in lane {mode.lane} ({result.detail})"
+        return self._plan(states, controls, mode, assessment, _with(result, what), problem, p, start)
+
+
+def _with(result: SolverResult, detail: str) -> SolverResult:
+    return SolverResult(result.z, result.status, detail, result.iterations, result.solve_time)

@@ -1,0 +1,117 @@
+"""Prediction of the other participants over the planning horizon.
+
+A prediction is an array (N+1, 4) of poses (x, y, heading, speed) at t_k = k·dt,
+k = 0..N, starting from the participant's current state. Three motion models are built
+in; a perception/prediction stack supplies its own trajectories through
+:func:`external_prediction`.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..scene import Participant
+
+#: Columns of a prediction.
+POSE = ("x", "y", "heading", "speed")
+
+#: Yaw rates below this are treated as straight motion in the turn-rate model [rad/s].
+_STRAIGHT_YAW_RATE = 1e-4
+
+
+def constant_velocity(participant: Participant, times: np.ndarray) -> np.ndarray:
+    """Straight line at the current speed and heading."""
+    heading = np.full_like(times, participant.heading)
+    speed = np.full_like(times, participant.speed)
+    return _straight(participant, times, heading, speed, participant.speed * times)
+
+
+def constant_acceleration(participant: Participant, times: np.ndarray) -> np.ndarray:
+    """Straight line with the current longitudinal acceleration; a braking participant
+    stops and stays stopped (it does not reverse)."""
+    v0, a = participant.speed, participant.acceleration
+    if a < 0.0:
+        stop = v0 / -a
+        t = np.minimum(times, stop)
+    else:
+        t = times
+    speed = np.maximum(v0 + a * t, 0.0)
+    return _straight(participant, times, np.full_like(times, participant.heading), speed, v0 * t + 0.5 * a * t**2)
+
+
+def constant_turn_rate(participant: Participant, times: np.ndarray) -> np.ndarray:
+    """Constant turn rate and velocity (CTRV): an arc at the current speed and yaw rate."""
+    omega, v, h0 = participant.yaw_rate, participant.speed, participant.heading
+    if abs(omega) < _STRAIGHT_YAW_RATE:
+        return constant_velocity(participant, times)
+    heading = h0 + omega * times
+    x = participant.x + v / omega * (np.sin(heading) - np.sin(h0))
+    y = participant.y - v / omega * (np.cos(heading) - np.cos(h0))
+    return np.column_stack([x, y, heading, np.full_like(times, v)])
+
+
+def _straight(participant: Participant, times, heading, speed, travelled) -> np.ndarray:
+    c, s = np.cos(participant.heading), np.sin(participant.heading)
+    return np.column_stack([participant.x + c * travelled, participant.y + s * travelled, heading, speed])
+
+
+MODELS = {
+    "constant_velocity": constant_velocity,
+    "constant_acceleration": constant_acceleration,
+    "constant_turn_rate": constant_turn_rate,
+}
+
+
+def external_prediction(trajectory, n_points: int, dt: float, where: str) -> np.ndarray:
+    """Validate a supplied trajectory (n_points, 2..4) and complete it to (n_points, 4).
+
+    Columns are x, y[, heading[, speed]]; missing headings and speeds are taken from
+    finite differences of the positions (the last difference repeated).
+    """
+    try:
+        array = np.array(trajectory, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where} must be an array of shape ({n_points}, 2..4), got {trajectory!r}") from None
+    if array.ndim != 2 or array.shape[0] != n_points or not 2 <= array.shape[1] <= 4:
+        raise ValueError(f"{where} must have shape ({n_points}, 2..4) (x, y[, heading[, speed]]), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        row = int(np.argwhere(~np.isfinite(array))[0][0])
+        raise ValueError(f"{where} must be finite, got {array[row].tolist()} at row {row}")
+    if array.shape[1] == 4 and np.any(array[:, 3] < 0.0):
+        raise ValueError(f"{where} speeds (column 3) must be >= 0, got {array[:, 3].min()!r}")
+    steps = np.diff(array[:, :2], axis=0)
+    steps = np.vstack([steps, steps[-1:]]) if len(steps) else np.zeros((1, 2))
+    out = np.empty((n_points, 4))
+    out[:, :2] = array[:, :2]
+    out[:, 2] = array[:, 2] if array.shape[1] >= 3 else np.unwrap(np.arctan2(steps[:, 1], steps[:, 0]))
+    out[:, 3] = array[:, 3] if array.shape[1] == 4 else np.hypot(steps[:, 0], steps[:, 1]) / dt
+    return out
+
+
+def predict(
+    participants: Sequence[Participant], horizon: int, dt: float, model: str = "constant_velocity",
+    supplied: Sequence | None = None,
+) -> np.ndarray:
+    """Predictions of all participants, shape (n, horizon+1, 4).
+
+    ``supplied`` (optional) is aligned with ``participants``; an entry that is ``None``
+    falls back to ``model``. It is checked here, at the API boundary.
+    """
+    if model not in MODELS:
+        raise ValueError(f"prediction model must be one of {', '.join(MODELS)}; got {model!r}")
+    times = dt * np.arange(horizon + 1)
+    if supplied is not None:
+        if isinstance(supplied, (str, bytes)) or not hasattr(supplied, "__len__"):
+            raise ValueError(f"predictions must be a sequence aligned with the participants, got {supplied!r}")
+        if len(supplied) != len(participants):
+            raise ValueError(f"predictions must hold one entry per participant ({len(participants)}), got {len(supplied)}")
+    out = np.empty((len(participants), horizon + 1, 4))
+    for i, participant in enumerate(participants):
+        given = None if supplied is None else supplied[i]
+        if given is None:
+            out[i] = MODELS[model](participant, times)
+        else:
+            out[i] = external_prediction(given, horizon + 1, dt, f"predictions[{i}]")
+    return out
