@@ -76,11 +76,11 @@ class RTISolver:
                  eps: float = 1e-3, max_qp_iterations: int = 4000):
         self.problem = problem
         self.tolerance = tolerance
-        # Scaled termination: measured on emergency-braking QPs (many active bounds), it cuts
-        # ADMM iterations by up to 3x at the same plan quality.
+        # Unscaled termination: OSQP's scaled criterion cut ADMM iterations 3x on braking QPs
+        # but accepted steps violating the linearised collision rows by ~0.6 (a test caught it).
         self._settings = dict(eps_abs=eps, eps_rel=eps, max_iter=max_qp_iterations, polishing=False,
                               verbose=False, warm_starting=True, adaptive_rho=True, check_termination=10,
-                              scaled_termination=True)
+                              scaled_termination=False)
         self._lin = problem.linearisation
         self._A = _csc(self._lin.sparsity_out("A"))
         # P's pattern: the Gauss–Newton pattern united with a dense 4×4 block per stage for

@@ -219,6 +219,9 @@ class Planner:
         iterations = self.parameters.max_iterations if self._warm else self.parameters.cold_iterations
         result = solver.solve(problem.assemble(guess_states, guess_controls), p, bounds, budget, iterations)
         context = (problem, p, bounds)
+        if result.ok and not np.all(np.isfinite(result.z)):
+            result = SolverResult(result.z, "non_finite", f"non-finite solution after {result.detail}",
+                                  result.iterations, result.solve_time)
         if not result.ok:
             return self._fallback(result, context, solver, x0, road, mode, assessment, heading_ref, start)
         lbz, ubz = bounds[0], bounds[1]

@@ -1,0 +1,61 @@
+import pytest
+
+from react_mpc import Road, controller_parameters, vehicle_parameters
+from react_mpc.planner.modes import current_lane, select_mode
+
+CONTROLLER = controller_parameters()
+SEDAN = vehicle_parameters()
+
+
+def mode(level, direction, road, lane=0, speed=14.0, desired=14.0, controller=CONTROLLER):
+    return select_mode(level, direction, speed, desired, lane, road, controller, SEDAN)
+
+
+def test_level_0_is_comfortable_and_keeps_the_lane(two_lane_road):
+    m = mode(0, "F", two_lane_road)
+    assert m.name == "nominal"
+    assert (m.min_accel, m.max_accel) == (-CONTROLLER.nominal.max_brake, CONTROLLER.nominal.max_accel)
+    assert m.lateral_band == (-1.75, 1.75) and m.opened == ()
+    assert m.target_speed == 14.0
+
+
+def test_level_1_forbids_acceleration_and_lowers_the_target(two_lane_road):
+    m = mode(1, "F", two_lane_road, desired=20.0)
+    assert m.name == "decelerate" and m.max_accel == 0.0
+    assert m.min_accel < -CONTROLLER.nominal.max_brake  # stronger braking than nominal
+    assert m.target_speed == pytest.approx(CONTROLLER.decelerate.speed_factor * 14.0)  # min(desired, v)
+    assert m.lateral_band == (-1.75, 1.75)
+
+
+def test_level_2_opens_the_safe_side_behind_a_dashed_marking(two_lane_road):
+    front = mode(2, "F", two_lane_road)
+    assert front.name == "emergency" and front.min_accel == -SEDAN.max_brake
+    assert front.opened == ("left",) and front.lateral_band == (-1.75, 5.25)
+    from_left = mode(2, "FL", two_lane_road, lane=0)
+    assert from_left.opened == ()  # the safe side (right) is the road edge
+    assert mode(2, "R", two_lane_road, lane=0).opened == ("left",)
+    assert mode(2, "L", two_lane_road, lane=1).opened == ("right",)
+
+
+def test_level_2_never_crosses_a_solid_line_or_the_road_edge():
+    solid = Road.straight(lanes=2, inner="solid")
+    assert mode(2, "F", solid).opened == () and mode(2, "F", solid).lateral_band == (-1.75, 1.75)
+    single = Road.straight(lanes=1)
+    assert mode(2, "R", single).lateral_band == (-1.75, 1.75)
+
+
+def test_a_threat_from_behind_allows_forward_acceleration(two_lane_road):
+    rear = mode(2, "B", two_lane_road)
+    assert rear.max_accel == SEDAN.max_accel and rear.target_speed > 14.0
+    assert mode(2, "F", two_lane_road).max_accel == 0.0
+
+
+def test_without_mode_selection_every_level_plans_nominally(two_lane_road):
+    plain = controller_parameters("no_risk")
+    assert mode(2, "F", two_lane_road, controller=plain).name == "nominal"
+    assert plain.risk == 0.0
+
+
+def test_current_lane_falls_back_to_the_nearest_lane_off_the_road(two_lane_road):
+    assert current_lane(two_lane_road, 0.0, 3.0) == 1
+    assert current_lane(two_lane_road, 0.0, -9.0) == 0

@@ -1,0 +1,110 @@
+"""Closed-loop behaviour of the planner (issue: "Behaviour that tests must show")."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from react_mpc import EgoState, Planner, Road, controller_parameters
+from tests.helpers import car, ego_at
+from tests.planner_loop import advance, overlaps, run
+
+DT = 0.1
+
+
+def planned_overlap(plan, obstacle) -> bool:
+    """Does any planned pose of the ego overlap the (stationary) obstacle's footprint?"""
+    return any(overlaps(EgoState(x=s[0], y=s[1], heading=s[2], speed=max(s[3], 0.0)), obstacle)
+               for s in plan.states)
+
+
+def trajectory(participant, steps):
+    out = [participant]
+    for _ in range(steps):
+        out.append(advance(out[-1], DT))
+    return out
+
+
+def test_free_road_tracks_lane_centre_and_desired_speed_smoothly(two_lane_road):
+    planner = Planner()
+    plans, egos = run(planner, ego_at(12.0), [], two_lane_road, 60, desired_speed=14.0)
+    assert {p.level for p in plans} == {0} and {p.mode for p in plans} == {"nominal"}
+    assert all(p.status == "ok" for p in plans)
+    assert max(abs(e.y) for e in egos) < 0.02 and max(abs(e.heading) for e in egos) < 1e-3
+    assert egos[-1].speed == pytest.approx(14.0, abs=0.2)
+    accel = np.array([p.controls[0][0] for p in plans])
+    assert accel.max() <= controller_parameters().nominal.max_accel + 1e-6
+    jerk = np.abs(np.diff(np.r_[0.0, accel])) / DT
+    assert jerk.max() <= planner.vehicle.max_jerk + 1e-6
+
+
+def test_stationary_car_too_close_to_stop_for_is_passed_in_the_free_lane(two_lane_road):
+    obstacle = car(15.0, 0.0, 0.0)  # 50 km/h, 10.5 m gap: braking alone needs ≈ 16 m
+    plans, egos = run(Planner(), ego_at(13.9), [obstacle], two_lane_road, 40, desired_speed=13.9)
+    assert 2 in {p.level for p in plans}
+    assert not any(overlaps(e, obstacle) for e in egos)
+    assert egos[-1].y > 1.75 + egos[-1].width / 2  # wholly in the left lane
+    assert all(not planned_overlap(p, obstacle) for p in plans if not p.fallback)
+    assert egos[10].speed < 13.9 - 2.0  # and it braked while swerving
+
+
+@pytest.mark.parametrize("blocked", ["solid line", "occupied lane"])
+def test_without_a_usable_adjacent_lane_it_brakes_in_lane(blocked):
+    road = Road.straight(lanes=2, inner="solid" if blocked == "solid line" else "dashed")
+    obstacle = car(24.0, 0.0, 0.0)  # room to stop
+    others = [obstacle] + ([car(22.0, 3.5, 0.0)] if blocked == "occupied lane" else [])
+    plans, egos = run(Planner(), ego_at(13.9), others, road, 50, desired_speed=13.9)
+    assert not any(overlaps(e, o) for e in egos for o in others)
+    assert max(abs(e.y) for e in egos) + egos[0].width / 2 < 1.75  # body never leaves the lane
+    assert min(e.speed for e in egos) < 1.0  # from 13.9 m/s: it (nearly) stops behind the obstacle
+    assert egos[-1].x < obstacle.x - obstacle.length / 2 - egos[-1].length / 2
+    assert all(not planned_overlap(p, obstacle) for p in plans if not p.fallback)
+
+
+def test_braking_lead_raises_the_level_and_the_plan_decelerates_earlier_than_plain_tracking(two_lane_road):
+    lead = car(20.0, 0.0, 13.9, acceleration=-6.0)
+    leads = trajectory(lead, 40)
+    results = {}
+    for name in ("default", "no_risk"):
+        plans, egos = run(Planner(name), ego_at(13.9), [lead], two_lane_road, 40, desired_speed=13.9)
+        braking = [i for i, p in enumerate(plans) if p.controls[0][0] < -1.0]
+        gaps = [l.x - e.x for e, l in zip(egos, leads)]
+        results[name] = (plans, braking[0], min(gaps), any(overlaps(e, l) for e, l in zip(egos, leads)))
+    plans, first_brake, min_gap, collided = results["default"]
+    assert max(p.level for p in plans) == 2
+    assert first_brake < results["no_risk"][1]
+    assert min_gap > results["no_risk"][2]
+    assert not collided
+
+
+def test_fast_car_from_behind_makes_the_emergency_plan_accelerate(two_lane_road):
+    ego = ego_at(4.2)  # 15 km/h
+    plan = Planner().step(ego, [car(-7.0, 0.0, 9.0)], two_lane_road, desired_speed=4.2)
+    assert plan.level == 2 and plan.direction == "B" and plan.mode == "emergency"
+    assert plan.controls[:, 0].max() > 1.0
+    assert plan.states[-1, 3] > ego.speed + 2.0
+    assert np.all(np.abs(plan.states[:, 1]) + ego.width / 2 < 1.75)  # keeps its lane
+
+
+def test_cut_in_from_the_right_slows_or_shifts_left(two_lane_road):
+    ego = ego_at(5.6, y=3.5)  # 20 km/h in the left lane
+    cutter = car(10.0, 1.2, 6.9, heading=0.25)  # 25 km/h, entering from the right
+    plans, egos = run(Planner(), ego, [cutter], two_lane_road, 15, desired_speed=5.6)
+    assert max(p.level for p in plans) >= 1
+    slowed = min(e.speed for e in egos) < ego.speed - 0.3
+    shifted = max(e.y for e in egos) > ego.y + 0.1
+    assert slowed or shifted
+    assert all(e.y < 5.25 - e.width / 2 + 0.05 for e in egos)  # never past the left road edge
+
+
+def test_plan_is_immutable_and_complete(two_lane_road):
+    plan = Planner().step(ego_at(10.0), [car(30.0, 0.0, 8.0)], two_lane_road)
+    assert plan.states.shape == (31, 4) and plan.controls.shape == (30, 2)
+    assert np.array_equal(plan.first_control, plan.controls[0])
+    with pytest.raises(ValueError):
+        plan.states[0, 0] = 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        plan.level = 2
+    assert set(plan.cost) == {"tracking", "comfort", "risk", "slack"}
+    assert plan.solve_time > 0 and plan.step_time >= plan.solve_time and plan.iterations >= 1
+    np.testing.assert_allclose(plan.times[-1], 3.0)

@@ -1,0 +1,55 @@
+import math
+
+import numpy as np
+import pytest
+
+from react_mpc.planner.prediction import predict
+from tests.helpers import car
+
+
+def test_constant_velocity_is_a_straight_line_at_the_current_speed():
+    out = predict([car(1.0, 2.0, 10.0, heading=math.pi / 2)], horizon=10, dt=0.1)[0]
+    assert out.shape == (11, 4)
+    np.testing.assert_allclose(out[:, 0], 1.0, atol=1e-12)
+    np.testing.assert_allclose(out[:, 1], 2.0 + 10.0 * 0.1 * np.arange(11))
+    np.testing.assert_allclose(out[:, 3], 10.0)
+
+
+def test_constant_acceleration_stops_a_braking_participant_without_reversing():
+    out = predict([car(0.0, 0.0, 6.0, acceleration=-4.0)], horizon=30, dt=0.1, model="constant_acceleration")[0]
+    stop_distance = 6.0**2 / (2 * 4.0)  # v²/2a
+    assert out[-1, 0] == pytest.approx(stop_distance)
+    assert out[-1, 3] == 0.0
+    assert np.all(np.diff(out[:, 0]) >= 0.0)
+
+
+def test_constant_turn_rate_stays_on_its_circle():
+    speed, omega = 8.0, 0.4
+    out = predict([car(0.0, 0.0, speed, yaw_rate=omega)], horizon=30, dt=0.1, model="constant_turn_rate")[0]
+    radius = speed / omega  # centre of the turn at (0, R)
+    np.testing.assert_allclose(np.hypot(out[:, 0], out[:, 1] - radius), radius, rtol=1e-12)
+    np.testing.assert_allclose(out[:, 2], omega * 0.1 * np.arange(31))
+
+
+def test_an_external_trajectory_is_completed_with_heading_and_speed():
+    t = 0.1 * np.arange(31)
+    supplied = np.column_stack([5.0 * t, 5.0 * t])  # 45° at 5·√2 m/s
+    out = predict([car(0, 0, 0.0), car(50, 0, 3.0)], horizon=30, dt=0.1, supplied=[supplied, None])
+    np.testing.assert_allclose(out[0, :, 2], math.pi / 4)
+    np.testing.assert_allclose(out[0, :, 3], 5.0 * math.sqrt(2))
+    np.testing.assert_allclose(out[1, -1, 0], 50 + 3.0 * 3.0)  # None: the motion model
+
+
+@pytest.mark.parametrize(
+    "supplied, match",
+    [
+        ([np.zeros((10, 2))], r"predictions\[0\] must have shape \(31, 2\.\.4\)"),
+        ([np.full((31, 2), np.nan)], r"predictions\[0\] must be finite"),
+        ([np.zeros((31, 4)) - 1.0], r"predictions\[0\] speeds"),
+        ([], r"one entry per participant \(1\), got 0"),
+        ("abc", r"predictions must be a sequence"),
+    ],
+)
+def test_bad_external_predictions_name_the_entry(supplied, match):
+    with pytest.raises(ValueError, match=match):
+        predict([car(0, 0, 1.0)], horizon=30, dt=0.1, supplied=supplied)

@@ -1,0 +1,51 @@
+"""A minimal closed loop for the planner tests: constant-acceleration participants,
+the ego driven by the planner through the bicycle plant. (The full simulator with
+behaviours and logs lives in react_mpc.sim.)"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from react_mpc import EgoState, Participant, Planner, Road
+
+
+def advance(p: Participant, dt: float) -> Participant:
+    speed = max(p.speed + p.acceleration * dt, 0.0)
+    travelled = 0.5 * (p.speed + speed) * dt
+    heading = p.heading + p.yaw_rate * dt
+    return dataclasses.replace(p, x=p.x + travelled * math.cos(heading), y=p.y + travelled * math.sin(heading),
+                               heading=heading, speed=speed)
+
+
+def run(planner: Planner, ego: EgoState, participants, road: Road, steps: int, desired_speed=None):
+    """Plans and ego states of a closed-loop run."""
+    plans, egos = [], [ego]
+    others = list(participants)
+    for _ in range(steps):
+        plan = planner.step(ego, others, road, desired_speed=desired_speed)
+        plans.append(plan)
+        state = planner.model.step(np.array([ego.x, ego.y, ego.heading, ego.speed]), plan.controls[0])
+        ego = dataclasses.replace(ego, x=state[0], y=state[1], heading=state[2], speed=state[3],
+                                  acceleration=float(plan.controls[0][0]), steering=float(plan.controls[0][1]))
+        egos.append(ego)
+        others = [advance(p, planner.parameters.dt) for p in others]
+    return plans, egos
+
+
+def overlaps(ego: EgoState, other: Participant) -> bool:
+    """Exact oriented-rectangle overlap (separating axis test)."""
+    def corners(x, y, h, length, width):
+        c, s = math.cos(h), math.sin(h)
+        return np.array([[x + c * dl - s * dw, y + s * dl + c * dw]
+                         for dl in (-length / 2, length / 2) for dw in (-width / 2, width / 2)])
+    a = corners(ego.x, ego.y, ego.heading, ego.length, ego.width)
+    b = corners(other.x, other.y, other.heading, other.length, other.width)
+    for h in (ego.heading, other.heading):
+        for axis in (np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])):
+            pa, pb = a @ axis, b @ axis
+            if pa.max() < pb.min() or pb.max() < pa.min():
+                return False
+    return True
