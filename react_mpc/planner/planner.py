@@ -217,7 +217,10 @@ class Planner:
         bounds = self._bounds(problem, ego, mode, guess_states, x0, active)
         budget = self.parameters.time_budget if self.backend == "rti" else self.parameters.ipopt_time_budget
         iterations = self.parameters.max_iterations if self._warm else self.parameters.cold_iterations
-        result = solver.solve(problem.assemble(guess_states, guess_controls), p, bounds, budget, iterations)
+        try:
+            result = solver.solve(problem.assemble(guess_states, guess_controls), p, bounds, budget, iterations)
+        except Exception as error:  # a crashing solver: fall back with the problem at hand
+            result = SolverResult(np.zeros(problem.nz), "error", f"{type(error).__name__}: {error}", 0, 0.0)
         context = (problem, p, bounds)
         if result.ok and not np.all(np.isfinite(result.z)):
             result = SolverResult(result.z, "non_finite", f"non-finite solution after {result.detail}",
@@ -232,14 +235,19 @@ class Planner:
             failed = SolverResult(result.z, "defect", f"dynamics residual {defect:.3g} after {result.detail}",
                                   result.iterations, result.solve_time)
             return self._fallback(failed, context, solver, x0, road, mode, assessment, heading_ref, start)
-        return self._plan(states, controls, mode, assessment, result, problem, p, start)
+        return self._plan(states, controls, mode, assessment, result, problem, p, start, slacks=z)
 
-    def _plan(self, states, controls, mode, assessment, result, problem, p, start) -> Plan:
+    def _plan(self, states, controls, mode, assessment, result, problem, p, start, slacks=None) -> Plan:
+        """``slacks``: the solver's decision vector, whose slacks enter the cost breakdown
+        (a fallback plan is costed with zero slack)."""
         if problem is None:  # an internal error before the problem existed
             cost = dict.fromkeys(COST_GROUPS, 0.0)
             defect = 0.0
         else:
             z = problem.assemble(states, controls)
+            if slacks is not None:
+                z[problem.ix_slack_collision] = slacks[problem.ix_slack_collision]
+                z[problem.ix_slack_road] = slacks[problem.ix_slack_road]
             cost = {name: float(value) for name, value in zip(COST_GROUPS, problem.cost_terms(z, p))}
             defect = problem.dynamics_defect(states, controls)
         states, controls = np.array(states, float), np.array(controls, float)

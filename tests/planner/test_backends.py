@@ -1,0 +1,96 @@
+"""Backends agree, the real-time plan is dynamically consistent, failures fall back safely."""
+
+import numpy as np
+import pytest
+
+from react_mpc import Planner, controller_parameters
+from react_mpc.ocp.solvers import SolverResult
+from tests.helpers import car, ego_at
+from tests.planner_loop import run
+
+
+@pytest.mark.parametrize("scene", [[], [car(40.0, 0.0, 10.0)]], ids=["free", "slower lead"])
+def test_rti_and_ipopt_agree_on_simple_problems(two_lane_road, scene):
+    ego = ego_at(12.0, y=0.3)
+    plans = {b: Planner(backend=b).step(ego, scene, two_lane_road, desired_speed=14.0) for b in ("rti", "ipopt")}
+    assert all(p.status == "ok" for p in plans.values())
+    difference = np.abs(plans["rti"].controls[0] - plans["ipopt"].controls[0])
+    assert difference[0] < 0.02 and difference[1] < 0.005  # [m/s²], [rad]
+    assert np.abs(plans["rti"].states - plans["ipopt"].states).max() < 0.1
+
+
+def test_daqp_subproblems_give_the_osqp_plan(two_lane_road):
+    ego = ego_at(12.0, y=0.3)
+    plans = [Planner(controller_parameters().replace(qp_solver=qp)).step(ego, [], two_lane_road, desired_speed=14.0)
+             for qp in ("osqp", "daqp")]
+    assert all(p.status == "ok" for p in plans)
+    assert np.abs(plans[0].controls[0] - plans[1].controls[0]).max() < 0.02
+
+
+def test_real_time_plans_are_dynamically_consistent_every_step(two_lane_road):
+    plans, _ = run(Planner(), ego_at(13.9), [car(30.0, 0.0, 5.0)], two_lane_road, 30, desired_speed=13.9)
+    assert max(p.defect for p in plans) < 0.05
+
+
+def test_an_impossible_budget_gives_a_flagged_finite_fallback_and_the_planner_recovers(two_lane_road):
+    planner = Planner(controller_parameters().replace(time_budget=1e-9))
+    ego = ego_at(13.9)
+    plan = planner.step(ego, [car(30.0, 0.0, 0.0)], two_lane_road, desired_speed=13.9)
+    assert plan.fallback and plan.status == "time_budget" and "full braking" in plan.detail
+    assert np.all(np.isfinite(plan.states)) and np.all(np.isfinite(plan.controls))
+    assert plan.controls[0][0] == -planner.vehicle.max_brake
+    planner.parameters = controller_parameters()  # the budget is read at every step
+    assert planner.step(ego, [car(30.0, 0.0, 0.0)], two_lane_road, desired_speed=13.9).status == "ok"
+
+
+@pytest.mark.parametrize("failure", ["raises", "nan"])
+def test_a_broken_solver_never_breaks_the_loop(two_lane_road, monkeypatch, failure):
+    planner = Planner()
+    ego, scene = ego_at(10.0), [car(40.0, 0.0, 8.0)]
+    healthy = planner.step(ego, scene, two_lane_road)
+    assert healthy.status == "ok"
+    _, solver = next(iter(planner._problems.values()))
+
+    def broken(z, p, bounds, budget, iterations):
+        if failure == "raises":
+            raise RuntimeError("injected")
+        return SolverResult(np.full_like(z, np.nan), "ok", "injected", 1, 1e-3)
+
+    monkeypatch.setattr(solver, "solve", broken)
+    plan = planner.step(ego, scene, two_lane_road)
+    assert plan.status == ("error" if failure == "raises" else "non_finite")
+    assert "shifted previous plan" in plan.detail  # the previous plan is still collision-free
+    assert np.all(np.isfinite(plan.states)) and np.all(np.isfinite(plan.controls))
+    monkeypatch.undo()
+    assert planner.step(ego, scene, two_lane_road).status == "ok"
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(desired_speed=-1.0), r"desired_speed must lie in \[0.0, 40.0\], got -1.0"),
+        (dict(braking=2.0), r"braking must lie in \[0.0, 1.0\], got 2.0"),
+        (dict(predictions=[np.zeros((3, 2))]), r"predictions\[0\] must have shape \(31, 2\.\.4\)"),
+    ],
+)
+def test_bad_step_input_is_named(two_lane_road, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Planner().step(ego_at(10.0), [car(30.0, 0.0, 8.0)], two_lane_road, **kwargs)
+
+
+def test_bad_planner_configuration_is_named():
+    with pytest.raises(ValueError, match="Planner.backend must be one of rti, ipopt"):
+        Planner(backend="acados")
+    with pytest.raises(ValueError, match="unknown parameter set 'lorry'"):
+        Planner(vehicle="lorry")
+
+
+def test_random_dense_scenes_always_yield_finite_plans(two_lane_road):
+    rng = np.random.default_rng(7)
+    planner = Planner()
+    for _ in range(15):
+        scene = [car(float(rng.uniform(-15, 30)), float(rng.uniform(-2, 5)), float(rng.uniform(0, 20)),
+                     heading=float(rng.uniform(-1, 1))) for _ in range(int(rng.integers(0, 6)))]
+        plan = planner.step(ego_at(float(rng.uniform(0, 20))), scene, two_lane_road)
+        assert np.all(np.isfinite(plan.states)) and np.all(np.isfinite(plan.controls))
+        assert all(np.isfinite(v) for v in plan.cost.values())
