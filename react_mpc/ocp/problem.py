@@ -1,26 +1,34 @@
 """The risk-aware avoidance optimal-control problem, built once in CasADi.
 
-Multiple shooting over N stages of the kinematic bicycle (``vehicle/bicycle.py``):
+Multiple shooting, ordered stage by stage as structure-exploiting solvers (HPIPM) need:
 
-    z = (x_0 … x_N, u_0 … u_{N−1}, s^col_1 … s^col_N, s^road_1 … s^road_N)
+    z = (x_0, w_0, x_1, w_1, …, x_{N−1}, w_{N−1}, x_N)
+    x_k = (x, y, ψ, v, a, δ)      pose and speed of the bicycle, and the inputs in force
+    w_k = (ȧ, δ̇, s^col, s^road)   input rates over stage k, slacks of stage k's constraints
 
-    min_z  ½‖r(z, p)‖² + c(p)ᵀz                      (least squares + exact L1 slack penalty)
-    s.t.   x_{k+1} = F(x_k, u_k)                      dynamics (RK4)
-           ‖ego disc i − participant j‖_E_j + s^col_k ≥ 1   collision (ellipse around each footprint)
-           lo_k + ρ ≤ l(disc i at stage k) ± s^road_k ≤ hi_k − ρ   road edges / lane bounds
-           |u_k − u_{k−1}| ≤ (jerk, steering rate)·dt   rates, k ≥ 1
-           z_lo ≤ z ≤ z_hi                           x_0 fixed, 0 ≤ v ≤ v_max, inputs, s ≥ 0
+    x_{k+1} = (F(pose_k, a_k + ȧ_k·dt, δ_k + δ̇_k·dt), a_k + ȧ_k·dt, δ_k + δ̇_k·dt)
 
-The residuals r are the tracking errors (lane centre, heading, speed; terminal stage
-weighted ``terminal`` times), the inputs and their rates, and the slacks. The REACT term
-is added outside the least squares, w·Σ_k U_a(x_k)/E_ref, where U_a is
+so the acceleration and steering applied over stage k are x_{k+1}[4:6], x_0[4:6] is what is
+applied now, jerk and steering-rate limits are simple bounds on w_k, and input limits
+are simple bounds on x_{k+1}[4:6].
+
+    min_z  ½‖r(z, p)‖² + w_risk·Σ_k U_a(x_k)/E_ref + c(p)ᵀz
+    s.t.   dynamics (RK4 of ``vehicle/bicycle.py``),
+           ‖ego disc i − participant j‖_E_j + s^col_k ≥ 1       collision, k = 1..N−1
+           lo + ρ ≤ l(disc i at stage k) ± s^road_k ≤ hi − ρ       road edges / lane band
+           simple bounds (x_0 fixed, 0 ≤ v ≤ v_max, input box, rate box, s ≥ 0)
+
+The residuals r are the tracking errors (lane centre, heading, speed; the terminal stage
+weighted ``terminal`` times), the inputs and their per-step changes, and the slacks;
+c is the exact L1 penalty on the slacks. The REACT term is U_a of
 :func:`react_mpc.risk.field.total_field_expression` at the planned ego pose and velocity
 with every participant at its predicted pose — the same expression the risk map
 evaluates on its grid. The real-time backend convexifies it with the gradient and the
 positive part of each stage's exact 4×4 Hessian. (A Gauss–Newton residual √(w·U) was
 tried first: linearising the flank of a Gaussian bump gives a ramp whose square is a
 steep parabola — curvatures of 10⁵ on the positions — that forbids exactly the large
-corrections, such as braking, an emergency needs.)
+corrections, such as braking, an emergency needs.) The last stage carries cost but no
+collision or road rows (its slack would have no stage input to live in).
 
 Everything that changes between steps — initial state, references, weights, predicted
 participants, road frame, and through the bounds the constraint mode — is a parameter
@@ -44,6 +52,8 @@ WEIGHTS = ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer
 
 #: Cost groups reported in a plan's breakdown.
 COST_GROUPS = ("tracking", "comfort", "risk", "slack")
+
+NX, NW = 6, 4  # stage state and stage input sizes
 
 
 @dataclass(frozen=True)
@@ -69,23 +79,23 @@ class AvoidanceProblem:
     def __init__(self, vehicle: KinematicBicycle, risk: RiskParameters, size: ProblemSize):
         self.vehicle, self.risk, self.size = vehicle, risk, size
         N, S, B, D = size.horizon, size.slots, size.boundaries, size.discs
-        self.nx, self.nu = 4, 2
+        dt = vehicle.dt
 
-        # --- decision variables -------------------------------------------------------
-        n_states, n_controls = 4 * (N + 1), 2 * N
-        self.nz = n_states + n_controls + 2 * N
-        self.ix_states = np.arange(n_states).reshape(N + 1, 4)
-        self.ix_controls = n_states + np.arange(n_controls).reshape(N, 2)
-        self.ix_slack_collision = n_states + n_controls + np.arange(N)
-        self.ix_slack_road = n_states + n_controls + N + np.arange(N)
+        # --- decision variables, stage-wise ---------------------------------------------
+        self.nz = N * (NX + NW) + NX
+        stage = (NX + NW) * np.arange(N + 1)
+        self.ix_states = stage[:, None] + np.arange(NX)  # (N+1, 6)
+        self.ix_inputs = stage[:N, None] + NX + np.arange(NW)  # (N, 4)
+        self.ix_rates = self.ix_inputs[:, :2]
+        self.ix_slack_collision = self.ix_inputs[1:, 2]  # stages 1..N−1
+        self.ix_slack_road = self.ix_inputs[1:, 3]
+        self.ix_applied = self.ix_states[1:, 4:6]  # inputs in force over stages 0..N−1
         z = ca.SX.sym("z", self.nz)
-        X = ca.reshape(z[:n_states], 4, N + 1)
-        U = ca.reshape(z[n_states:n_states + n_controls], 2, N)
-        s_col = z[self.ix_slack_collision[0]:self.ix_slack_collision[-1] + 1]
-        s_road = z[self.ix_slack_road[0]:self.ix_slack_road[-1] + 1]
+        X = [z[self.ix_states[k]] for k in range(N + 1)]
+        W = [z[self.ix_inputs[k]] for k in range(N)]
 
         # --- parameters ---------------------------------------------------------------
-        blocks = {"x0": 4, "u_prev": 2, "reference": 3, "weights": len(WEIGHTS), "slack": 2, "body": 3,
+        blocks = {"reference": 3, "weights": len(WEIGHTS), "slack": 2, "body": 3,
                   "road": 3, "offsets": B, "lambdas": B, "agents": N_ROW * S * N}
         self.parameter_slices: dict[str, slice] = {}
         start = 0
@@ -108,82 +118,98 @@ class AvoidanceProblem:
         def lateral(px, py):  # road-frame l of a world point
             return n_road[0] * (px - road_x) + n_road[1] * (py - road_y)
 
-        tracking, comfort, risk_terms = [], [], []
-        dynamics, collision, road_lo, road_hi = [], [], [], []
+        tracking, comfort, risk_terms, slack = [], [], [], []
+        g_stages, ng = [], []
         F = vehicle.discrete
-        for k in range(N):
-            dynamics.append(X[:, k + 1] - F(X[:, k], U[:, k]))
-        for k in range(1, N + 1):
-            x, y, psi, v = X[0, k], X[1, k], X[2, k], X[3, k]
+        for k in range(N + 1):
+            x = X[k]
+            rows = []
+            if k < N:  # gap_k: F(x_k, w_k) − x_{k+1} (HPIPM's "A B −I" rows)
+                applied = x[4:6] + dt * W[k][0:2]
+                rows.append(ca.vertcat(F(x[0:4], applied), applied) - X[k + 1])
+            if k == 0:
+                g_stages.append(ca.vertcat(*rows))
+                ng.append(0)
+                continue
+            px, py, psi, v = x[0], x[1], x[2], x[3]
             factor = w["terminal"] if k == N else 1.0
-            tracking += [ca.sqrt(w["lateral"] * factor) * (lateral(x, y) - l_ref),
+            tracking += [ca.sqrt(w["lateral"] * factor) * (lateral(px, py) - l_ref),
                          ca.sqrt(w["heading"] * factor) * (psi - psi_ref),
                          ca.sqrt(w["speed"] * factor) * (v - v_ref)]
-            rows = [agents[:, (k - 1) * S + j] for j in range(S)]
+            comfort += [ca.sqrt(w["accel"]) * x[4], ca.sqrt(w["steer"]) * x[5]]
+            agents_k = [agents[:, (k - 1) * S + j] for j in range(S)]
             velocity = ca.vertcat(v * ca.cos(psi), v * ca.sin(psi))
-            field = total_field_expression(ca.vertcat(x, y), velocity, P["body"], rows,
+            field = total_field_expression(ca.vertcat(px, py), velocity, P["body"], agents_k,
                                            P["road"], offsets, lambdas, risk)
             risk_terms.append(w["risk"] * field)
-            c, s = ca.cos(psi), ca.sin(psi)
-            for j in range(S):
-                row = rows[j]
-                cj, sj = ca.cos(row[2]), ca.sin(row[2])
-                a = math.sqrt(2) / 2 * row[6] + radius  # ellipse through the footprint's corners, grown by ρ
-                b = math.sqrt(2) / 2 * row[7] + radius
+            lincon = []
+            if k < N:
+                s_col, s_road = W[k][2], W[k][3]
+                c, s = ca.cos(psi), ca.sin(psi)
+                for row in agents_k:
+                    cj, sj = ca.cos(row[2]), ca.sin(row[2])
+                    a = math.sqrt(2) / 2 * row[6] + radius  # ellipse through the footprint's corners, grown by ρ
+                    b = math.sqrt(2) / 2 * row[7] + radius
+                    for d in disc_offsets:
+                        dx, dy = px + d * c - row[0], py + d * s - row[1]
+                        along, across = cj * dx + sj * dy, -sj * dx + cj * dy
+                        lincon.append(ca.sqrt((along / a) ** 2 + (across / b) ** 2 + 1e-9) + s_col)
                 for d in disc_offsets:
-                    dx, dy = x + d * c - row[0], y + d * s - row[1]
-                    along, across = cj * dx + sj * dy, -sj * dx + cj * dy
-                    collision.append(ca.sqrt((along / a) ** 2 + (across / b) ** 2 + 1e-9) + s_col[k - 1])
-            for d in disc_offsets:
-                l_disc = lateral(x + d * c, y + d * s)
-                road_lo.append(l_disc + s_road[k - 1])
-                road_hi.append(l_disc - s_road[k - 1])
-        previous = ca.horzcat(P["u_prev"], U[:, :-1])
+                    l_disc = lateral(px + d * c, py + d * s)
+                    lincon += [l_disc + s_road, l_disc - s_road]
+                slack += [s_col, s_road]
+            g_stages.append(ca.vertcat(*rows, *lincon))
+            ng.append(len(lincon))
         for k in range(N):
-            a_k, d_k = U[0, k], U[1, k]
-            comfort += [ca.sqrt(w["accel"]) * a_k, ca.sqrt(w["steer"]) * d_k,
-                        ca.sqrt(w["accel_rate"]) * (a_k - previous[0, k]),
-                        ca.sqrt(w["steer_rate"]) * (d_k - previous[1, k])]
-        rates = [U[:, k] - U[:, k - 1] for k in range(1, N)]
-        slack = ca.sqrt(P["slack"][1]) * ca.vertcat(s_col, s_road)
+            comfort += [ca.sqrt(w["accel_rate"]) * dt * W[k][0], ca.sqrt(w["steer_rate"]) * dt * W[k][1]]
+        slack = ca.vertcat(*slack)
+        self.stage_constraints = ng  # HPIPM's ng, length N+1
+        n_col, n_road_rows = S * D, 2 * D
+        self.collision_rows = np.concatenate(
+            [self._stage_row_start(k, ng) + np.arange(n_col) for k in range(1, N)])
+        road_rows = np.concatenate([self._stage_row_start(k, ng) + n_col + np.arange(n_road_rows)
+                                    for k in range(1, N)])
+        self.road_lo_rows, self.road_hi_rows = road_rows[0::2], road_rows[1::2]
+        self.dynamics_rows = np.concatenate([self._stage_row_start(k, ng) - NX + np.arange(NX)
+                                             for k in range(N)])
 
-        groups = {"tracking": ca.vertcat(*tracking), "comfort": ca.vertcat(*comfort), "slack": slack}
+        groups = {"tracking": ca.vertcat(*tracking), "comfort": ca.vertcat(*comfort),
+                  "slack": ca.sqrt(P["slack"][1]) * slack}
         residual = ca.vertcat(*groups.values())
         risk_stages = ca.vertcat(*risk_terms)  # w·U_a(x_k)/E_ref, k = 1..N
-        linear = ca.vertcat(ca.SX.zeros(n_states + n_controls), P["slack"][0] * ca.SX.ones(2 * N))
+        linear = ca.SX.zeros(self.nz)
+        linear[np.r_[self.ix_slack_collision, self.ix_slack_road].tolist()] = P["slack"][0]
         objective = 0.5 * ca.dot(residual, residual) + ca.sum1(risk_stages) + ca.dot(linear, z)
-        g_blocks = {"dynamics": ca.vertcat(*dynamics), "collision": ca.vertcat(*collision),
-                    "road_lo": ca.vertcat(*road_lo), "road_hi": ca.vertcat(*road_hi), "rates": ca.vertcat(*rates)}
-        self.constraint_slices: dict[str, slice] = {}
-        start = 0
-        for name, block in g_blocks.items():
-            self.constraint_slices[name] = slice(start, start + block.numel())
-            start += block.numel()
-        self.ng = start
-        g = ca.vertcat(*g_blocks.values())
+        g = ca.vertcat(*g_stages)
+        self.ng = g.numel()
 
         self.z, self.p, self.g, self.objective = z, p, g, objective
         self._rollout_map = vehicle.discrete.map(N)
         terms = {"tracking": 0.5 * ca.sumsqr(groups["tracking"]), "comfort": 0.5 * ca.sumsqr(groups["comfort"]),
-                 "risk": ca.sum1(risk_stages), "slack": 0.5 * ca.sumsqr(slack) + ca.dot(linear, z)}
+                 "risk": ca.sum1(risk_stages), "slack": 0.5 * ca.sumsqr(groups["slack"]) + ca.dot(linear, z)}
         self.cost_terms = ca.Function("cost_terms", [z, p], [terms[name] for name in COST_GROUPS],
                                       ["z", "p"], list(COST_GROUPS))
         self.constraints = ca.Function("constraints", [z, p], [g], ["z", "p"], ["g"])
         jac_r = ca.jacobian(residual, z)
-        hessian = ca.triu(ca.mtimes(jac_r.T, jac_r))  # Gauss–Newton part, upper triangle for OSQP
+        hessian = ca.triu(ca.mtimes(jac_r.T, jac_r))  # Gauss–Newton part, upper triangle
         gradient = ca.mtimes(jac_r.T, residual) + linear
-        # The risk of stage k depends on x_k alone: its gradient (4, N) and exact Hessian blocks (4, 4N).
+        # The risk of stage k depends on the pose of x_k alone: its gradient (4, N) and
+        # exact Hessian blocks (4, 4N).
         risk_gradient, risk_hessian = [], []
         for k in range(1, N + 1):
-            hess_k, grad_k = ca.hessian(risk_stages[k - 1], X[:, k])
+            hess_k, grad_k = ca.hessian(risk_stages[k - 1], X[k][0:4])
             risk_gradient.append(grad_k)
             risk_hessian.append(ca.densify(hess_k))
-        constraint_matrix = ca.vertcat(ca.jacobian(g, z), ca.SX.eye(self.nz))  # bounds on z as identity rows
         self.linearisation = ca.Function(
             "linearisation", [z, p],
             [hessian, gradient, ca.densify(ca.horzcat(*risk_gradient)), ca.horzcat(*risk_hessian), g,
-             constraint_matrix, objective],
-            ["z", "p"], ["H", "q", "risk_gradient", "risk_hessian", "g", "A", "f"])
+             ca.jacobian(g, z), objective],
+            ["z", "p"], ["H", "q", "risk_gradient", "risk_hessian", "g", "J", "f"])
+
+    @staticmethod
+    def _stage_row_start(k: int, ng: list[int]) -> int:
+        """Row of g where stage k's own constraints (after its gap rows) start."""
+        return sum(NX + ng[i] for i in range(k)) + (NX if k < len(ng) - 1 else 0)
 
     # --- numeric helpers ----------------------------------------------------------------
     def pack(self, **blocks) -> np.ndarray:
@@ -198,21 +224,26 @@ class AvoidanceProblem:
         return p
 
     def states(self, z: np.ndarray) -> np.ndarray:
-        return z[self.ix_states]
+        """Planned poses and speeds (N+1, 4)."""
+        return z[self.ix_states[:, :4]]
 
     def controls(self, z: np.ndarray) -> np.ndarray:
-        return z[self.ix_controls]
+        """Inputs in force over each stage (N, 2): acceleration, steering angle."""
+        return z[self.ix_applied]
 
-    def assemble(self, states: np.ndarray, controls: np.ndarray) -> np.ndarray:
-        """A decision vector from a trajectory (slacks zero)."""
+    def assemble(self, states: np.ndarray, controls: np.ndarray, applied: np.ndarray) -> np.ndarray:
+        """A decision vector from a trajectory and the inputs in force now (slacks zero)."""
         z = np.zeros(self.nz)
-        z[self.ix_states] = states
-        z[self.ix_controls] = controls
+        z[self.ix_states[:, :4]] = states
+        z[self.ix_states[0, 4:6]] = applied
+        z[self.ix_applied] = controls
+        z[self.ix_rates] = np.diff(np.vstack([applied, controls]), axis=0) / self.vehicle.dt
         return z
 
     def bounds(
         self,
         x0: np.ndarray,
+        applied: np.ndarray,
         control_lower: np.ndarray,
         control_upper: np.ndarray,
         max_speed: float,
@@ -224,28 +255,29 @@ class AvoidanceProblem:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lbz, ubz, lbg, ubg) for one step.
 
-        ``control_lower``/``upper`` are (N, 2); ``lateral_lower``/``upper`` the road-frame
-        band the ego body must stay in; ``active`` (N, slots) switches collision rows on;
-        ``rate_limits`` (jerk, steering rate) are per second.
+        ``x0`` is the pose and speed now, ``applied`` the inputs in force now;
+        ``control_lower``/``upper`` (N, 2) box the inputs of each stage; the band
+        [``lateral_lower``, ``lateral_upper``] (road frame) holds the ego body;
+        ``active`` (N, slots) switches collision rows on; ``rate_limits`` (jerk,
+        steering rate) are per second.
         """
         N, D = self.size.horizon, self.size.discs
         lbz, ubz = np.full(self.nz, -np.inf), np.full(self.nz, np.inf)
-        lbz[self.ix_states[0]] = ubz[self.ix_states[0]] = x0
+        lbz[self.ix_states[0, :4]] = ubz[self.ix_states[0, :4]] = x0
+        lbz[self.ix_states[0, 4:6]] = ubz[self.ix_states[0, 4:6]] = applied
         lbz[self.ix_states[1:, 3]] = 0.0
         ubz[self.ix_states[1:, 3]] = max_speed
-        lbz[self.ix_controls], ubz[self.ix_controls] = control_lower, control_upper
-        lbz[self.ix_slack_collision] = lbz[self.ix_slack_road] = 0.0
+        lbz[self.ix_applied], ubz[self.ix_applied] = control_lower, control_upper
+        lbz[self.ix_rates], ubz[self.ix_rates] = -np.asarray(rate_limits), np.asarray(rate_limits)
+        lbz[self.ix_inputs[:, 2:]] = 0.0
+        ubz[self.ix_inputs[0, 2:]] = 0.0  # stage 0 has no constraints to relax
         lbg, ubg = np.zeros(self.ng), np.zeros(self.ng)
-        rows = self.constraint_slices
-        on = np.repeat(np.asarray(active, bool).ravel(), D)
-        lbg[rows["collision"]] = np.where(on, 1.0, -np.inf)
-        ubg[rows["collision"]] = np.inf
+        on = np.repeat(np.asarray(active, bool)[1:N].ravel(), D)  # stages 1..N−1
+        lbg[self.collision_rows] = np.where(on, 1.0, -np.inf)
+        ubg[self.collision_rows] = np.inf
         _, radius = disc_geometry(ego_body[0], ego_body[1], D)
-        lbg[rows["road_lo"]], ubg[rows["road_lo"]] = lateral_lower + radius, np.inf
-        lbg[rows["road_hi"]], ubg[rows["road_hi"]] = -np.inf, lateral_upper - radius
-        jerk, steer_rate = rate_limits
-        per_step = np.tile([jerk * self.vehicle.dt, steer_rate * self.vehicle.dt], N - 1)
-        lbg[rows["rates"]], ubg[rows["rates"]] = -per_step, per_step
+        lbg[self.road_lo_rows], ubg[self.road_lo_rows] = lateral_lower + radius, np.inf
+        lbg[self.road_hi_rows], ubg[self.road_hi_rows] = -np.inf, lateral_upper - radius
         return lbz, ubz, lbg, ubg
 
     def dynamics_defect(self, states: np.ndarray, controls: np.ndarray) -> float:

@@ -2,10 +2,10 @@
 
 * :class:`RTISolver` — sequential quadratic programming in the real-time-iteration style:
   a convex QP at the current iterate (Gauss–Newton Hessian of the least-squares terms
-  plus the positive part of the REACT term's exact per-stage Hessian), solved with OSQP,
-  a full step, repeated up to ``max_iterations`` times or until the step is small. The QP matrices' sparsity is
-  fixed by the problem, so OSQP is set up once and afterwards only the numeric values
-  of P, A, q, l, u are updated; OSQP warm-starts from its previous solution.
+  plus the positive part of the REACT term's exact per-stage Hessian), solved with
+  HPIPM (structure-exploiting interior point, via CasADi) or OSQP, a full step, repeated
+  up to ``iterations`` times or until the step is small. The QP's sparsity is fixed by
+  the problem, so the QP solver is set up once and afterwards only values change.
 * :class:`IpoptSolver` — the reference: CasADi ``nlpsol`` with IPOPT and the exact
   Hessian on the same NLP (same objective, same constraints, same bounds).
 
@@ -68,25 +68,20 @@ def positive_part(blocks: np.ndarray) -> np.ndarray:
 
 
 class RTISolver:
-    """Convexified SQP with OSQP, set up once per problem."""
+    """Convexified SQP whose QP subproblems go to HPIPM or OSQP, set up once per problem."""
 
     name = "rti"
 
-    def __init__(self, problem: AvoidanceProblem, *, qp_solver: str = "daqp", tolerance: float = 1e-3,
-                 eps: float = 1e-3, max_qp_iterations: int = 4000):
+    def __init__(self, problem: AvoidanceProblem, *, qp_solver: str = "hpipm", tolerance: float = 1e-3,
+                 eps: float = 1e-4, max_qp_iterations: int = 4000):
         self.problem = problem
         self.tolerance = tolerance
-        # Unscaled termination: OSQP's scaled criterion cut ADMM iterations 3x on braking QPs
-        # but accepted steps violating the linearised collision rows by ~0.6 (a test caught it).
-        self._settings = dict(eps_abs=eps, eps_rel=eps, max_iter=max_qp_iterations, polishing=False,
-                              verbose=False, warm_starting=True, adaptive_rho=True, check_termination=10,
-                              scaled_termination=False)
         self._lin = problem.linearisation
-        self._A = _csc(self._lin.sparsity_out("A"))
+        J = _csc(self._lin.sparsity_out("J"))
         # P's pattern: the Gauss–Newton pattern united with a dense 4×4 block per stage for
-        # the risk term; fixed once, so OSQP is set up once and then only updated.
+        # the risk term and the diagonal; fixed once, so the QP solver is set up once.
         base = _csc(self._lin.sparsity_out("H")).tocoo()
-        blocks = problem.ix_states[1:]  # (N, 4) variable indices of x_1..x_N
+        blocks = problem.ix_states[1:, :4]  # (N, 4) pose variables of x_1..x_N
         i, j = np.triu_indices(4)
         block_rows, block_cols = blocks[:, i].ravel(), blocks[:, j].ravel()
         diagonal = np.arange(problem.nz)
@@ -98,32 +93,32 @@ class RTISolver:
         self._P = pattern
         self._base_at = _positions(pattern, base.row, base.col)
         self._block_at = _positions(pattern, block_rows, block_cols)
-        self._block_upper = (i, j)
         self._diagonal_at = _positions(pattern, diagonal, diagonal)
-        self._stage_states = blocks
+        self._block_upper = (i, j)
+        self._stage_poses = blocks
         if qp_solver == "osqp":
-            self._qp = _OSQP(self._P, self._A, self._settings)
-        elif qp_solver == "daqp":
-            self._qp = _DAQP(self._P, self._A, problem.nz)
+            self._qp = _OSQP(pattern, J, dict(eps_abs=eps, eps_rel=eps, max_iter=max_qp_iterations))
+        elif qp_solver == "hpipm":
+            self._qp = _HPIPM(pattern, J, problem)
         else:
-            raise ValueError(f"qp_solver must be 'daqp' or 'osqp', got {qp_solver!r}")
+            raise ValueError(f"qp_solver must be 'hpipm' or 'osqp', got {qp_solver!r}")
         self.qp_solver = qp_solver
 
     def _evaluate(self, z: np.ndarray, p: np.ndarray):
-        """P's values, q, g(z) and A's values of the QP at z."""
-        H, q, risk_gradient, risk_hessian, g, A, _ = self._lin(z, p)
+        """P's values (upper triangle), q, g(z) and J's values of the QP at z."""
+        H, q, risk_gradient, risk_hessian, g, J, _ = self._lin(z, p)
         N = self.problem.size.horizon
         Px = np.zeros(self._P.nnz)
         Px[self._base_at] = np.asarray(H.nonzeros())
         # A small proximal term makes the Hessian definite (longitudinal position has no
-        # cost of its own), which the dense active-set solver requires.
+        # cost of its own), which interior-point and active-set QP solvers want.
         Px[self._diagonal_at] += _REGULARISATION
         blocks = np.asarray(risk_hessian).reshape(4, N, 4).transpose(1, 0, 2)  # (N, 4, 4)
         upper_i, upper_j = self._block_upper
         Px[self._block_at] += positive_part(0.5 * (blocks + np.swapaxes(blocks, 1, 2)))[:, upper_i, upper_j].ravel()
         q = np.asarray(q).ravel()
-        q[self._stage_states] += np.asarray(risk_gradient).T
-        return Px, q, np.asarray(g).ravel(), np.asarray(A.nonzeros())
+        q[self._stage_poses] += np.asarray(risk_gradient).T
+        return Px, q, np.asarray(g).ravel(), np.asarray(J.nonzeros())
 
     def solve(self, z: np.ndarray, p: np.ndarray, bounds, time_budget: float, iterations: int = 1) -> SolverResult:
         """Up to ``iterations`` SQP iterations from ``z`` within ``time_budget`` seconds."""
@@ -131,21 +126,18 @@ class RTISolver:
         max_iterations = iterations
         start = time.perf_counter()
         z = np.clip(np.asarray(z, float), lbz, ubz)  # the fixed x_0 and the box hold at the start
-        lower = np.concatenate([lbg, lbz])
-        upper = np.concatenate([ubg, ubz])
         detail, iterations = "", 0
         for iterations in range(1, max_iterations + 1):
-            Hx, q, g, Ax = self._evaluate(z, p)
-            if not (np.all(np.isfinite(Hx)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Ax))):
+            Px, q, g, Jx = self._evaluate(z, p)
+            if not (np.all(np.isfinite(Px)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Jx))
+                    and np.all(np.isfinite(g))):
                 return SolverResult(z, "non_finite", "non-finite linearisation", iterations,
                                     time.perf_counter() - start)
-            current = np.concatenate([g, z])
-            l, u = lower - current, upper - current
             remaining = time_budget - (time.perf_counter() - start)
             if remaining <= 0.0:
                 return SolverResult(z, "time_budget", f"budget {time_budget:g} s spent after "
                                     f"{iterations - 1} iteration(s)", iterations - 1, time.perf_counter() - start)
-            status, step, detail = self._qp.solve(Hx, q, Ax, l, u, remaining)
+            status, step, detail = self._qp.solve(Px, q, Jx, lbg - g, ubg - g, lbz - z, ubz - z, remaining)
             if status != "ok":
                 return SolverResult(z, status, detail, iterations, time.perf_counter() - start)
             if not np.all(np.isfinite(step)):
@@ -162,19 +154,30 @@ class RTISolver:
 
 
 class _OSQP:
-    """The QP subproblem with OSQP: set up on first use, then only its values are updated."""
+    """The QP subproblem with OSQP: bounds on z as identity rows under J; set up on first
+    use, then only the numeric values are updated (OSQP warm-starts from its last solution)."""
 
-    def __init__(self, P: sparse.csc_matrix, A: sparse.csc_matrix, settings: dict):
-        self._P, self._A, self._settings = P.copy(), A.copy(), settings
+    def __init__(self, P: sparse.csc_matrix, J: sparse.csc_matrix, settings: dict):
+        nz = J.shape[1]
+        A = sparse.vstack([J, sparse.identity(nz, format="csc")], format="csc")
+        A.sort_indices()
+        coo = J.tocoo()
+        self._J_at = _positions(A, coo.row, coo.col)  # J's values arrive in its CSC order
+        self._P, self._A = P.copy(), A
+        self._Ax = A.data.copy()  # the identity rows keep their ones
+        self._settings = dict(polishing=False, verbose=False, warm_starting=True, adaptive_rho=True,
+                              check_termination=10, **settings)
         self._qp: osqp.OSQP | None = None
 
-    def solve(self, Px, q, Ax, l, u, time_limit):
+    def solve(self, Px, q, Jx, lg, ug, lz, uz, time_limit):
+        self._Ax[self._J_at] = Jx
+        l, u = np.concatenate([lg, lz]), np.concatenate([ug, uz])
         if self._qp is None:
-            self._P.data[:], self._A.data[:] = Px, Ax
+            self._P.data[:], self._A.data[:] = Px, self._Ax
             self._qp = osqp.OSQP()
             self._qp.setup(self._P, q, self._A, l, u, time_limit=time_limit, **self._settings)
         else:
-            self._qp.update(Px=Px, Ax=Ax, q=q, l=l, u=u)
+            self._qp.update(Px=Px, Ax=self._Ax, q=q, l=l, u=u)
             self._qp.update_settings(time_limit=time_limit)
         result = self._qp.solve(raise_error=False)
         info = result.info
@@ -187,48 +190,43 @@ class _OSQP:
         self._qp = None
 
 
-class _DAQP:
-    """The QP subproblem with DAQP (dual active set, dense) through CasADi's ``conic``.
+#: HPIPM treats infinite bounds as this value. The QP is in the step Δz, so no real bound
+#: comes near it; measured, 1e8 and above stall the interior point (no convergence in
+#: 100 iterations) where 1e4–1e6 converge in about ten.
+_HPIPM_INF = 1e4
 
-    Bounds on z become DAQP's simple bounds rather than identity rows; the time budget is
-    checked between SQP iterations only (DAQP takes no time limit)."""
 
-    _BIG = 1e20  # DAQP wants finite bounds
+class _HPIPM:
+    """The QP subproblem with HPIPM (interior point, Riccati recursion over the stages)
+    through CasADi's ``conic``; the stage structure comes from the problem's layout.
+    HPIPM takes no time limit: the budget is checked between SQP iterations."""
 
-    def __init__(self, P: sparse.csc_matrix, A: sparse.csc_matrix, nz: int):
-        ng = A.shape[0] - nz
+    def __init__(self, P: sparse.csc_matrix, J: sparse.csc_matrix, problem: AvoidanceProblem):
         coo = P.tocoo()
-        # Full symmetric H from P's upper triangle: every (i, j) also feeds (j, i).
         full = sparse.coo_matrix((np.ones(2 * coo.nnz), (np.r_[coo.row, coo.col], np.r_[coo.col, coo.row])),
                                  shape=P.shape).tocsc()
         full.sum_duplicates()
         full.sort_indices()
-        self._full = full
-        self._from_upper = _positions(full, coo.row, coo.col), _positions(full, coo.col, coo.row)
-        self._diagonal = coo.row == coo.col
-        rows_of_A = A.indices
-        self._g_rows = rows_of_A < ng  # A's data in CSC order; the first ng rows are J_g
-        Jg = A[:ng]
-        Jg.sort_indices()
-        self._ng = ng
-        h_sp = ca.Sparsity(full.shape[0], full.shape[1], full.indptr.tolist(), full.indices.tolist())
-        a_sp = ca.Sparsity(Jg.shape[0], Jg.shape[1], Jg.indptr.tolist(), Jg.indices.tolist())
-        self._h_sp, self._a_sp = h_sp, a_sp
-        self._solver = ca.conic("react_mpc_qp", "daqp", {"h": h_sp, "a": a_sp},
-                                {"error_on_fail": False, "print_time": False})
+        self._n_full = full.nnz
+        self._upper_at = _positions(full, coo.row, coo.col)
+        self._lower_at = _positions(full, coo.col, coo.row)
+        self._off = coo.row != coo.col
+        self._h_sp = ca.Sparsity(full.shape[0], full.shape[1], full.indptr.tolist(), full.indices.tolist())
+        self._a_sp = ca.Sparsity(J.shape[0], J.shape[1], J.indptr.tolist(), J.indices.tolist())
+        N = problem.size.horizon
+        options = {"N": N, "nx": [6] * (N + 1), "nu": [4] * N + [0], "ng": list(problem.stage_constraints),
+                   "error_on_fail": False, "print_time": False, "inf": _HPIPM_INF,
+                   "hpipm": {"iter_max": 50, "mode": "speed_abs"}}
+        self._solver = ca.conic("react_mpc_qp", "hpipm", {"h": self._h_sp, "a": self._a_sp}, options)
 
-    def solve(self, Px, q, Ax, l, u, time_limit):
-        values = np.zeros(self._full.nnz)
-        upper_at, lower_at = self._from_upper
-        values[upper_at] = Px
-        off = ~self._diagonal
-        values[lower_at[off]] += Px[off]
-        ng, big = self._ng, self._BIG
-        out = self._solver(h=ca.DM(self._h_sp, values), g=q, a=ca.DM(self._a_sp, Ax[self._g_rows]),
-                           lba=np.maximum(l[:ng], -big), uba=np.minimum(u[:ng], big),
-                           lbx=np.maximum(l[ng:], -big), ubx=np.minimum(u[ng:], big))
+    def solve(self, Px, q, Jx, lg, ug, lz, uz, time_limit):
+        values = np.empty(self._n_full)
+        values[self._upper_at] = Px
+        values[self._lower_at[self._off]] = Px[self._off]
+        out = self._solver(h=ca.DM(self._h_sp, values), g=q, a=ca.DM(self._a_sp, Jx),
+                           lba=lg, uba=ug, lbx=lz, ubx=uz)
         stats = self._solver.stats()
-        detail = f"DAQP: {stats.get('return_status', '?')}, {stats.get('iter_count', '?')} iterations"
+        detail = f"HPIPM: {stats.get('return_status', '?')}, {stats.get('iter_count', '?')} iterations"
         if not stats.get("success", False):
             return "solver_failed", None, detail
         return "ok", np.asarray(out["x"]).ravel(), detail

@@ -13,7 +13,7 @@ from ..resources import load_toml
 
 MODES = ("nominal", "decelerate", "emergency")  # selected by warning level 0, 1, 2
 BACKENDS = ("rti", "ipopt")
-QP_SOLVERS = ("daqp", "osqp")
+QP_SOLVERS = ("hpipm", "osqp")
 PREDICTIONS = ("constant_velocity", "constant_acceleration", "constant_turn_rate")
 
 

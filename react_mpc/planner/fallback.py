@@ -4,7 +4,8 @@ The control loop must always get a finite, applicable plan. Two candidates, in o
 
 1. the previous plan shifted by one stage and re-simulated from the current state, if
    it still satisfies the collision constraints for the current predictions;
-2. maximum braking along the current lane, steering with a lane-keeping law.
+2. maximum braking along the current lane, steering with a lane-keeping law
+   (:func:`lane_plan`, which also gives the planner its cold-start guesses).
 """
 
 from __future__ import annotations
@@ -24,13 +25,12 @@ def shifted_controls(controls: np.ndarray) -> np.ndarray:
     return np.vstack([controls[1:], controls[-1:]])
 
 
-def braking_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, brake: float,
-                 road_frame: tuple[float, float, float], lateral_reference: float,
-                 heading_reference: float) -> tuple[np.ndarray, np.ndarray]:
-    """States (N+1, 4) and controls (N, 2) of full braking that holds the lane centre.
-
-    The recorded accelerations are the ones that take effect (braking ends at standstill).
-    """
+def lane_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, acceleration: float,
+              road_frame: tuple[float, float, float], lateral_reference: float,
+              heading_reference: float) -> tuple[np.ndarray, np.ndarray]:
+    """States (N+1, 4) and controls (N, 2) of a constant acceleration (negative: braking)
+    that holds the lane centre. The recorded accelerations are the ones that take effect:
+    braking ends at standstill, acceleration at the vehicle's top speed."""
     x_road, y_road, road_heading = road_frame
     max_steer = model.parameters.max_steer
     states = [np.asarray(x0, float)]
@@ -39,7 +39,9 @@ def braking_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, brake: f
         x, y, psi, v = states[-1]
         lateral = -math.sin(road_heading) * (x - x_road) + math.cos(road_heading) * (y - y_road)
         steer = -_K_HEADING * (psi - heading_reference) - _K_LATERAL * (lateral - lateral_reference) / max(v, _V_MIN)
-        control = np.array([max(-brake, -v / model.dt), float(np.clip(steer, -max_steer, max_steer))])
+        accel = max(acceleration, -v / model.dt) if acceleration < 0 else min(
+            acceleration, (model.parameters.max_speed - v) / model.dt)
+        control = np.array([accel, float(np.clip(steer, -max_steer, max_steer))])
         controls.append(control)
         states.append(model.step(states[-1], control))
     return np.array(states), np.array(controls)

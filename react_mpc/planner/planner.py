@@ -26,7 +26,7 @@ from ..risk.inputs import resolve_scene
 from ..scene import EgoState, Participant, Road
 from ..vehicle.bicycle import KinematicBicycle
 from .config import ControllerParameters, controller_parameters
-from .fallback import braking_plan, shifted_controls
+from .fallback import lane_plan, shifted_controls
 from .modes import ConstraintMode, current_lane, select_mode
 from .plan import Plan
 from .prediction import predict
@@ -141,11 +141,12 @@ class Planner:
             self._problems[key] = (problem, solver)
         return self._problems[key]
 
-    def _initial_guess(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The previous solution shifted one stage, or coasting straight ahead."""
+    def _initial_guess(self, x0: np.ndarray, applied: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The previous solution shifted one stage, or coasting with the inputs in force."""
         N = self.horizon
         if self._guess is None:
-            controls = np.zeros((N, 2))
+            controls = np.tile(applied, (N, 1))
+            controls[:, 0] = 0.0
             return self.model.rollout(x0, controls), controls
         states, controls = self._guess
         controls = shifted_controls(controls)
@@ -153,6 +154,33 @@ class Planner:
         shifted[0] = x0
         shifted[:, 3] = np.maximum(shifted[:, 3], 0.0)
         return shifted, controls
+
+    def _safer_guess(self, problem, p, states, controls, applied, x0, road, mode, heading_ref):
+        """On a cold start, the in-lane guess that keeps clear of the participants longest.
+
+        A guess through a participant's centre is a saddle of the collision constraint
+        (its gradient vanishes there): from coasting, both backends converged to plans that
+        drive through a parked car, or brake in front of a car closing from behind. So full
+        braking and, where the mode allows it, full acceleration are tried too.
+        """
+        def clearance(candidate):
+            g = np.asarray(problem.constraints(problem.assemble(*candidate, applied), p)).ravel()
+            g = g[problem.collision_rows]
+            return float(g.min()) if g.size else np.inf
+
+        best, best_clearance = (states, controls), clearance((states, controls))
+        if best_clearance >= 1.0:
+            return best
+        lane = road.lanes[mode.lane]
+        frame = (road.origin[0], road.origin[1], road.heading)
+        for acceleration in (-self.vehicle.max_brake, mode.max_accel):
+            if acceleration == 0.0:
+                continue
+            candidate = lane_plan(self.model, x0, self.horizon, acceleration, frame, lane.offset, heading_ref)
+            value = clearance(candidate)
+            if value > best_clearance:
+                best, best_clearance = candidate, value
+        return best
 
     def _parameters(self, problem: AvoidanceProblem, ego: EgoState, predicted: np.ndarray, others, road: Road,
                     mode: ConstraintMode, x0: np.ndarray, heading_ref: float, slots: int) -> tuple[np.ndarray, np.ndarray]:
@@ -182,7 +210,6 @@ class Planner:
                        risk=mode.risk_weight / reference_energy(ego.speed, ego.mass, self.risk),
                        terminal=c.terminal)
         p = problem.pack(
-            x0=x0, u_prev=[ego.acceleration, ego.steering],
             reference=[road.lanes[mode.lane].offset, heading_ref, mode.target_speed],
             weights=[weights[name] for name in WEIGHTS], slack=[c.slack_linear, c.slack_quadratic],
             body=[ego.length, ego.width, ego.mass], road=frame, offsets=offsets,
@@ -191,37 +218,41 @@ class Planner:
         return p, active
 
     def _bounds(self, problem: AvoidanceProblem, ego: EgoState, mode: ConstraintMode, guess_states: np.ndarray,
-                x0: np.ndarray, active: np.ndarray):
+                x0: np.ndarray, applied: np.ndarray, active: np.ndarray):
         v = self.vehicle
         N, dt = self.horizon, self.parameters.dt
-        speeds = np.maximum(guess_states[:-1, 3], 1e-3)
+        speeds = np.maximum(guess_states[1:, 3], 1e-3)
         steer = np.minimum(v.max_steer, np.arctan(mode.max_lateral_accel * v.wheelbase / speeds**2))
         lower = np.column_stack([np.full(N, mode.min_accel), -steer])
         upper = np.column_stack([np.full(N, mode.max_accel), steer])
-        # The first input may move from the applied one only as fast as the actuators allow;
-        # if that is incompatible with a new mode's box, the mode's box wins.
-        applied = np.array([ego.acceleration, ego.steering])
-        rate = np.array([v.max_jerk, v.max_steer_rate]) * dt
-        first_lo, first_hi = np.maximum(lower[0], applied - rate), np.minimum(upper[0], applied + rate)
-        ok = first_lo <= first_hi
-        lower[0] = np.where(ok, first_lo, lower[0])
-        upper[0] = np.where(ok, first_hi, upper[0])
-        return problem.bounds(x0, lower, upper, v.max_speed, mode.lateral_band[0], mode.lateral_band[1],
+        # The inputs move from the ones in force at the actuators' rates; where a new mode's
+        # box is out of reach for the first stages, those stages get as close as they can.
+        rate = np.array([v.max_jerk, v.max_steer_rate])
+        reach = dt * np.arange(1, N + 1)[:, None] * rate
+        lowest, highest = applied - reach, applied + reach
+        lower = np.minimum(np.maximum(lower, lowest), highest)
+        upper = np.maximum(np.minimum(upper, highest), lowest)
+        return problem.bounds(x0, applied, lower, upper, v.max_speed, mode.lateral_band[0], mode.lateral_band[1],
                               active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width))
 
     def _optimise(self, ego, others, predicted, road, mode, assessment, x0, heading_ref, start) -> Plan:
         slots = _slots_for(len(others), self.parameters.max_participants)
         problem, solver = self._problem(slots, len(road.lanes) + 1)
-        guess_states, guess_controls = self._initial_guess(x0)
+        applied = np.array([ego.acceleration, ego.steering])
         p, active = self._parameters(problem, ego, predicted, others, road, mode, x0, heading_ref, slots)
-        bounds = self._bounds(problem, ego, mode, guess_states, x0, active)
+        guess_states, guess_controls = self._initial_guess(x0, applied)
+        if not self._warm:
+            guess_states, guess_controls = self._safer_guess(problem, p, guess_states, guess_controls, applied,
+                                                             x0, road, mode, heading_ref)
+        bounds = self._bounds(problem, ego, mode, guess_states, x0, applied, active)
         budget = self.parameters.time_budget if self.backend == "rti" else self.parameters.ipopt_time_budget
         iterations = self.parameters.max_iterations if self._warm else self.parameters.cold_iterations
         try:
-            result = solver.solve(problem.assemble(guess_states, guess_controls), p, bounds, budget, iterations)
+            result = solver.solve(problem.assemble(guess_states, guess_controls, applied), p, bounds, budget,
+                                  iterations)
         except Exception as error:  # a crashing solver: fall back with the problem at hand
             result = SolverResult(np.zeros(problem.nz), "error", f"{type(error).__name__}: {error}", 0, 0.0)
-        context = (problem, p, bounds)
+        context = (problem, p, bounds, applied)
         if result.ok and not np.all(np.isfinite(result.z)):
             result = SolverResult(result.z, "non_finite", f"non-finite solution after {result.detail}",
                                   result.iterations, result.solve_time)
@@ -235,16 +266,16 @@ class Planner:
             failed = SolverResult(result.z, "defect", f"dynamics residual {defect:.3g} after {result.detail}",
                                   result.iterations, result.solve_time)
             return self._fallback(failed, context, solver, x0, road, mode, assessment, heading_ref, start)
-        return self._plan(states, controls, mode, assessment, result, problem, p, start, slacks=z)
+        return self._plan(states, controls, mode, assessment, result, problem, p, start, applied, slacks=z)
 
-    def _plan(self, states, controls, mode, assessment, result, problem, p, start, slacks=None) -> Plan:
+    def _plan(self, states, controls, mode, assessment, result, problem, p, start, applied, slacks=None) -> Plan:
         """``slacks``: the solver's decision vector, whose slacks enter the cost breakdown
         (a fallback plan is costed with zero slack)."""
         if problem is None:  # an internal error before the problem existed
             cost = dict.fromkeys(COST_GROUPS, 0.0)
             defect = 0.0
         else:
-            z = problem.assemble(states, controls)
+            z = problem.assemble(states, controls, applied)
             if slacks is not None:
                 z[problem.ix_slack_collision] = slacks[problem.ix_slack_collision]
                 z[problem.ix_slack_road] = slacks[problem.ix_slack_road]
@@ -257,9 +288,9 @@ class Planner:
                     solve_time=result.solve_time, step_time=time.perf_counter() - start,
                     cost=MappingProxyType(cost), defect=defect, limits=mode, assessment=assessment)
 
-    def _collision_free(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states, controls) -> bool:
-        g = np.asarray(problem.constraints(problem.assemble(states, controls), p)).ravel()
-        rows = problem.constraint_slices["collision"]
+    def _collision_free(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states, controls, applied) -> bool:
+        g = np.asarray(problem.constraints(problem.assemble(states, controls, applied), p)).ravel()
+        rows = problem.collision_rows
         return bool(np.all(np.isfinite(g)) and np.all(g[rows] >= bounds[2][rows] - 1e-6))
 
     def _fallback(self, result: SolverResult, context, solver, x0, road, mode: ConstraintMode,
@@ -267,19 +298,19 @@ class Planner:
         """A safe plan in place of a failed solve; the solver starts afresh next step."""
         if solver is not None:
             solver.reset()
-        problem, p, bounds = context if context is not None else (None, None, None)
+        problem, p, bounds, applied = context if context is not None else (None, None, None, None)
         previous = self._previous
         if problem is not None and previous is not None and not previous.fallback:
             controls = shifted_controls(np.asarray(previous.controls))
             states = self.model.rollout(x0, controls)
-            if self._collision_free(problem, p, bounds, states, controls):
+            if self._collision_free(problem, p, bounds, states, controls, applied):
                 what = f"shifted previous plan ({result.detail})"
-                return self._plan(states, controls, mode, assessment, _with(result, what), problem, p, start)
+                return self._plan(states, controls, mode, assessment, _with(result, what), problem, p, start, applied)
         lane = road.lanes[mode.lane]
-        states, controls = braking_plan(self.model, x0, self.horizon, self.vehicle.max_brake,
-                                        (road.origin[0], road.origin[1], road.heading), lane.offset, heading_ref)
+        states, controls = lane_plan(self.model, x0, self.horizon, -self.vehicle.max_brake,
+                                     (road.origin[0], road.origin[1], road.heading), lane.offset, heading_ref)
         what = f"full braking in lane {mode.lane} ({result.detail})"
-        return self._plan(states, controls, mode, assessment, _with(result, what), problem, p, start)
+        return self._plan(states, controls, mode, assessment, _with(result, what), problem, p, start, applied)
 
 
 def _with(result: SolverResult, detail: str) -> SolverResult:

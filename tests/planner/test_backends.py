@@ -19,12 +19,13 @@ def test_rti_and_ipopt_agree_on_simple_problems(two_lane_road, scene):
     assert np.abs(plans["rti"].states - plans["ipopt"].states).max() < 0.1
 
 
-def test_daqp_subproblems_give_the_osqp_plan(two_lane_road):
+def test_hpipm_and_osqp_subproblems_give_the_same_plan(two_lane_road):
     ego = ego_at(12.0, y=0.3)
-    plans = [Planner(controller_parameters().replace(qp_solver=qp)).step(ego, [], two_lane_road, desired_speed=14.0)
-             for qp in ("osqp", "daqp")]
+    # OSQP is slow on this problem (README); the budget here is about agreement, not speed.
+    plans = [Planner(controller_parameters().replace(qp_solver=qp, time_budget=10.0, osqp_max_iter=100000))
+             .step(ego, [], two_lane_road, desired_speed=14.0) for qp in ("hpipm", "osqp")]
     assert all(p.status == "ok" for p in plans)
-    assert np.abs(plans[0].controls[0] - plans[1].controls[0]).max() < 0.02
+    assert np.abs(plans[0].controls[0] - plans[1].controls[0]).max() < 0.05  # OSQP stops at eps = 1e-4
 
 
 def test_real_time_plans_are_dynamically_consistent_every_step(two_lane_road):

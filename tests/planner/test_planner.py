@@ -39,11 +39,8 @@ def test_free_road_tracks_lane_centre_and_desired_speed_smoothly(two_lane_road):
 
 
 def test_stationary_car_too_close_to_stop_for_is_passed_in_the_free_lane(two_lane_road):
-    # The formulation is tested with the reference backend: the real-time backend's OSQP
-    # subproblems do not converge within the step budget here and its braking fallback
-    # cannot avoid the car (README, "Known limitations").
     obstacle = car(15.0, 0.0, 0.0)  # 50 km/h, 10.5 m gap: braking alone needs ≈ 16 m
-    plans, egos = run(Planner(backend="ipopt"), ego_at(13.9), [obstacle], two_lane_road, 40, desired_speed=13.9)
+    plans, egos = run(Planner(), ego_at(13.9), [obstacle], two_lane_road, 40, desired_speed=13.9)
     assert 2 in {p.level for p in plans}
     assert not any(overlaps(e, obstacle) for e in egos)
     assert egos[-1].y > 1.75 + egos[-1].width / 2  # wholly in the left lane
