@@ -70,7 +70,7 @@ def traffic_scene(n: int, rng: np.random.Generator) -> tuple[EgoState, list[Part
 
 
 def planner_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0,
-                    backends=(("rti", "osqp"), ("rti", "daqp"), ("ipopt", None))) -> list[dict]:
+                    backends=(("rti", "hpipm"), ("rti", "osqp"), ("ipopt", None))) -> list[dict]:
     """One full planner step (prediction, assessment, solve) per backend on the same scenes.
 
     The planner is stepped repeatedly on one scene, so the real-time backend runs warm

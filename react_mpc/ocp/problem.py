@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .._casadi import NumpyFunction
 from ..params import RiskParameters
 from ..risk.field import N_ROW, total_field_expression
 from ..vehicle.bicycle import KinematicBicycle
@@ -184,12 +185,13 @@ class AvoidanceProblem:
         self.ng = g.numel()
 
         self.z, self.p, self.g, self.objective = z, p, g, objective
-        self._rollout_map = vehicle.discrete.map(N)
+        self._rollout_map = NumpyFunction(vehicle.discrete.map(N))
         terms = {"tracking": 0.5 * ca.sumsqr(groups["tracking"]), "comfort": 0.5 * ca.sumsqr(groups["comfort"]),
                  "risk": ca.sum1(risk_stages), "slack": 0.5 * ca.sumsqr(groups["slack"]) + ca.dot(linear, z)}
         self.cost_terms = ca.Function("cost_terms", [z, p], [terms[name] for name in COST_GROUPS],
                                       ["z", "p"], list(COST_GROUPS))
         self.constraints = ca.Function("constraints", [z, p], [g], ["z", "p"], ["g"])
+        self._constraints_numpy = NumpyFunction(self.constraints)
         jac_r = ca.jacobian(residual, z)
         hessian = ca.triu(ca.mtimes(jac_r.T, jac_r))  # Gauss–Newton part, upper triangle
         gradient = ca.mtimes(jac_r.T, residual) + linear
@@ -280,7 +282,11 @@ class AvoidanceProblem:
         lbg[self.road_hi_rows], ubg[self.road_hi_rows] = -np.inf, lateral_upper - radius
         return lbz, ubz, lbg, ubg
 
+    def constraint_values(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """g(z, p) as a numpy vector."""
+        return self._constraints_numpy(z, p)[0]
+
     def dynamics_defect(self, states: np.ndarray, controls: np.ndarray) -> float:
         """Largest |x_{k+1} − F(x_k, u_k)| of a trajectory (the shooting gaps)."""
-        predicted = np.asarray(self._rollout_map(states[:-1].T, controls.T)).T
+        predicted = self._rollout_map(states[:-1].T, controls.T)[0].reshape(-1, 4)
         return float(np.max(np.abs(states[1:] - predicted)))

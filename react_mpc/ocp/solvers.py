@@ -23,6 +23,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sparse
 
+from .._casadi import NumpyFunction
 from .problem import AvoidanceProblem
 
 _OSQP_OK = {int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)}
@@ -96,6 +97,7 @@ class RTISolver:
         self._diagonal_at = _positions(pattern, diagonal, diagonal)
         self._block_upper = (i, j)
         self._stage_poses = blocks
+        self._linearise = NumpyFunction(self._lin)
         if qp_solver == "osqp":
             self._qp = _OSQP(pattern, J, dict(eps_abs=eps, eps_rel=eps, max_iter=max_qp_iterations))
         elif qp_solver == "hpipm":
@@ -106,19 +108,18 @@ class RTISolver:
 
     def _evaluate(self, z: np.ndarray, p: np.ndarray):
         """P's values (upper triangle), q, g(z) and J's values of the QP at z."""
-        H, q, risk_gradient, risk_hessian, g, J, _ = self._lin(z, p)
+        H, q, risk_gradient, risk_hessian, g, J, _ = self._linearise(z, p)
         N = self.problem.size.horizon
         Px = np.zeros(self._P.nnz)
-        Px[self._base_at] = np.asarray(H.nonzeros())
+        Px[self._base_at] = H
         # A small proximal term makes the Hessian definite (longitudinal position has no
         # cost of its own), which interior-point and active-set QP solvers want.
         Px[self._diagonal_at] += _REGULARISATION
-        blocks = np.asarray(risk_hessian).reshape(4, N, 4).transpose(1, 0, 2)  # (N, 4, 4)
+        blocks = risk_hessian.reshape(N, 4, 4)  # column-major nonzeros: each block transposed, symmetrised below
         upper_i, upper_j = self._block_upper
         Px[self._block_at] += positive_part(0.5 * (blocks + np.swapaxes(blocks, 1, 2)))[:, upper_i, upper_j].ravel()
-        q = np.asarray(q).ravel()
-        q[self._stage_poses] += np.asarray(risk_gradient).T
-        return Px, q, np.asarray(g).ravel(), np.asarray(J.nonzeros())
+        q[self._stage_poses] += risk_gradient.reshape(N, 4)
+        return Px, q, g, J
 
     def solve(self, z: np.ndarray, p: np.ndarray, bounds, time_budget: float, iterations: int = 1) -> SolverResult:
         """Up to ``iterations`` SQP iterations from ``z`` within ``time_budget`` seconds."""
@@ -218,18 +219,19 @@ class _HPIPM:
                    "error_on_fail": False, "print_time": False, "inf": _HPIPM_INF,
                    "hpipm": {"iter_max": 50, "mode": "speed_abs"}}
         self._solver = ca.conic("react_mpc_qp", "hpipm", {"h": self._h_sp, "a": self._a_sp}, options)
+        self._call = NumpyFunction(self._solver)
+        self._h = np.zeros(self._n_full)
 
     def solve(self, Px, q, Jx, lg, ug, lz, uz, time_limit):
-        values = np.empty(self._n_full)
-        values[self._upper_at] = Px
-        values[self._lower_at[self._off]] = Px[self._off]
-        out = self._solver(h=ca.DM(self._h_sp, values), g=q, a=ca.DM(self._a_sp, Jx),
-                           lba=lg, uba=ug, lbx=lz, ubx=uz)
-        stats = self._solver.stats()
+        h = self._h
+        h[self._upper_at] = Px
+        h[self._lower_at[self._off]] = Px[self._off]
+        x = self._call(h, q, Jx, lg, ug, lz, uz)[0]  # remaining inputs (x0, multipliers) stay zero
+        stats = self._call.stats()
         detail = f"HPIPM: {stats.get('return_status', '?')}, {stats.get('iter_count', '?')} iterations"
         if not stats.get("success", False):
             return "solver_failed", None, detail
-        return "ok", np.asarray(out["x"]).ravel(), detail
+        return "ok", x, detail
 
     def reset(self) -> None:
         pass

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Callable, Iterator, Mapping
 
 import numpy as np
 
@@ -12,6 +12,33 @@ from .modes import ConstraintMode
 
 #: Plan statuses other than "ok": why the fallback plan was returned.
 FALLBACK_REASONS = ("time_budget", "solver_failed", "non_finite", "defect", "error")
+
+
+class LazyCost(Mapping):
+    """A read-only cost breakdown evaluated on first access: it takes one more CasADi
+    evaluation of the objective, which a control loop that never looks should not pay."""
+
+    def __init__(self, evaluate: Callable[[], Mapping[str, float]]):
+        self._evaluate: Callable[[], Mapping[str, float]] | None = evaluate
+        self._values: dict[str, float] | None = None
+
+    def _get(self) -> dict[str, float]:
+        if self._values is None:
+            self._values = {name: float(value) for name, value in self._evaluate().items()}
+            self._evaluate = None
+        return self._values
+
+    def __getitem__(self, key: str) -> float:
+        return self._get()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._get())
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+    def __repr__(self) -> str:
+        return repr(self._get())
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import time
-from types import MappingProxyType
 from typing import Sequence
 
 import numpy as np
@@ -28,7 +27,7 @@ from ..vehicle.bicycle import KinematicBicycle
 from .config import ControllerParameters, controller_parameters
 from .fallback import lane_plan, shifted_controls
 from .modes import ConstraintMode, current_lane, select_mode
-from .plan import Plan
+from .plan import LazyCost, Plan
 from .prediction import predict
 
 #: Where unused participant slots are parked (relative to the ego) [m]; their mass and
@@ -164,8 +163,7 @@ class Planner:
         braking and, where the mode allows it, full acceleration are tried too.
         """
         def clearance(candidate):
-            g = np.asarray(problem.constraints(problem.assemble(*candidate, applied), p)).ravel()
-            g = g[problem.collision_rows]
+            g = problem.constraint_values(problem.assemble(*candidate, applied), p)[problem.collision_rows]
             return float(g.min()) if g.size else np.inf
 
         best, best_clearance = (states, controls), clearance((states, controls))
@@ -266,30 +264,33 @@ class Planner:
             failed = SolverResult(result.z, "defect", f"dynamics residual {defect:.3g} after {result.detail}",
                                   result.iterations, result.solve_time)
             return self._fallback(failed, context, solver, x0, road, mode, assessment, heading_ref, start)
-        return self._plan(states, controls, mode, assessment, result, problem, p, start, applied, slacks=z)
+        return self._plan(states, controls, mode, assessment, result, problem, p, start, applied, slacks=z,
+                          defect=defect)
 
-    def _plan(self, states, controls, mode, assessment, result, problem, p, start, applied, slacks=None) -> Plan:
+    def _plan(self, states, controls, mode, assessment, result, problem, p, start, applied, slacks=None,
+              defect=None) -> Plan:
         """``slacks``: the solver's decision vector, whose slacks enter the cost breakdown
         (a fallback plan is costed with zero slack)."""
         if problem is None:  # an internal error before the problem existed
-            cost = dict.fromkeys(COST_GROUPS, 0.0)
+            cost = LazyCost(lambda: dict.fromkeys(COST_GROUPS, 0.0))
             defect = 0.0
         else:
             z = problem.assemble(states, controls, applied)
             if slacks is not None:
                 z[problem.ix_slack_collision] = slacks[problem.ix_slack_collision]
                 z[problem.ix_slack_road] = slacks[problem.ix_slack_road]
-            cost = {name: float(value) for name, value in zip(COST_GROUPS, problem.cost_terms(z, p))}
-            defect = problem.dynamics_defect(states, controls)
+            cost = LazyCost(lambda: dict(zip(COST_GROUPS, problem.cost_terms(z, p))))
+            if defect is None:
+                defect = problem.dynamics_defect(states, controls)
         states, controls = np.array(states, float), np.array(controls, float)
         states.flags.writeable = controls.flags.writeable = False
         return Plan(states=states, controls=controls, dt=self.parameters.dt, level=assessment.level, mode=mode.name,
                     status=result.status, detail=result.detail, backend=self.backend, iterations=result.iterations,
                     solve_time=result.solve_time, step_time=time.perf_counter() - start,
-                    cost=MappingProxyType(cost), defect=defect, limits=mode, assessment=assessment)
+                    cost=cost, defect=defect, limits=mode, assessment=assessment)
 
     def _collision_free(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states, controls, applied) -> bool:
-        g = np.asarray(problem.constraints(problem.assemble(states, controls, applied), p)).ravel()
+        g = problem.constraint_values(problem.assemble(states, controls, applied), p)
         rows = problem.collision_rows
         return bool(np.all(np.isfinite(g)) and np.all(g[rows] >= bounds[2][rows] - 1e-6))
 

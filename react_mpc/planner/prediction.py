@@ -108,10 +108,17 @@ def predict(
         if len(supplied) != len(participants):
             raise ValueError(f"predictions must hold one entry per participant ({len(participants)}), got {len(supplied)}")
     out = np.empty((len(participants), horizon + 1, 4))
+    if model == "constant_velocity" and participants:  # the common case, all at once
+        state = np.array([[p.x, p.y, p.heading, p.speed] for p in participants])
+        travelled = state[:, 3:4] * times
+        out[:, :, 0] = state[:, 0:1] + np.cos(state[:, 2:3]) * travelled
+        out[:, :, 1] = state[:, 1:2] + np.sin(state[:, 2:3]) * travelled
+        out[:, :, 2] = state[:, 2:3]
+        out[:, :, 3] = state[:, 3:4]
     for i, participant in enumerate(participants):
         given = None if supplied is None else supplied[i]
-        if given is None:
-            out[i] = MODELS[model](participant, times)
-        else:
+        if given is not None:
             out[i] = external_prediction(given, horizon + 1, dt, f"predictions[{i}]")
+        elif model != "constant_velocity":
+            out[i] = MODELS[model](participant, times)
     return out

@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _validate as check
+from .._casadi import NumpyFunction
 from ..params import VehicleParameters, vehicle_parameters
 
 STATES = ("x", "y", "heading", "speed")
@@ -62,6 +63,10 @@ class KinematicBicycle:
         k4 = f(x + h * k3, u)
         return ca.Function("bicycle_rk4", [x, u], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], ["x", "u"], ["x_next"])
 
+    @cached_property
+    def _discrete_numpy(self) -> NumpyFunction:
+        return NumpyFunction(self.discrete)
+
     def step(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
         """One numeric step of the plant. The vehicle does not reverse: braking that would
         carry the speed below zero within the step is limited to stop it exactly at the
@@ -69,7 +74,7 @@ class KinematicBicycle:
         state = np.asarray(state, float)
         control = np.array(control, float)
         control[0] = max(control[0], -state[3] / self.dt)
-        out = np.asarray(self.discrete(state, control)).ravel()
+        out = self._discrete_numpy(state, control)[0]
         out[3] = max(out[3], 0.0)  # round-off only
         return out
 
