@@ -77,6 +77,7 @@ class ControllerParameters:
     ipopt_tolerance: float
     ipopt_time_budget: float
     defect_tolerance: float
+    escalation_slack: float
     nominal: ModeParameters
     decelerate: ModeParameters
     emergency: ModeParameters
@@ -92,7 +93,7 @@ class ControllerParameters:
                       "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))
         for field in ("dt", "tolerance", "time_budget", "osqp_eps", "ipopt_tolerance", "ipopt_time_budget",
-                      "defect_tolerance", "terminal"):
+                      "defect_tolerance", "terminal", "escalation_slack"):
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
                       "slack_linear", "slack_quadratic"):

@@ -66,6 +66,7 @@ class Plan:
     defect: float  # largest dynamics residual of states vs. controls
     limits: ConstraintMode
     assessment: Assessment
+    max_collision_slack: float = 0.0  # largest collision-constraint violation the solver accepted
 
     @property
     def fallback(self) -> bool:

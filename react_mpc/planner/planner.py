@@ -8,6 +8,7 @@ failure becomes a flagged fallback plan; ``step`` raises only for invalid input.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Sequence
@@ -109,6 +110,16 @@ class Planner:
         heading_ref = self._heading_reference(road, ego.heading)
         try:
             plan = self._optimise(ego, others, predicted, road, mode, assessment, x0, heading_ref, start)
+            if self._needs_escalation(plan):
+                # The mode REACT's level chose cannot keep the plan collision-free (the
+                # collision slacks are in use): plan again with the emergency bounds, from
+                # this solution, in the same step.
+                self._previous, self._guess, self._warm = plan, (plan.states, plan.controls), True
+                emergency = select_mode(2, assessment.direction, ego.speed, desired, lane, road,
+                                        self.parameters, self.vehicle)
+                escalated = self._optimise(ego, others, predicted, road, emergency, assessment, x0, heading_ref,
+                                           start)
+                plan = dataclasses.replace(escalated, detail=f"escalated from {mode.name}: {escalated.detail}")
         except Exception as error:  # the loop must go on: any internal failure becomes a fallback
             plan = self._fallback(SolverResult(np.zeros(0), "error", f"{type(error).__name__}: {error}", 0, 0.0),
                                   None, None, x0, road, mode, assessment, heading_ref, start)
@@ -118,6 +129,10 @@ class Planner:
         return plan
 
     # --- internals ----------------------------------------------------------------------
+    def _needs_escalation(self, plan: Plan) -> bool:
+        return (self.parameters.mode_selection and plan.limits.level < 2 and not plan.fallback
+                and plan.max_collision_slack > self.parameters.escalation_slack)
+
     @staticmethod
     def _heading_reference(road: Road, heading: float) -> float:
         """The road's direction of travel nearest the ego's heading, unwrapped to it."""
@@ -284,10 +299,12 @@ class Planner:
                 defect = problem.dynamics_defect(states, controls)
         states, controls = np.array(states, float), np.array(controls, float)
         states.flags.writeable = controls.flags.writeable = False
+        max_slack = 0.0 if (slacks is None or problem is None) else float(
+            np.max(slacks[problem.ix_slack_collision], initial=0.0))
         return Plan(states=states, controls=controls, dt=self.parameters.dt, level=assessment.level, mode=mode.name,
                     status=result.status, detail=result.detail, backend=self.backend, iterations=result.iterations,
                     solve_time=result.solve_time, step_time=time.perf_counter() - start,
-                    cost=cost, defect=defect, limits=mode, assessment=assessment)
+                    cost=cost, defect=defect, limits=mode, assessment=assessment, max_collision_slack=max_slack)
 
     def _collision_free(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states, controls, applied) -> bool:
         g = problem.constraint_values(problem.assemble(states, controls, applied), p)

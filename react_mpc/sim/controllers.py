@@ -1,0 +1,139 @@
+"""Controllers that drive the simulated ego: the REACT planner, a cruise controller and a
+human driver with a perception–reaction delay (the paper's "without warning" condition).
+
+A controller has ``reset()`` and ``act(t, ego, participants, road, desired_speed, braking)
+-> Action``. Users plug in their own by providing the same two methods.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cache
+
+import numpy as np
+
+from ..params import vehicle_parameters
+from ..planner import Plan, Planner
+from ..resources import parameter_set
+from ..risk.baselines import find_lead
+from ..scene import EgoState, Road
+from .behaviours import idm_acceleration, idm_parameters
+from .geometry import corners, overlap
+
+
+@dataclass(frozen=True)
+class Action:
+    control: np.ndarray  # (acceleration [m/s²], steering [rad]) to apply
+    plan: Plan | None = None  # the planner's plan, if the controller plans
+    note: str = ""  # what the controller is doing, for the log
+
+
+@cache
+def _lane_keeping() -> dict:
+    return parameter_set("drivers.toml", "lane_keeping")
+
+
+def lane_keeping_steer(ego: EgoState, road: Road, max_steer: float) -> float:
+    """Steering that holds the centre of the current lane (δ = −k_ψ e_ψ − k_l e_l / v)."""
+    gains = _lane_keeping()
+    _, lateral = road.to_frame(ego.x, ego.y)
+    lane = road.lane_index(ego.x, ego.y)
+    centre = road.lanes[lane if lane is not None else 0].offset
+    heading_error = math.remainder(ego.heading - road.heading, 2 * math.pi)
+    steer = -gains["heading_gain"] * heading_error - gains["lateral_gain"] * (float(lateral) - centre) / max(
+        ego.speed, gains["min_speed"])
+    return float(np.clip(steer, -max_steer, max_steer))
+
+
+class ReactController:
+    """The risk-aware MPC of :mod:`react_mpc.planner`."""
+
+    name = "react"
+
+    def __init__(self, planner: Planner | None = None, **planner_options):
+        self.planner = planner if planner is not None else Planner(**planner_options)
+
+    def reset(self) -> None:
+        self.planner.reset()
+
+    def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
+        plan = self.planner.step(ego, participants, road, braking=braking, desired_speed=desired_speed)
+        return Action(np.array(plan.controls[0]), plan, plan.mode if not plan.fallback else f"fallback: {plan.status}")
+
+
+class CruiseController:
+    """Lane keeping and intelligent-driver-model speed control behind the lead in lane."""
+
+    name = "cruise"
+
+    def __init__(self, vehicle: str = "sedan"):
+        self.vehicle = vehicle_parameters(vehicle)
+        self.idm = idm_parameters()
+
+    def reset(self) -> None:
+        pass
+
+    def longitudinal(self, ego, participants, road, desired_speed) -> float:
+        lead = find_lead(ego, participants, road)
+        gap, closing = (None, 0.0)
+        if lead is not None:
+            index, gap = lead
+            other = participants[index]
+            closing = ego.speed - other.speed * math.cos(other.heading - ego.heading)
+        return idm_acceleration(ego.speed, desired_speed, gap, closing, self.idm)
+
+    def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
+        accel = float(np.clip(self.longitudinal(ego, participants, road, desired_speed),
+                              -self.vehicle.max_brake, self.vehicle.max_accel))
+        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle.max_steer)]), note="cruise")
+
+
+class HumanDriver(CruiseController):
+    """A driver who cruises until a conflict is perceived, then brakes after a reaction time.
+
+    A conflict is perceived when, extrapolating everyone at constant velocity, the ego's
+    body would come within ``conflict_margin`` of a participant's body within
+    ``perceive_ttc`` seconds (exact rectangle tests every 0.1 s).
+    """
+
+    name = "human"
+
+    def __init__(self, vehicle: str = "sedan"):
+        super().__init__(vehicle)
+        p = parameter_set("drivers.toml", "human")
+        self.reaction_time, self.perceive_ttc = p["reaction_time"], p["perceive_ttc"]
+        self.margin, self.brake = p["conflict_margin"], p["brake"]
+        self.reset()
+
+    def reset(self) -> None:
+        self.perceived_at: float | None = None
+
+    def _conflict(self, ego, participants) -> bool:
+        m = self.margin
+        for t in np.arange(0.0, self.perceive_ttc + 1e-9, 0.1):
+            box = corners(ego.x + ego.velocity[0] * t, ego.y + ego.velocity[1] * t, ego.heading,
+                          ego.length + 2 * m, ego.width + 2 * m)
+            for other in participants:
+                v = other.velocity
+                if overlap(box, corners(other.x + v[0] * t, other.y + v[1] * t, other.heading,
+                                        other.length, other.width)):
+                    return True
+        return False
+
+    def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
+        if self.perceived_at is None and self._conflict(ego, participants):
+            self.perceived_at = t
+        steer = lane_keeping_steer(ego, road, self.vehicle.max_steer)
+        if self.perceived_at is not None and t >= self.perceived_at + self.reaction_time:
+            if not self._conflict(ego, participants) and ego.speed > 0.5:
+                self.perceived_at = None  # the conflict is over
+            else:
+                return Action(np.array([-self.brake, steer]), note="human: braking")
+        accel = float(np.clip(self.longitudinal(ego, participants, road, desired_speed),
+                              -self.vehicle.max_brake, self.vehicle.max_accel))
+        note = "human: reacting" if self.perceived_at is not None else "human: cruise"
+        return Action(np.array([accel, steer]), note=note)
+
+
+CONTROLLERS = {"react": ReactController, "cruise": CruiseController, "human": HumanDriver}

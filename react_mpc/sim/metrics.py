@@ -1,0 +1,79 @@
+"""Metrics of one run (paper Table 4 and what a controller comparison needs).
+
+Definitions (also in the README):
+
+* ``min_gap`` — smallest distance between the ego body and any participant's body [m].
+* ``min_ttc`` — smallest time to collision, each participant's clearance divided by
+  its closing rate (the clearance's decrease per second), over steps where it closes [s].
+* ``first_warning_time`` t_w — first time REACT's level is ≥ 1; ``lead_time`` is the
+  paper's Δt_wf = t_w − t_f (negative: the warning came before the hazard started).
+* ``false_alarm`` — any level ≥ 1 in a scenario annotated as not hazardous, or before t_f
+  in a hazardous one.
+* ``miss`` — a hazardous scenario whose first warning at or after t_f is missing or later
+  than ``reaction_allowance`` before the point of no return, taken as the collision or,
+  without one, the closest approach.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .scenario import Scenario
+from .simulator import Log
+
+
+def _ttc(log: Log) -> float:
+    if log.clearance.shape[1] == 0 or len(log.time) < 2:
+        return math.inf
+    closing = -np.diff(log.clearance, axis=0) / log.dt
+    gaps = log.clearance[1:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ttc = np.where(closing > 1e-3, gaps / closing, np.inf)
+    return float(np.min(ttc))
+
+
+def metrics(scenario: Scenario, log: Log) -> dict:
+    """The per-run metrics as a JSON-ready dict (None for undefined values)."""
+    notes = scenario.annotations
+    level = log.level
+    times = log.time
+    warned = np.flatnonzero(level >= 1)
+    t_w = float(times[warned[0]]) if warned.size else None
+    collided = log.collision >= 0
+    min_gap = float(log.clearance.min()) if log.clearance.size else math.inf
+    if notes.hazardous:
+        false_alarm = bool(np.any(level[times < notes.t_f - 1e-9] >= 1))
+        if collided:
+            t_pnr = log.collision_time
+        else:
+            t_pnr = float(times[int(np.argmin(log.clearance.min(axis=1)))]) if log.clearance.size else times[-1]
+        after = warned[times[warned] >= notes.t_f - 1e-9]
+        first_after = float(times[after[0]]) if after.size else None
+        miss = first_after is None or first_after > t_pnr - notes.reaction_allowance
+    else:
+        false_alarm = bool(warned.size)
+        miss = False
+    accel = log.control[:, 0]
+    jerk = np.abs(np.diff(accel)) / log.dt if len(accel) > 1 else np.zeros(1)
+    latency_ms = 1e3 * log.latency
+    return {
+        "scenario": scenario.name,
+        "controller": log.controller,
+        "collision": bool(collided),
+        "impact_speed": None if not collided else float(log.impact_speed),
+        "min_gap": None if not math.isfinite(min_gap) else min_gap,
+        "min_ttc": None if not math.isfinite(_ttc(log)) else _ttc(log),
+        "first_warning_time": t_w,
+        "lead_time": None if (t_w is None or not notes.hazardous) else t_w - notes.t_f,
+        "false_alarm": false_alarm,
+        "miss": bool(miss),
+        "peak_deceleration": float(max(0.0, -accel.min())) if accel.size else 0.0,
+        "peak_jerk": float(jerk.max()) if jerk.size else 0.0,
+        "time_in_level": {str(k): float(np.sum(level == k) * log.dt) for k in (0, 1, 2)},
+        "fallback_steps": int(sum(note.startswith("fallback") for note in log.note)),
+        "latency_ms": {"median": float(np.median(latency_ms)), "p99": float(np.percentile(latency_ms, 99)),
+                       "max": float(latency_ms.max())},
+        "duration": float(times[-1] + log.dt) if times.size else 0.0,
+    }

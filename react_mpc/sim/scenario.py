@@ -1,0 +1,318 @@
+"""Scenario files: a validated, human-editable TOML description of one closed-loop case.
+
+The format is documented in ``scenarios/README.md``. Loading checks every key and value
+and reports a problem as ``<file>: <key>: <reason>``; a loaded :class:`Scenario` is
+immutable and knows nothing of controllers.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..params import PARTICIPANT_KINDS, participant_type, vehicle_parameters
+from ..resources import data_dir
+from ..scene import MARKINGS, EgoState, Participant, Road
+from .geometry import corners, overlap
+
+KMH = 1 / 3.6
+BEHAVIOURS = ("constant", "speed_change", "lane_change", "path", "idm", "replay")
+ROAD_TYPES = ("straight", "intersection")
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used: names the file, the key and the reason."""
+
+
+_MISSING = object()
+
+
+class _Table:
+    """Typed access to one TOML table that remembers which keys were read."""
+
+    def __init__(self, data: Any, file: str, where: str):
+        self.file, self.where = file, where
+        if not isinstance(data, dict):
+            self.fail("", f"must be a table, got {data!r}")
+        self.data, self.used = data, set()
+
+    def fail(self, key: str, reason: str):
+        name = f"{self.where}.{key}" if self.where and key else (self.where or key)
+        raise ScenarioError(f"{self.file}: {name}: {reason}")
+
+    def _get(self, key, default):
+        self.used.add(key)
+        if key in self.data:
+            return self.data[key]
+        if default is _MISSING:
+            self.fail(key, "missing")
+        return default
+
+    def number(self, key: str, default: Any = _MISSING, *, minimum: float | None = None,
+               positive: bool = False) -> float:
+        value = self._get(key, default)
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            self.fail(key, f"must be a finite number, got {value!r}")
+        if positive and value <= 0:
+            self.fail(key, f"must be > 0, got {value!r}")
+        if minimum is not None and value < minimum:
+            self.fail(key, f"must be >= {minimum}, got {value!r}")
+        return float(value)
+
+    def integer(self, key: str, default: Any = _MISSING, *, minimum: int = 0) -> int:
+        value = self._get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            self.fail(key, f"must be an integer >= {minimum}, got {value!r}")
+        return value
+
+    def string(self, key: str, default: Any = _MISSING, choices: tuple[str, ...] | None = None) -> str:
+        value = self._get(key, default)
+        if value is None:
+            return None
+        if not isinstance(value, str):
+            self.fail(key, f"must be a string, got {value!r}")
+        if choices is not None and value not in choices:
+            self.fail(key, f"must be one of {', '.join(choices)}; got {value!r}")
+        return value
+
+    def boolean(self, key: str, default: Any = _MISSING) -> bool:
+        value = self._get(key, default)
+        if not isinstance(value, bool):
+            self.fail(key, f"must be true or false, got {value!r}")
+        return value
+
+    def table(self, key: str, default: Any = _MISSING) -> "_Table":
+        value = self._get(key, default)
+        where = f"{self.where}.{key}" if self.where else key
+        return _Table(value, self.file, where)
+
+    def points(self, key: str) -> tuple[tuple[float, float], ...]:
+        value = self._get(key, _MISSING)
+        ok = isinstance(value, list) and len(value) >= 2 and all(
+            isinstance(p, list) and len(p) == 2 and all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in p)
+            for p in value)
+        if not ok:
+            self.fail(key, f"must be a list of at least two [x, y] points, got {value!r}")
+        return tuple((float(p[0]), float(p[1])) for p in value)
+
+    def done(self) -> None:
+        unknown = set(self.data) - self.used
+        if unknown:
+            self.fail(sorted(unknown)[0], f"unknown key (known here: {', '.join(sorted(self.used))})")
+
+
+@dataclass(frozen=True)
+class RoadSpec:
+    kind: str  # "straight" or "intersection"
+    road: Road  # the ego's road (what the planner and REACT see)
+    crossing: Road | None = None  # the crossing road of an intersection (drawn; participants use it)
+
+
+@dataclass(frozen=True)
+class Behaviour:
+    """How a participant moves; ``params`` are the validated keys of its behaviour table."""
+
+    type: str
+    params: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ParticipantSpec:
+    initial: Participant
+    behaviour: Behaviour
+
+
+@dataclass(frozen=True)
+class Annotations:
+    hazardous: bool  # is there a hazard to warn about at all?
+    t_f: float | None  # when the hazard-creating event starts [s] (None: not hazardous)
+    reaction_allowance: float  # a warning must come this long before the point of no return [s]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    file: str
+    duration: float  # [s]
+    dt: float  # [s]
+    road: RoadSpec
+    ego: EgoState
+    desired_speed: float  # [m/s]
+    participants: tuple[ParticipantSpec, ...]
+    annotations: Annotations
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+
+def _road(table: _Table) -> RoadSpec:
+    kind = table.string("type", choices=ROAD_TYPES)
+    lanes = table.integer("lanes", minimum=1)
+    width = table.number("lane_width", 3.5, positive=True)
+    inner = table.string("inner", "dashed", choices=MARKINGS)
+    edges = table.string("edges", "solid", choices=MARKINGS)
+    road = Road.straight(lanes=lanes, lane_width=width, inner=inner, edges=edges)
+    crossing = None
+    if kind == "intersection":
+        at = table.number("crossing_x", 0.0)
+        crossing_lanes = table.integer("crossing_lanes", 2, minimum=1)
+        # The crossing road runs north through x = crossing_x, its lane 0 east of that line.
+        crossing = Road.straight(lanes=crossing_lanes, lane_width=width, inner=inner, edges=edges,
+                                 origin=(at + width / 2, 0.0), heading=math.pi / 2)
+    table.done()
+    return RoadSpec(kind, road, crossing)
+
+
+def _pose(table: _Table) -> dict:
+    pose = dict(x=table.number("x"), y=table.number("y"), heading=math.radians(table.number("heading_deg", 0.0)),
+                speed=table.number("speed_kmh", minimum=0.0) * KMH)
+    for key in ("length", "width", "mass"):
+        value = table.number(key, None, positive=True)
+        if value is not None:
+            pose[key] = value
+    return pose
+
+
+def _behaviour(table: _Table, base: Path) -> Behaviour:
+    kind = table.string("type", choices=BEHAVIOURS)
+    p: dict[str, Any] = {}
+    if kind == "speed_change":
+        p["at"] = table.number("at", None, minimum=0.0)
+        p["trigger_gap"] = table.number("trigger_gap", None, positive=True)
+        if (p["at"] is None) == (p["trigger_gap"] is None):
+            table.fail("at", "give exactly one of 'at' [s] or 'trigger_gap' [m]")
+        p["target"] = table.number("target_kmh", minimum=0.0) * KMH
+        p["accel"] = table.number("accel", positive=True)
+    elif kind == "lane_change":
+        p["at"] = table.number("at", minimum=0.0)
+        p["duration"] = table.number("duration", positive=True)
+        p["lateral"] = table.number("lateral")
+        target = table.number("target_kmh", None, minimum=0.0)
+        p["target"] = None if target is None else target * KMH
+        p["accel"] = table.number("accel", 1.0, positive=True)
+    elif kind == "path":
+        p["waypoints"] = table.points("waypoints")
+    elif kind == "idm":
+        p["leader"] = table.string("leader")
+        desired = table.number("desired_kmh", None, minimum=0.0)
+        p["desired"] = None if desired is None else desired * KMH
+    elif kind == "replay":
+        csv = base / table.string("csv")
+        if not csv.is_file():
+            table.fail("csv", f"no such file {csv}")
+        columns = table.table("columns")
+        names = {k: columns.string(k) for k in ("time", "position", "speed")}
+        names["accel"] = columns.string("accel", None)
+        columns.done()
+        p["trajectory"] = _read_replay(csv, names, table)
+    table.done()
+    return Behaviour(kind, p)
+
+
+def _read_replay(path: Path, names: dict, table: _Table) -> dict:
+    """Columns of a recorded trajectory (comma-separated with a header row)."""
+    with path.open(encoding="utf-8") as handle:
+        header = handle.readline().strip().split(",")
+        rows = np.loadtxt(handle, delimiter=",", ndmin=2)
+    out = {}
+    for key, column in names.items():
+        if column is None:
+            continue
+        if column not in header:
+            table.fail(f"columns.{key}", f"{path.name} has no column {column!r} (it has {', '.join(header)})")
+        values = rows[:, header.index(column)]
+        if not np.all(np.isfinite(values)):
+            table.fail(f"columns.{key}", f"{path.name} column {column!r} holds non-finite values")
+        out[key] = values
+    if np.any(np.diff(out["time"]) <= 0):
+        table.fail("columns.time", f"{path.name} times must increase")
+    return out
+
+
+def load_scenario(source: str | Path) -> Scenario:
+    """Load a scenario by name (a file of ``scenarios/``) or by path."""
+    path = Path(source)
+    if path.suffix != ".toml":
+        path = data_dir("scenarios") / f"{source}.toml"
+    if not path.is_file():
+        known = ", ".join(list_scenarios())
+        raise ScenarioError(f"{source}: no such scenario file (shipped: {known})")
+    file = path.name
+    try:
+        with path.open("rb") as handle:
+            data = tomllib.load(handle)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(f"{file}: not valid TOML: {error}") from None
+    top = _Table(data, file, "")
+    name = top.string("name")
+    description = top.string("description", "")
+    duration = top.number("duration", positive=True)
+    dt = top.number("dt", 0.1, positive=True)
+    road = _road(top.table("road"))
+
+    ego_table = top.table("ego")
+    vehicle = ego_table.string("vehicle", "sedan")
+    try:
+        vehicle_parameters(vehicle)
+    except ValueError as error:
+        ego_table.fail("vehicle", str(error))
+    pose = _pose(ego_table)
+    desired = ego_table.number("desired_kmh", pose["speed"] / KMH, minimum=0.0) * KMH
+    ego_table.done()
+    ego = EgoState(vehicle=vehicle, **pose)
+
+    specs = []
+    raw = top._get("participants", [])
+    if not isinstance(raw, list):
+        top.fail("participants", f"must be an array of tables [[participants]], got {raw!r}")
+    ids = set()
+    for i, entry in enumerate(raw):
+        table = _Table(entry, file, f"participants[{i}]")
+        kind = table.string("kind", choices=PARTICIPANT_KINDS)
+        ident = table.string("id", str(i + 1))
+        if ident in ids or ident == "ego":
+            table.fail("id", f"must be unique and not 'ego', got {ident!r}")
+        ids.add(ident)
+        participant_type(kind)
+        pose = _pose(table)
+        behaviour = _behaviour(table.table("behaviour", {"type": "constant"}), path.parent)
+        table.done()
+        specs.append(ParticipantSpec(Participant(kind=kind, id=ident, **pose), behaviour))
+    for i, spec in enumerate(specs):
+        if spec.behaviour.type == "idm" and spec.behaviour.params["leader"] not in ids | {"ego"}:
+            top.fail(f"participants[{i}].behaviour.leader", f"no participant with id {spec.behaviour.params['leader']!r}")
+
+    notes = top.table("annotations")
+    hazardous = notes.boolean("hazardous")
+    t_f = notes.number("t_f", None, minimum=0.0)
+    if hazardous and t_f is None:
+        notes.fail("t_f", "a hazardous scenario needs the time t_f of the hazard-creating event")
+    allowance = notes.number("reaction_allowance", 1.0, minimum=0.0)
+    notes.done()
+    top.done()
+
+    bodies = [("ego", corners(ego.x, ego.y, ego.heading, ego.length, ego.width))]
+    bodies += [(f"participants[{i}]", corners(s.initial.x, s.initial.y, s.initial.heading, s.initial.length,
+                                              s.initial.width)) for i, s in enumerate(specs)]
+    for a in range(len(bodies)):
+        for b in range(a + 1, len(bodies)):
+            if overlap(bodies[a][1], bodies[b][1]):
+                raise ScenarioError(f"{file}: {bodies[b][0]}: initial position overlaps {bodies[a][0]}")
+    return Scenario(name=name, description=description, file=str(path), duration=duration, dt=dt, road=road,
+                    ego=ego, desired_speed=desired, participants=tuple(specs),
+                    annotations=Annotations(hazardous, t_f if hazardous else None, allowance))
+
+
+def list_scenarios() -> list[str]:
+    """Names of the shipped scenarios."""
+    return sorted(p.stem for p in data_dir("scenarios").glob("*.toml"))

@@ -1,0 +1,184 @@
+"""The closed loop: scripted participants, a controller, the bicycle plant, exact collisions.
+
+Each step of ``dt``: the controller sees the current scene and returns a control; the
+control is limited to the actuators (acceleration, braking, steering angle, jerk and
+steering rate; optionally delayed by whole steps) and applied to the kinematic bicycle
+of ``vehicle/bicycle.py``; every participant moves by its behaviour; the oriented
+rectangles are tested for overlap. REACT's assessment is logged every step, whatever
+the controller, so warnings can be scored for every condition. A run is deterministic.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..risk import assess
+from ..risk.riskmap import SECTORS
+from ..scene import EgoState
+from ..vehicle.bicycle import KinematicBicycle
+from .behaviours import World, behaviour_for
+from .geometry import clearance, corners, overlap
+from .scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Log:
+    """Per-step record of one run, as arrays (T = steps recorded)."""
+
+    scenario: str
+    controller: str
+    dt: float
+    time: np.ndarray  # (T,)
+    ego: np.ndarray  # (T, 4): x, y, heading, speed at the start of each step
+    control: np.ndarray  # (T, 2): applied acceleration, steering
+    level: np.ndarray  # (T,) REACT warning level
+    risk: np.ndarray  # (T,) normalised runtime risk R_t
+    direction: np.ndarray  # (T,) index into SECTORS of d*
+    dominant: np.ndarray  # (T,) index of the dominant participant, -1 for the road
+    message: np.ndarray  # (T,) REACT's message
+    note: np.ndarray  # (T,) the controller's note (mode, fallback)
+    latency: np.ndarray  # (T,) controller wall time [s]
+    plan: np.ndarray  # (T, N+1, 2) planned x, y (NaN when the controller does not plan)
+    participants: np.ndarray  # (T, n, 4): x, y, heading, speed
+    participant_ids: np.ndarray  # (n,)
+    participant_sizes: np.ndarray  # (n, 2): length, width
+    ego_size: np.ndarray  # (2,): length, width
+    clearance: np.ndarray  # (T, n) smallest distance between the ego body and each participant [m]
+    collision: int  # index of the participant hit, -1 for none
+    collision_time: float  # [s], NaN for none
+    impact_speed: float  # relative speed at impact [m/s], NaN for none
+
+    def save(self, path: str | Path) -> Path:
+        """Write the log as .npz atomically (a temporary file renamed into place)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fields = {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as handle:
+            np.savez_compressed(handle, **fields)
+        os.replace(handle.name, path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Log":
+        with np.load(path, allow_pickle=False) as data:
+            values = {}
+            for f in dataclasses.fields(cls):
+                value = data[f.name]
+                values[f.name] = value.item() if value.ndim == 0 else value
+        for name in ("scenario", "controller"):
+            values[name] = str(values[name])
+        return cls(**values)
+
+
+@dataclass(frozen=True)
+class Run:
+    scenario: Scenario
+    log: Log
+    plans: tuple  # the controller's Plan objects per step (None entries when it does not plan)
+
+
+def _limited(control, previous, vehicle, dt) -> np.ndarray:
+    """The control the actuators can deliver: magnitude and rate limits."""
+    accel = float(np.clip(control[0], -vehicle.max_brake, vehicle.max_accel))
+    steer = float(np.clip(control[1], -vehicle.max_steer, vehicle.max_steer))
+    accel = float(np.clip(accel, previous[0] - vehicle.max_jerk * dt, previous[0] + vehicle.max_jerk * dt))
+    steer = float(np.clip(steer, previous[1] - vehicle.max_steer_rate * dt, previous[1] + vehicle.max_steer_rate * dt))
+    return np.array([accel, steer])
+
+
+def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0,
+             progress: Callable[[int, int], None] | None = None) -> Run:
+    """Run ``scenario`` in closed loop with ``controller``; stops at a collision."""
+    controller.reset()
+    dt = scenario.dt
+    plant = KinematicBicycle(scenario.ego.vehicle, dt)
+    vehicle = plant.parameters
+    road = scenario.road.road
+    ego = scenario.ego
+    agents = [behaviour_for(spec) for spec in scenario.participants]
+    others = [spec.initial for spec in scenario.participants]
+    ids = [p.id for p in others]
+    queue = [np.array([ego.acceleration, ego.steering])] * actuator_delay
+    applied = np.array([ego.acceleration, ego.steering])
+    rows: dict[str, list] = {k: [] for k in ("time", "ego", "control", "level", "risk", "direction", "dominant",
+                                             "message", "note", "latency", "plan", "participants", "clearance")}
+    plans = []
+    collision, collision_time, impact = -1, float("nan"), float("nan")
+    horizon_points = None
+    steps = scenario.steps
+    for k in range(steps):
+        t = k * dt
+        braking = float(np.clip(-applied[0] / vehicle.max_brake, 0.0, 1.0))
+        start = time.perf_counter()
+        action = controller.act(t, ego, others, road, scenario.desired_speed, braking)
+        latency = time.perf_counter() - start
+        plan = action.plan
+        assessment = plan.assessment if plan is not None else assess(
+            ego, others, road, braking=braking, desired_speed=scenario.desired_speed)
+        if plan is not None and horizon_points is None:
+            horizon_points = len(plan.states)
+        ego_box = corners(ego.x, ego.y, ego.heading, ego.length, ego.width)
+        boxes = [corners(p.x, p.y, p.heading, p.length, p.width) for p in others]
+        rows["time"].append(t)
+        rows["ego"].append([ego.x, ego.y, ego.heading, ego.speed])
+        rows["level"].append(assessment.level)
+        rows["risk"].append(assessment.risk)
+        rows["direction"].append(SECTORS.index(assessment.direction))
+        rows["dominant"].append(-1 if assessment.dominant_index is None else assessment.dominant_index)
+        rows["message"].append(assessment.message)
+        rows["note"].append(action.note)
+        rows["latency"].append(latency)
+        rows["plan"].append(None if plan is None else np.array(plan.states[:, :2]))
+        rows["participants"].append([[p.x, p.y, p.heading, p.speed] for p in others])
+        rows["clearance"].append([clearance(ego_box, b) for b in boxes])
+        plans.append(plan)
+        hit = next((i for i, b in enumerate(boxes) if overlap(ego_box, b)), None)
+        if hit is not None:
+            collision, collision_time = hit, t
+            impact = float(np.linalg.norm(ego.velocity - others[hit].velocity))
+            rows["control"].append([0.0, 0.0])
+            break
+
+        queue.append(_limited(np.asarray(action.control, float), applied, vehicle, dt))
+        applied = queue.pop(0)
+        rows["control"].append(applied.tolist())
+        state = plant.step(np.array([ego.x, ego.y, ego.heading, ego.speed]), applied)
+        world = World(ego, dict(zip(ids, others)))
+        others = [agent.step(p, t, dt, world) for agent, p in zip(agents, others)]
+        ego = dataclasses.replace(ego, x=float(state[0]), y=float(state[1]), heading=float(state[2]),
+                                  speed=float(state[3]), acceleration=float(applied[0]), steering=float(applied[1]))
+        if progress is not None:
+            progress(k + 1, steps)
+
+    n_plan = horizon_points or 1
+    plan_array = np.full((len(rows["time"]), n_plan, 2), np.nan)
+    for i, points in enumerate(rows["plan"]):
+        if points is not None:
+            plan_array[i] = points
+    n = len(ids)
+    log = Log(
+        scenario=scenario.name, controller=getattr(controller, "name", type(controller).__name__), dt=dt,
+        time=np.array(rows["time"]), ego=np.array(rows["ego"]), control=np.array(rows["control"]),
+        level=np.array(rows["level"], dtype=int), risk=np.array(rows["risk"]),
+        direction=np.array(rows["direction"], dtype=int), dominant=np.array(rows["dominant"], dtype=int),
+        message=np.array(rows["message"], dtype=str), note=np.array(rows["note"], dtype=str),
+        latency=np.array(rows["latency"]), plan=plan_array,
+        participants=np.array(rows["participants"], dtype=float).reshape(len(rows["time"]), n, 4),
+        participant_ids=np.array(ids, dtype=str),
+        participant_sizes=np.array([[s.initial.length, s.initial.width] for s in scenario.participants]).reshape(n, 2),
+        ego_size=np.array([scenario.ego.length, scenario.ego.width]),
+        clearance=np.array(rows["clearance"], dtype=float).reshape(len(rows["time"]), n),
+        collision=collision, collision_time=collision_time, impact_speed=impact,
+    )
+    return Run(scenario, log, tuple(plans))
+
+
+__all__ = ["EgoState", "Log", "Run", "simulate"]
