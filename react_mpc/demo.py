@@ -1,119 +1,264 @@
-"""``python -m react_mpc.demo intersection``: the paper's intersection conflict, assessed by REACT.
+"""``python -m react_mpc.demo <scenario>``: REACT and its planner in closed loop.
 
-Both vehicles drive at 20 km/h towards an unsignalised crossing from 40 m away on
-perpendicular approaches (paper Table 3). This front end replays the approach with
-constant speeds — the paper's warning-only setting, no avoidance yet — assessing the
-scene every 0.1 s, and prints when and why REACT warns; it writes a figure of the risk
-map at the first warning and the runtime-risk curve.
+Runs a scenario of ``scenarios/`` (a name, or a path to a scenario file) with the
+REACT planner, prints the timeline of warning changes and the run's metrics, and writes
+figures to an output folder: the risk heat map at the first warning with the
+participants and the planned trajectory, the trajectories in the plane, the speed
+profiles with t_f and t_w, and the runtime-risk curve with the thresholds. ``--compare``
+also runs the human driver without warning; ``--animate`` writes a GIF; ``--json``
+prints the metrics as one JSON object. Works headless.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import json
 import os
+import sys
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .risk import Assessment, assess
-from .scene import EgoState, Participant, Road
+from .risk import assess
+from .risk.riskmap import SECTORS
+from .scene import EgoState, Participant
+from .sim import HumanDriver, ReactController, list_scenarios, load_scenario, metrics, simulate
+from .sim.geometry import corners
+from .sim.scenario import ScenarioError
 
-KMH = 1 / 3.6
-
-
-@dataclass(frozen=True)
-class Frame:
-    time: float  # [s]
-    ego: EgoState
-    other: Participant
-    assessment: Assessment
+COLOURS = {"react": "tab:red", "human": "tab:blue", "cruise": "tab:green"}
 
 
-def intersection_replay(duration: float = 8.0, step: float = 0.1) -> list[Frame]:
-    """Constant-speed approach of ego (eastbound) and a car (northbound) to the crossing at (0, 0)."""
-    road = Road.straight(lanes=2, lane_width=3.5)
-    speed = 20 * KMH
-    frames = []
-    for k in range(int(round(duration / step)) + 1):
-        t = k * step
-        ego = EgoState(x=-40.0 + speed * t, y=0.0, heading=0.0, speed=speed)
-        other = Participant(kind="car", x=0.0, y=-40.0 + speed * t, heading=math.pi / 2, speed=speed, id="B")
-        if math.hypot(ego.x - other.x, ego.y - other.y) < 0.5 * (ego.length + other.width):
-            break  # the bodies touch: nobody avoided
-        frames.append(Frame(t, ego, other, assess(ego, [other], road, desired_speed=speed)))
-    return frames
+def _atomic_save(fig, path: Path, **kwargs) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=path.suffix, delete=False) as handle:
+        fig.savefig(handle, **kwargs)
+    os.replace(handle.name, path)
 
 
-def write_figure(frames: list[Frame], path: Path) -> None:
-    """Risk map at the first warning and the runtime-risk curve, written atomically."""
+def _draw_roads(ax, scenario) -> None:
+    for road in (scenario.road.road, scenario.road.crossing):
+        if road is None:
+            continue
+        (low, _), (high, _) = road.boundaries()[0], road.boundaries()[-1]
+        c, s = np.cos(road.heading), np.sin(road.heading)
+        length = 400.0
+        for offset, marking in road.boundaries():
+            x0 = road.origin[0] - s * offset - c * length / 2
+            y0 = road.origin[1] + c * offset - s * length / 2
+            ax.plot([x0, x0 + c * length], [y0, y0 + s * length], color="0.55",
+                    ls="--" if marking == "dashed" else "-", lw=0.8, zorder=1)
+        band = corners(road.origin[0] - s * (low + high) / 2, road.origin[1] + c * (low + high) / 2, road.heading,
+                       length, high - low)
+        ax.fill(band[:, 0], band[:, 1], color="0.92", zorder=0)
+
+
+def _box(ax, x, y, heading, length, width, colour, label=None, alpha=0.9):
+    body = corners(x, y, heading, length, width)
+    ax.fill(body[:, 0], body[:, 1], facecolor=colour, edgecolor="k", lw=0.6, alpha=alpha, zorder=4, label=label)
+
+
+def timeline(log) -> list[str]:
+    """One line per change of the warning level."""
+    lines, last = [], None
+    for k, level in enumerate(log.level):
+        if level != last:
+            who = "road" if log.dominant[k] < 0 else log.participant_ids[log.dominant[k]]
+            lines.append(f"  t = {log.time[k]:5.1f} s  level {level}  d* = {SECTORS[log.direction[k]]:<2}  "
+                         f"dominant: {who:<10} {log.message[k]}")
+            last = level
+    return lines
+
+
+def write_figures(runs: dict, out: Path) -> list[Path]:
+    """The four figures of a demo run (plus the comparison runs), written atomically."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    warned = next((f for f in frames if f.assessment.level > 0), frames[-1])
-    grid = warned.assessment.map
-    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.5))
+    main = runs["react"]
+    scenario, log = main.scenario, main.log
+    written = []
+    warned = np.flatnonzero(log.level >= 1)
+    k = int(warned[0]) if warned.size else int(np.argmax(log.risk))
+    ego = EgoState(x=log.ego[k, 0], y=log.ego[k, 1], heading=log.ego[k, 2], speed=log.ego[k, 3],
+                   vehicle=scenario.ego.vehicle)
+    others = [Participant(kind=s.initial.kind, x=p[0], y=p[1], heading=p[2], speed=p[3], length=s.initial.length,
+                          width=s.initial.width, id=s.initial.id)
+              for s, p in zip(scenario.participants, log.participants[k])]
+    assessment = main.plans[k].assessment if main.plans[k] is not None else assess(ego, others, scenario.road.road)
+    grid = assessment.map
+
+    # 1. Heat map at the first warning (cf. paper Fig. 2, 7–10).
+    fig, ax = plt.subplots(figsize=(8, 5))
+    _draw_roads(ax, scenario)
     values = np.where(grid.reachable, grid.total, np.nan) / 1e3
-    mesh = left.pcolormesh(grid.world_x, grid.world_y, values, shading="nearest", cmap="inferno")
-    fig.colorbar(mesh, ax=left, label="cell risk U_a [kJ]")
-    left.axhspan(-1.75, 5.25, color="0.9", zorder=0)  # the ego's road
-    left.axvspan(-1.75, 1.75, color="0.9", zorder=0)  # the crossing road
-    for who, colour in ((warned.ego, "tab:red"), (warned.other, "tab:blue")):
-        left.add_patch(_body(who, colour, left))
-    left.set(xlim=(-25, 10), ylim=(-20, 8), aspect="equal", xlabel="x [m]", ylabel="y [m]",
-             title=f"t = {warned.time:.1f} s: {warned.assessment.message}")
-    left.title.set_fontsize(9)
-    times = [f.time for f in frames]
-    right.plot(times, [f.assessment.risk for f in frames], color="k", label="R_t")
-    right.step(times, [f.assessment.level / 2 for f in frames], where="post", color="tab:orange", label="level / 2")
-    right.axhline(frames[0].assessment.thresholds[0], ls="--", color="grey", lw=0.8, label="T1', T2'")
-    right.axhline(frames[0].assessment.thresholds[1], ls="--", color="grey", lw=0.8)
-    right.set(xlabel="time [s]", ylabel="normalised runtime risk", ylim=(0, 1.05), title="REACT runtime risk")
-    right.legend(loc="upper left")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".png", delete=False) as handle:
-        fig.savefig(handle, dpi=110)
-    os.replace(handle.name, path)
+    mesh = ax.pcolormesh(grid.world_x, grid.world_y, values, shading="nearest", cmap="inferno", zorder=2, alpha=0.9)
+    fig.colorbar(mesh, ax=ax, label="cell risk U_a [kJ]")
+    _box(ax, ego.x, ego.y, ego.heading, ego.length, ego.width, COLOURS["react"], "ego")
+    for other in others:
+        _box(ax, other.x, other.y, other.heading, other.length, other.width, "tab:blue")
+        ax.annotate(other.label, (other.x, other.y), fontsize=7, ha="center", va="bottom", zorder=6)
+    if not np.all(np.isnan(log.plan[k])):
+        ax.plot(log.plan[k][:, 0], log.plan[k][:, 1], color="cyan", lw=2, zorder=5, label="planned trajectory")
+    reach = max(30.0, 3 * ego.speed + 10)
+    ax.set(xlim=(ego.x - reach / 2, ego.x + reach), ylim=(ego.y - reach / 3, ego.y + reach / 3), aspect="equal",
+           xlabel="x [m]", ylabel="y [m]",
+           title=f"{scenario.name}, t = {log.time[k]:.1f} s: {assessment.message}")
+    ax.title.set_fontsize(9)
+    ax.legend(loc="upper left", fontsize=8)
+    written.append(out / f"{scenario.name}-heatmap.png")
+    _atomic_save(fig, written[-1], dpi=110)
     plt.close(fig)
 
+    # 2. Trajectories in the plane.
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    _draw_roads(ax, scenario)
+    for name, run in runs.items():
+        ax.plot(run.log.ego[:, 0], run.log.ego[:, 1], color=COLOURS[name], lw=2, label=f"ego ({name})", zorder=3)
+        if run.log.collision >= 0:
+            ax.plot(*run.log.ego[-1, :2], "kx", ms=10, mew=2, zorder=6)
+    for j, spec in enumerate(scenario.participants):
+        ax.plot(log.participants[:, j, 0], log.participants[:, j, 1], color="0.3", lw=1, ls=":", zorder=3)
+        _box(ax, *log.participants[-1, j, :3], spec.initial.length, spec.initial.width, "tab:blue", alpha=0.6)
+    xs = np.r_[log.ego[:, 0], log.participants[:, :, 0].ravel()]
+    ys = np.r_[log.ego[:, 1], log.participants[:, :, 1].ravel()]
+    ax.set(xlim=(xs.min() - 5, xs.max() + 5), ylim=(ys.min() - 8, ys.max() + 8), aspect="equal",
+           xlabel="x [m]", ylabel="y [m]", title=f"{scenario.name}: trajectories (x: collision)")
+    ax.legend(loc="best", fontsize=8)
+    written.append(out / f"{scenario.name}-trajectories.png")
+    _atomic_save(fig, written[-1], dpi=110)
+    plt.close(fig)
 
-def _body(who, colour, axes):
-    from matplotlib.patches import Rectangle
-    from matplotlib.transforms import Affine2D
+    # 3. Speed profiles with t_f and t_w; 4. the runtime-risk curve with thresholds and levels.
+    fig, (speed_ax, risk_ax) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for name, run in runs.items():
+        speed_ax.plot(run.log.time, run.log.ego[:, 3] * 3.6, color=COLOURS[name], label=f"ego ({name})")
+    for j, spec in enumerate(scenario.participants):
+        speed_ax.plot(log.time, log.participants[:, j, 3] * 3.6, color="0.4", ls=":", label=spec.initial.id)
+    t_f = scenario.annotations.t_f
+    t_w = log.time[warned[0]] if warned.size else None
+    for ax_ in (speed_ax, risk_ax):
+        if t_f is not None:
+            ax_.axvline(t_f, color="k", ls="--", lw=0.8)
+        if t_w is not None:
+            ax_.axvline(t_w, color="tab:orange", lw=1.2)
+    speed_ax.set(ylabel="speed [km/h]", title="speeds (dashed: t_f, orange: first warning t_w)")
+    speed_ax.legend(fontsize=7, ncol=3)
+    risk_ax.plot(log.time, log.risk, color="k", label="R_t")
+    for level, colour in ((1, "#ffe08a"), (2, "#ff9c8a")):
+        risk_ax.fill_between(log.time, 0, 1.05, where=log.level == level, step="post", color=colour, alpha=0.6,
+                             label=f"level {level}")
+    t1, t2 = assessment.thresholds
+    risk_ax.axhline(t1, color="grey", ls="--", lw=0.8, label="T1', T2'")
+    risk_ax.axhline(t2, color="grey", ls="--", lw=0.8)
+    risk_ax.set(xlabel="time [s]", ylabel="normalised runtime risk", ylim=(0, 1.05))
+    risk_ax.legend(fontsize=7, loc="upper left")
+    written.append(out / f"{scenario.name}-profiles.png")
+    fig.tight_layout()
+    _atomic_save(fig, written[-1], dpi=110)
+    plt.close(fig)
+    return written
 
-    rect = Rectangle((-who.length / 2, -who.width / 2), who.length, who.width, facecolor="none", edgecolor=colour, lw=2)
-    rect.set_transform(Affine2D().rotate(who.heading).translate(who.x, who.y) + axes.transData)
-    return rect
+
+def write_animation(run, out: Path) -> Path:
+    """A GIF of the run (Pillow, which matplotlib already depends on)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    scenario, log = run.scenario, run.log
+    fig, ax = plt.subplots(figsize=(8, 4))
+
+    def frame(k):
+        ax.clear()
+        _draw_roads(ax, scenario)
+        x, y, heading, speed = log.ego[k]
+        _box(ax, x, y, heading, *log.ego_size, COLOURS["react"])
+        for j in range(log.participants.shape[1]):
+            _box(ax, *log.participants[k, j, :3], *log.participant_sizes[j], "tab:blue")
+        if not np.all(np.isnan(log.plan[k])):
+            ax.plot(log.plan[k][:, 0], log.plan[k][:, 1], color="cyan", lw=2)
+        ax.set(xlim=(x - 20, x + 40), ylim=(y - 15, y + 15), aspect="equal",
+               title=f"t = {log.time[k]:.1f} s  level {log.level[k]}  {log.message[k]}")
+        ax.title.set_fontsize(8)
+
+    animation = FuncAnimation(fig, frame, frames=range(0, len(log.time), 2))
+    path = out / f"{scenario.name}.gif"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".gif", delete=False) as handle:
+        name = handle.name
+    animation.save(name, writer=PillowWriter(fps=int(round(0.5 / log.dt))))
+    os.replace(name, path)
+    plt.close(fig)
+    return path
+
+
+def _progress(done: int, total: int) -> None:
+    if sys.stderr.isatty():
+        width = 30
+        filled = int(width * done / total)
+        sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total} steps")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m react_mpc.demo", description=__doc__.splitlines()[0])
-    parser.add_argument("scenario", choices=["intersection"], help="the scenario to run")
-    parser.add_argument("--figure", type=Path, default=Path("results/demo-intersection.png"), help="figure path")
+    parser.add_argument("scenario", nargs="?", default="intersection", help="a scenario name (see --list) or a file")
+    parser.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
+    parser.add_argument("--out", type=Path, default=Path("results"), help="folder for figures and logs (default results/)")
+    parser.add_argument("--compare", action="store_true", help="also run the human driver without warning")
+    parser.add_argument("--animate", action="store_true", help="also write an animated GIF")
+    parser.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures (metrics only)")
     args = parser.parse_args(argv)
+    if args.list:
+        for name in list_scenarios():
+            print(f"{name:<24} {load_scenario(name).description}")
+        return 0
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as error:
+        parser.error(str(error))
 
-    frames = intersection_replay()
-    print("REACT — intersection conflict, both vehicles at 20 km/h, 40 m from an unsignalised crossing")
-    print(f"{'t [s]':>6} {'ego→X [m]':>10} {'B→X [m]':>8} {'R_t':>6} {'level':>6}  message")
-    last = None
-    for frame in frames:
-        a = frame.assessment
-        if (a.level, a.direction) != last or frame is frames[-1]:
-            print(f"{frame.time:6.1f} {-frame.ego.x:10.1f} {-frame.other.y:8.1f} {a.risk:6.2f} {a.level:6d}  {a.message}")
-            last = (a.level, a.direction)
-    first = next((f for f in frames if f.assessment.level > 0), None)
-    if first is None:
-        print("no warning was raised")
-    else:
-        to_conflict = -first.ego.x / first.ego.speed
-        print(f"first warning at t_w = {first.time:.1f} s, {to_conflict:.1f} s before the ego reaches the crossing")
-    write_figure(frames, args.figure)
-    print(f"figure written to {args.figure}")
+    progress = None if args.json else _progress
+    runs = {"react": simulate(scenario, ReactController(), progress=progress)}
+    if args.compare:
+        runs["human"] = simulate(scenario, HumanDriver(scenario.ego.vehicle), progress=progress)
+    results = {name: metrics(scenario, run.log) for name, run in runs.items()}
+    for name, run in runs.items():
+        run.log.save(args.out / f"{scenario.name}-{name}.npz")
+    figures = [] if args.no_figures else write_figures(runs, args.out)
+    if args.animate:
+        figures.append(write_animation(runs["react"], args.out))
+
+    if args.json:
+        out = dict(results["react"])
+        if args.compare:
+            out["compare"] = {name: m for name, m in results.items() if name != "react"}
+        out["figures"] = [str(p) for p in figures]
+        print(json.dumps(out))
+        return 0
+    print(f"{scenario.name}: {scenario.description}")
+    for name, run in runs.items():
+        m = results[name]
+        print(f"\n[{name}] warning timeline (REACT):")
+        print("\n".join(timeline(run.log)))
+        lead = "—" if m["lead_time"] is None else f"{m['lead_time']:+.1f} s"
+        t_w = "none" if m["first_warning_time"] is None else f"{m['first_warning_time']:.1f} s"
+        gap = "—" if m["min_gap"] is None else f"{m['min_gap']:.2f} m"
+        print(f"[{name}] collision: {'yes, at %.1f m/s' % m['impact_speed'] if m['collision'] else 'no'};"
+              f" first warning {t_w} (Δt_wf {lead}); min gap {gap}; peak deceleration"
+              f" {m['peak_deceleration']:.1f} m/s²; false alarm {m['false_alarm']}; miss {m['miss']};"
+              f" step latency median {m['latency_ms']['median']:.1f} ms, p99 {m['latency_ms']['p99']:.1f} ms")
+    print(f"\nwritten to {args.out}/: " + ", ".join(p.name for p in figures) + ", "
+          + ", ".join(f"{scenario.name}-{n}.npz" for n in runs))
     return 0
 
 

@@ -1,32 +1,38 @@
-"""The main job: ``python -m react_mpc.demo intersection``."""
+"""The main job: ``python -m react_mpc.demo intersection`` (headless)."""
 
+import json
 import subprocess
 import sys
 
-from react_mpc.demo import intersection_replay, main
+from react_mpc.demo import main
 
 
-def test_intersection_replay_warns_in_time_to_stop_and_escalates():
-    frames = intersection_replay()
-    levels = [f.assessment.level for f in frames]
-    assert levels[0] == 0
-    first = next(f for f in frames if f.assessment.level >= 1)
-    emergency = next(f for f in frames if f.assessment.level == 2)
-    assert first.time < emergency.time  # the warning precedes the emergency
-    assert "crossing" in first.assessment.message
-    # Full braking (8 m/s², models/vehicles.toml) from 20 km/h needs 1.9 m: the warning leaves room.
-    distance_to_crossing = -first.ego.x - first.ego.length / 2
-    assert distance_to_crossing > 2 * (first.ego.speed**2 / (2 * 8.0))
-
-
-def test_demo_command_prints_the_warning_and_writes_the_figure(tmp_path, capsys):
-    figure = tmp_path / "fig.png"
-    assert main(["intersection", "--figure", str(figure)]) == 0
+def test_demo_runs_the_closed_loop_and_writes_its_figures(tmp_path, capsys):
+    assert main(["intersection", "--out", str(tmp_path), "--compare"]) == 0
     out = capsys.readouterr().out
-    assert "first warning at t_w" in out
-    assert figure.stat().st_size > 10_000
+    assert "Car B crossing from the front" in out and "[human]" in out and "collision: no" in out
+    for suffix in ("heatmap.png", "trajectories.png", "profiles.png"):
+        assert (tmp_path / f"intersection-{suffix}").stat().st_size > 10_000
+    assert (tmp_path / "intersection-react.npz").exists() and (tmp_path / "intersection-human.npz").exists()
+
+
+def test_demo_json_parses_with_the_documented_keys(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "react_mpc.demo", "car_following_braking", "--json",
+                             "--no-figures", "--out", str(tmp_path)], capture_output=True, text=True, check=True)
+    data = json.loads(result.stdout)
+    for key in ("scenario", "collision", "first_warning_time", "lead_time", "false_alarm", "miss", "min_gap"):
+        assert key in data
+    assert set(data["latency_ms"]) >= {"median", "p99"}
+    assert data["scenario"] == "car_following_braking" and data["collision"] is False
+
+
+def test_demo_lists_and_animates(tmp_path, capsys):
+    assert main(["--list"]) == 0
+    assert "ngsim_following" in capsys.readouterr().out
+    assert main(["cut_in", "--animate", "--no-figures", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "cut_in.gif").stat().st_size > 10_000
 
 
 def test_demo_rejects_unknown_scenarios():
     result = subprocess.run([sys.executable, "-m", "react_mpc.demo", "roundabout"], capture_output=True, text=True)
-    assert result.returncode == 2 and "invalid choice" in result.stderr
+    assert result.returncode == 2 and "no such scenario file" in result.stderr

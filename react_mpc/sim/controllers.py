@@ -1,5 +1,6 @@
-"""Controllers that drive the simulated ego: the REACT planner, a cruise controller and a
-human driver with a perception–reaction delay (the paper's "without warning" condition).
+"""Controllers that drive the simulated ego: the REACT planner, plain cruise control, adaptive
+cruise control (IDM) and a human driver with a perception–reaction delay (the paper's
+"without warning" condition).
 
 A controller has ``reset()`` and ``act(t, ego, participants, road, desired_speed, braking)
 -> Action``. Users plug in their own by providing the same two methods.
@@ -63,16 +64,33 @@ class ReactController:
 
 
 class CruiseController:
-    """Lane keeping and intelligent-driver-model speed control behind the lead in lane."""
+    """Plain cruise control with lane keeping: holds the desired speed and the lane centre,
+    blind to everyone else — the "without REACT" reference that the hazardous scenarios
+    must defeat."""
 
     name = "cruise"
 
     def __init__(self, vehicle: str = "sedan"):
         self.vehicle = vehicle_parameters(vehicle)
-        self.idm = idm_parameters()
+        self.gain = _lane_keeping()["speed_gain"]
+        self.limit = _lane_keeping()["cruise_accel"]
 
     def reset(self) -> None:
         pass
+
+    def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
+        accel = float(np.clip(self.gain * (desired_speed - ego.speed), -self.limit, self.limit))
+        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle.max_steer)]), note="cruise")
+
+
+class ACCController(CruiseController):
+    """Adaptive cruise control: the intelligent driver model behind the lead in the lane."""
+
+    name = "acc"
+
+    def __init__(self, vehicle: str = "sedan"):
+        super().__init__(vehicle)
+        self.idm = idm_parameters()
 
     def longitudinal(self, ego, participants, road, desired_speed) -> float:
         lead = find_lead(ego, participants, road)
@@ -86,14 +104,15 @@ class CruiseController:
     def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
         accel = float(np.clip(self.longitudinal(ego, participants, road, desired_speed),
                               -self.vehicle.max_brake, self.vehicle.max_accel))
-        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle.max_steer)]), note="cruise")
+        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle.max_steer)]), note="acc")
 
 
-class HumanDriver(CruiseController):
-    """A driver who cruises until a conflict is perceived, then brakes after a reaction time.
+class HumanDriver(ACCController):
+    """A driver who follows like the intelligent driver model until a conflict is
+    perceived, then brakes after a perception–reaction time.
 
     A conflict is perceived when, extrapolating everyone at constant velocity, the ego's
-    body would come within ``conflict_margin`` of a participant's body within
+    body would come within ``conflict_margin`` of the body of a participant ahead within
     ``perceive_ttc`` seconds (exact rectangle tests every 0.1 s).
     """
 
@@ -111,6 +130,9 @@ class HumanDriver(CruiseController):
 
     def _conflict(self, ego, participants) -> bool:
         m = self.margin
+        c, s = math.cos(ego.heading), math.sin(ego.heading)
+        # Drivers watch ahead: a car closing from behind is not braked for.
+        participants = [o for o in participants if c * (o.x - ego.x) + s * (o.y - ego.y) > 0.0]
         for t in np.arange(0.0, self.perceive_ttc + 1e-9, 0.1):
             box = corners(ego.x + ego.velocity[0] * t, ego.y + ego.velocity[1] * t, ego.heading,
                           ego.length + 2 * m, ego.width + 2 * m)
@@ -136,4 +158,4 @@ class HumanDriver(CruiseController):
         return Action(np.array([accel, steer]), note=note)
 
 
-CONTROLLERS = {"react": ReactController, "cruise": CruiseController, "human": HumanDriver}
+CONTROLLERS = {"react": ReactController, "cruise": CruiseController, "acc": ACCController, "human": HumanDriver}

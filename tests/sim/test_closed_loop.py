@@ -1,0 +1,78 @@
+"""The REACT planner in the paper's scenarios (issue: behaviour that tests must show).
+
+Measured Δt_wf = t_w − t_f are reported in the README next to the paper's Table 4.
+Known shortfalls are strict expected failures with the measured reason, so they turn
+into failures the day they are fixed.
+"""
+
+import numpy as np
+import pytest
+
+from react_mpc.sim import HumanDriver, ReactController, load_scenario, metrics, simulate
+
+HAZARDOUS = ("car_following_braking", "cut_in", "rear_approaching", "intersection",
+             "highway_cut_in", "highway_chain_braking")
+NORMAL = ("free_driving", "steady_following", "overtaken", "adjacent_close", "ngsim_following")
+
+_RUNS: dict = {}
+
+
+def run(name: str, controller: str = "react"):
+    if (name, controller) not in _RUNS:
+        scenario = load_scenario(name)
+        driver = ReactController() if controller == "react" else HumanDriver()
+        result = simulate(scenario, driver)
+        _RUNS[name, controller] = (result, metrics(scenario, result.log))
+    return _RUNS[name, controller]
+
+
+@pytest.mark.parametrize("name", HAZARDOUS)
+def test_react_planner_avoids_every_collision(name):
+    _, m = run(name)
+    assert not m["collision"], m
+
+
+EARLY = [pytest.param(n) for n in ("car_following_braking", "cut_in", "highway_cut_in", "highway_chain_braking")]
+EARLY += [
+    pytest.param("rear_approaching", marks=pytest.mark.xfail(strict=True, reason=(
+        "REACT never warns: the car behind closes at 1.4 m/s and Ω reaches only 6 m behind the ego at "
+        "15 km/h, where the Gaussian field of a slowly closing car stays small (the planner still avoids it)"))),
+    pytest.param("intersection", marks=pytest.mark.xfail(strict=True, reason=(
+        "t_f = 0 (the conflict exists from the start) and REACT first warns at 6.1 s, 1.5 s before the "
+        "crossing car reaches the ego's lane; the paper reports Δt_wf = 4.4 s, itself later than t_f + 3 s"))),
+]
+
+
+@pytest.mark.parametrize("name", EARLY)
+def test_react_warns_before_t_f_plus_3_s(name):
+    scenario = load_scenario(name)
+    _, m = run(name)
+    assert m["first_warning_time"] is not None
+    assert m["first_warning_time"] < scenario.annotations.t_f + 3.0
+    assert not m["false_alarm"]
+
+
+QUIET = [pytest.param(n) for n in NORMAL if n != "ngsim_following"]
+QUIET += [pytest.param("ngsim_following", marks=pytest.mark.xfail(strict=True, reason=(
+    "REACT warns (level 1) in real stop-and-go following; as a monitor of the recorded followers it "
+    "warns in 60 of the 75 NGSIM chains: the calibration of κ and T1 on hand-built cases is too tight")))]
+
+
+@pytest.mark.parametrize("name", QUIET)
+def test_no_false_alarm_in_normal_driving(name):
+    _, m = run(name)
+    assert not m["false_alarm"] and not m["collision"], m
+
+
+@pytest.mark.parametrize("name", [
+    "car_following_braking",
+    pytest.param("intersection", marks=pytest.mark.xfail(strict=True, reason=(
+        "REACT first warns at 6.1 s; the modelled human perceives the conflict 3 s ahead and brakes at 5.1 s"))),
+    pytest.param("rear_approaching", marks=pytest.mark.xfail(strict=True, reason="REACT does not warn here (above)")),
+])
+def test_the_human_reacts_later_than_react_warns(name):
+    react, m = run(name)
+    human, _ = run(name, "human")
+    braking = np.flatnonzero(human.log.note == "human: braking")
+    t_d = human.log.time[braking[0]] if braking.size else np.inf
+    assert m["first_warning_time"] is not None and m["first_warning_time"] < t_d

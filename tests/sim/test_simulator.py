@@ -1,0 +1,70 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from react_mpc.sim import CruiseController, HumanDriver, Log, ReactController, load_scenario, metrics, simulate
+
+
+def _comparable(log: Log) -> dict:
+    fields = {f.name: getattr(log, f.name) for f in dataclasses.fields(log)}
+    fields.pop("latency")  # wall time is the one thing that may differ
+    return fields
+
+
+def test_same_scenario_twice_gives_identical_logs():
+    scenario = load_scenario("cut_in")
+    a, b = (simulate(scenario, ReactController()).log for _ in range(2))
+    assert a.level.max() >= 1  # a run with something happening
+    for name, value in _comparable(a).items():
+        np.testing.assert_equal(value, _comparable(b)[name], err_msg=name)  # NaN equals NaN here
+
+
+def test_a_log_survives_saving_and_loading(tmp_path):
+    run = simulate(load_scenario("car_following_braking"), ReactController())
+    path = run.log.save(tmp_path / "logs" / "cf.npz")
+    assert path.exists() and not list(path.parent.glob("*.tmp*"))
+    loaded = Log.load(path)
+    for field in dataclasses.fields(Log):
+        original, back = getattr(run.log, field.name), getattr(loaded, field.name)
+        if isinstance(original, np.ndarray):
+            np.testing.assert_array_equal(original, back, err_msg=field.name)
+        elif isinstance(original, float) and np.isnan(original):
+            assert np.isnan(back)
+        else:
+            assert original == back, field.name
+
+
+def test_plain_cruise_collides_where_the_hazards_are_real():
+    for name in ("car_following_braking", "intersection", "rear_approaching"):
+        run = simulate(load_scenario(name), CruiseController())
+        result = metrics(run.scenario, run.log)
+        assert result["collision"] and result["impact_speed"] > 1.0, name
+        assert run.log.collision_time == run.log.time[-1]  # the run stops at the impact
+    # The paper's cut-in car is faster than the ego: plain cruise does not hit it, but
+    # passes within 2 m of it (a near miss).
+    cut_in = metrics(*(lambda r: (r.scenario, r.log))(simulate(load_scenario("cut_in"), CruiseController())))
+    assert not cut_in["collision"] and cut_in["min_gap"] < 2.0
+
+
+def test_metrics_follow_their_definitions():
+    scenario = load_scenario("car_following_braking")
+    run = simulate(scenario, ReactController())
+    m = metrics(scenario, run.log)
+    warned = run.log.time[run.log.level >= 1]
+    assert m["first_warning_time"] == pytest.approx(warned[0])
+    assert m["lead_time"] == pytest.approx(warned[0] - scenario.annotations.t_f)
+    assert m["min_gap"] == pytest.approx(run.log.clearance.min())
+    assert m["peak_deceleration"] == pytest.approx(-run.log.control[:, 0].min())
+    assert sum(m["time_in_level"].values()) == pytest.approx(len(run.log.time) * scenario.dt)
+    assert m["false_alarm"] == bool(np.any(run.log.level[run.log.time < scenario.annotations.t_f] >= 1))
+
+
+def test_the_human_driver_brakes_only_after_its_reaction_time():
+    scenario = load_scenario("car_following_braking")
+    driver = HumanDriver()
+    run = simulate(scenario, driver)
+    braking = np.flatnonzero(run.log.note == "human: braking")
+    reacting = np.flatnonzero(run.log.note == "human: reacting")
+    assert reacting.size and braking.size
+    assert run.log.time[braking[0]] - run.log.time[reacting[0]] == pytest.approx(driver.reaction_time, abs=0.11)
