@@ -7,6 +7,7 @@ import json
 import os
 import platform
 import sys
+from pathlib import Path
 
 from .latency import assessment_latency, planner_latency
 
@@ -19,7 +20,32 @@ def main(argv: list[str] | None = None) -> int:
     latency.add_argument("--repeats", type=int, default=2000, help="timed assessments per case (default 2000)")
     latency.add_argument("--plan-repeats", type=int, default=200,
                          help="timed planner steps per case for the real-time backend, a tenth for IPOPT (default 200)")
+    calib = sub.add_parser("calibration", help="κ against NGSIM false alarms and closed-loop warnings")
+    calib.add_argument("--ngsim", type=Path, required=True, help="folder of NGSIM I-80 chain CSV files")
+    calib.add_argument("--json", action="store_true", help="print a machine-readable result")
+    run = sub.add_parser("sweep", help="controllers × scenario families × variations into a results database")
+    run.add_argument("--controllers", default="react,aeb,human",
+                     help="comma-separated: registered names (react, react-ipopt, react-osqp, no-risk, cruise, acc, "
+                          "aeb, human) or module:attribute (default react,aeb,human)")
+    run.add_argument("--families", default="all", help="comma-separated scenario names, or 'all' (default)")
+    run.add_argument("--variations", type=int, default=None, help="per family (default: each family's own)")
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    run.add_argument("--time-limit", type=float, default=120.0, help="per run [s] (default 120)")
+    run.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database")
+    run.add_argument("--out", type=Path, default=Path("results"), help="folder for the report's plots")
+    rep = sub.add_parser("report", help="summary of a results database")
+    rep.add_argument("--db", type=Path, default=Path("results/bench.sqlite"))
+    rep.add_argument("--json", action="store_true")
+    rep.add_argument("--csv", type=Path, help="also export every row to this CSV file")
+    rep.add_argument("--out", type=Path, default=Path("results"), help="folder for plots")
     args = parser.parse_args(argv)
+    if args.command == "calibration":
+        return _calibration(args)
+    if args.command == "sweep":
+        return _sweep(args, parser)
+    if args.command == "report":
+        return _report(args)
     if args.repeats < 1:
         parser.error(f"--repeats must be >= 1, got {args.repeats}")
 
@@ -40,6 +66,70 @@ def main(argv: list[str] | None = None) -> int:
     for row in plans:
         print(f"{row['name'][5:]:<18}{row['participants']:>7}{row['median_ms']:>11.2f}{row['p99_ms']:>9.2f}"
               f"{row['max_ms']:>9.2f}{row['ipopt_over_this']:>12.1f}{row['fallbacks']:>11}{row['levels']:>8}")
+    return 0
+
+
+def _sweep(args, parser) -> int:
+    from ..sim import list_scenarios
+    from .sweep import make_controller, plan_cases, sweep
+
+    controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    for name in controllers:
+        try:
+            make_controller(name)
+        except ValueError as error:
+            parser.error(str(error))
+    names = list_scenarios() if args.families == "all" else [f.strip() for f in args.families.split(",")]
+    unknown = set(names) - set(list_scenarios())
+    if unknown:
+        parser.error(f"unknown families: {', '.join(sorted(unknown))}")
+    if args.variations is not None and args.variations < 1:
+        parser.error(f"--variations must be >= 1, got {args.variations}")
+    cases = plan_cases(controllers, names, args.variations, args.seed)
+    counts = sweep(cases, args.db, jobs=args.jobs, time_limit=args.time_limit)
+    print(f"{len(cases)} runs: " + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"; database {args.db}")
+    return _report(argparse.Namespace(db=args.db, json=False, csv=None, out=args.out))
+
+
+def _report(args) -> int:
+    from .report import export_csv, plot, report, table
+
+    if not args.db.is_file():
+        raise SystemExit(f"--db: no such results database {args.db}")
+    summary = report(args.db)
+    if args.csv:
+        export_csv(args.db, args.csv)
+    if args.json:
+        json.dump(summary, sys.stdout, indent=2)
+        print()
+        return 0
+    print(table(summary))
+    if summary:
+        print("plots: " + ", ".join(str(p) for p in plot(summary, args.db, args.out)))
+    return 0
+
+
+def _calibration(args) -> int:
+    from .calibration import calibration
+
+    if not args.ngsim.is_dir():
+        raise SystemExit(f"--ngsim: no such folder {args.ngsim}")
+    rows = calibration(args.ngsim)
+    if args.json:
+        json.dump(rows, sys.stdout, indent=2)
+        print()
+        return 0
+    names = list(rows[0]["scenarios"])
+    print(f"{'kappa':>6} {'NGSIM warned':>13} {'R_t med/p99':>12}  " + " ".join(f"{n[:10]:>10}" for n in names))
+    for row in rows:
+        cells = []
+        for n in names:
+            s = row["scenarios"][n]
+            t_w = "-" if s["first_warning_time"] is None else f"{s['first_warning_time']:.1f}"
+            cells.append(f"{('C ' if s['collision'] else '') + ('FA ' if s['false_alarm'] else '') + t_w:>10}")
+        ng = row["ngsim"]
+        print(f"{row['reference_fraction']:>6.2f} {ng['warned']:>6} / {ng['chains']:<4} "
+              f"{ng['risk_median']:.2f} / {ng['risk_p99']:.2f}  " + " ".join(cells))
     return 0
 
 

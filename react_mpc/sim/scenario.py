@@ -253,6 +253,28 @@ def load_scenario(source: str | Path) -> Scenario:
             data = tomllib.load(handle)
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{file}: not valid TOML: {error}") from None
+    data.pop("family", None)  # variation ranges for the benchmark (react_mpc.bench.families)
+    return scenario_from_data(data, path)
+
+
+def read_scenario_file(source: str | Path) -> tuple[dict, Path]:
+    """The raw TOML table of a scenario (by name or path) and its path."""
+    path = Path(source)
+    if path.suffix != ".toml":
+        path = data_dir("scenarios") / f"{source}.toml"
+    if not path.is_file():
+        raise ScenarioError(f"{source}: no such scenario file (shipped: {', '.join(list_scenarios())})")
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle), path
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(f"{path.name}: not valid TOML: {error}") from None
+
+
+def scenario_from_data(data: dict, path: Path) -> Scenario:
+    """Validate a scenario table (as read from ``path``, which names it in errors and
+    anchors relative file references)."""
+    file = path.name
     top = _Table(data, file, "")
     name = top.string("name")
     description = top.string("description", "")

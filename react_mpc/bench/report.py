@@ -1,0 +1,145 @@
+"""Summary of a results database per controller and scenario family."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import sqlite3
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .sweep import connect
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _rows(connection: sqlite3.Connection) -> list[dict]:
+    connection.row_factory = sqlite3.Row
+    return [dict(r) for r in connection.execute("SELECT * FROM runs ORDER BY controller, scenario, variation, seed")]
+
+
+def _finite(values) -> list[float]:
+    return [v for v in values if v is not None and math.isfinite(v)]
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """One summary per (controller, scenario family), from the database rows."""
+    groups: dict = {}
+    for row in rows:
+        groups.setdefault((row["controller"], row["scenario"]), []).append(row)
+    out = []
+    for (controller, scenario), group in sorted(groups.items()):
+        ok = [r for r in group if r["status"] == "ok"]
+        n = len(ok)
+        collisions = sum(bool(r["collision"]) for r in ok)
+        avoidable = [r for r in ok if r["avoidable"]]
+        hazardous = bool(ok and ok[0]["hazardous"])
+        leads = _finite(r["lead_time"] for r in ok)
+        gaps, ttcs = _finite(r["min_gap"] for r in ok), _finite(r["min_ttc"] for r in ok)
+        out.append({
+            "controller": controller, "scenario": scenario, "hazardous": hazardous, "runs": len(group), "ok": n,
+            "failed": len(group) - n,
+            "collision_rate": collisions / n if n else math.nan, "collision_ci": wilson(collisions, n),
+            "avoidable": len(avoidable),
+            "avoidable_collisions": sum(bool(r["collision"]) for r in avoidable),
+            "false_alarm_rate": sum(bool(r["false_alarm"]) for r in ok) / n if n else math.nan,
+            "miss_rate": (sum(bool(r["miss"]) for r in ok) / n if n else math.nan) if hazardous else None,
+            "lead_time_mean": float(np.mean(leads)) if leads else None,
+            "lead_time_min": float(np.min(leads)) if leads else None,
+            "min_gap": float(np.min(gaps)) if gaps else None,
+            "min_ttc": float(np.min(ttcs)) if ttcs else None,
+            "peak_deceleration": max((r["peak_deceleration"] for r in ok), default=None),
+            "peak_jerk": max((r["peak_jerk"] for r in ok), default=None),
+            "latency_median_ms": float(np.median([r["latency_median_ms"] for r in ok])) if ok else None,
+            "latency_p99_ms": float(np.max([r["latency_p99_ms"] for r in ok])) if ok else None,
+        })
+    return out
+
+
+def report(database: Path) -> list[dict]:
+    connection = connect(database)
+    try:
+        return summarise(_rows(connection))
+    finally:
+        connection.close()
+
+
+def _fmt(value, spec=".2f") -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    return format(value, spec)
+
+
+def table(summary: list[dict]) -> str:
+    head = (f"{'controller':<13}{'scenario':<23}{'runs':>5}{'fail':>5}{'collision [95% CI]':>22}{'avoid.':>8}"
+            f"{'FA':>6}{'miss':>6}{'lead mean/min s':>17}{'gap m':>7}{'TTC s':>7}{'decel':>7}{'lat ms':>8}")
+    lines = [head, "-" * len(head)]
+    for s in summary:
+        ci = s["collision_ci"]
+        collision = f"{_fmt(s['collision_rate'])} [{_fmt(ci[0])}, {_fmt(ci[1])}]"
+        avoid = f"{s['avoidable_collisions']}/{s['avoidable']}" if s["hazardous"] else "—"
+        lead = f"{_fmt(s['lead_time_mean'], '.1f')}/{_fmt(s['lead_time_min'], '.1f')}"
+        lines.append(f"{s['controller']:<13}{s['scenario']:<23}{s['runs']:>5}{s['failed']:>5}{collision:>22}{avoid:>8}"
+                     f"{_fmt(s['false_alarm_rate']):>6}{_fmt(s['miss_rate']):>6}{lead:>17}{_fmt(s['min_gap'], '.1f'):>7}"
+                     f"{_fmt(s['min_ttc'], '.1f'):>7}{_fmt(s['peak_deceleration'], '.1f'):>7}"
+                     f"{_fmt(s['latency_median_ms'], '.1f'):>8}")
+    return "\n".join(lines)
+
+
+def export_csv(database: Path, path: Path) -> Path:
+    """All rows as CSV, written atomically."""
+    connection = connect(database)
+    try:
+        rows = _rows(connection)
+    finally:
+        connection.close()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".csv", delete=False, newline="") as handle:
+        if rows:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    os.replace(handle.name, path)
+    return path
+
+
+def plot(summary: list[dict], database: Path, out: Path) -> list[Path]:
+    """Collision and false-alarm rates per family, and latency distributions."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    controllers = sorted({s["controller"] for s in summary})
+    scenarios = sorted({s["scenario"] for s in summary})
+    index = {(s["controller"], s["scenario"]): s for s in summary}
+    fig, axes = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True)
+    width = 0.8 / max(len(controllers), 1)
+    for i, controller in enumerate(controllers):
+        xs = np.arange(len(scenarios)) + i * width
+        for ax, key in zip(axes, ("collision_rate", "false_alarm_rate")):
+            values = [index.get((controller, s), {}).get(key, np.nan) for s in scenarios]
+            ax.bar(xs, values, width, label=controller)
+    axes[0].set(ylabel="collision rate", ylim=(0, 1.05))
+    axes[1].set(ylabel="false-alarm rate", ylim=(0, 1.05))
+    axes[1].set_xticks(np.arange(len(scenarios)) + 0.4 - width / 2, scenarios, rotation=30, ha="right", fontsize=8)
+    axes[0].legend(fontsize=8, ncol=len(controllers))
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "bench-rates.png"
+    with tempfile.NamedTemporaryFile(dir=out, suffix=".png", delete=False) as handle:
+        fig.savefig(handle, dpi=110)
+    os.replace(handle.name, path)
+    plt.close(fig)
+    return [path]

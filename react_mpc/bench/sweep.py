@@ -1,0 +1,265 @@
+"""Controllers × scenario families × seeded variations, in parallel, into SQLite.
+
+Each run is one (controller, family, variation, seed) and becomes one row of the
+results database, written in its own transaction the moment it finishes; rerunning the
+same command skips the rows already there, so an interrupted sweep resumes. Runs go to
+persistent worker processes (controllers, and the planner's compiled problems, are built
+once per worker); a run that raises is recorded as ``error``, one that exceeds the
+per-run time limit or kills its worker as ``timeout`` / ``crashed``, and the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import multiprocessing as mp
+import sqlite3
+import sys
+import time
+import traceback
+from dataclasses import dataclass
+from multiprocessing.connection import wait
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..risk.baselines import ttc
+from ..sim import ACCController, CruiseController, HumanDriver, ReactController, metrics, simulate
+from ..sim.controllers import Action, lane_keeping_steer
+from .families import load_family, variation
+
+COLUMNS = ("collision", "impact_speed", "min_gap", "min_ttc", "first_warning_time", "lead_time", "false_alarm",
+           "miss", "peak_deceleration", "peak_jerk", "latency_median_ms", "latency_p99_ms", "fallback_steps")
+
+
+class AEBController(CruiseController):
+    """Plain cruise control plus autonomous emergency braking: full braking while the
+    time to collision with the lead in the lane is below a threshold (the classic AEB)."""
+
+    name = "aeb"
+
+    def __init__(self, vehicle: str = "sedan", threshold: float = 1.6):
+        super().__init__(vehicle)
+        self.threshold = threshold
+
+    def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
+        action = super().act(t, ego, participants, road, desired_speed, braking)
+        if participants and ttc(ego, participants, road).value < self.threshold:
+            return Action(np.array([-self.vehicle.max_brake, action.control[1]]), note="aeb: braking")
+        return action
+
+
+class _Oracle(CruiseController):
+    """Full braking (or full acceleration) in lane from t_f on: decides avoidability."""
+
+    name = "oracle"
+
+    def __init__(self, start: float, accelerate: bool):
+        super().__init__()
+        self.start, self.accelerate = start, accelerate
+
+    def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
+        if t < self.start:
+            return super().act(t, ego, participants, road, desired_speed, braking)
+        accel = self.vehicle.max_accel if self.accelerate else -self.vehicle.max_brake
+        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle.max_steer)]))
+
+
+def avoidable(scenario) -> bool | None:
+    """A hazardous variation is avoidable when full braking, or full acceleration, in lane
+    from t_f on (no reaction time) avoids every collision; None when not hazardous."""
+    if not scenario.annotations.hazardous:
+        return None
+    return any(simulate(scenario, _Oracle(scenario.annotations.t_f, accelerate)).log.collision < 0
+               for accelerate in (False, True))
+
+
+CONTROLLERS = {
+    "react": lambda: ReactController(),
+    "react-ipopt": lambda: ReactController(backend="ipopt"),
+    "react-osqp": lambda: ReactController(parameters=_with_qp("osqp")),
+    "no-risk": lambda: ReactController(parameters="no_risk"),
+    "cruise": CruiseController,
+    "acc": ACCController,
+    "aeb": AEBController,
+    "human": HumanDriver,
+}
+
+
+def _with_qp(qp: str):
+    from ..planner import controller_parameters
+
+    return controller_parameters().replace(qp_solver=qp)
+
+
+def make_controller(name: str):
+    """A registered controller, or ``module:attribute`` naming a class or factory."""
+    if name in CONTROLLERS:
+        return CONTROLLERS[name]()
+    if ":" in name:
+        module, attribute = name.split(":", 1)
+        try:
+            factory = getattr(importlib.import_module(module), attribute)
+        except (ImportError, AttributeError) as error:
+            raise ValueError(f"controller {name!r}: {error}") from None
+        controller = factory()
+        for method in ("reset", "act"):
+            if not callable(getattr(controller, method, None)):
+                raise ValueError(f"controller {name!r} has no {method}() method")
+        return controller
+    raise ValueError(f"unknown controller {name!r}; registered: {', '.join(CONTROLLERS)}, or module:attribute")
+
+
+@dataclass(frozen=True)
+class Case:
+    controller: str
+    family: str
+    variation: int
+    seed: int
+
+
+def run_case(case: Case, cache: dict) -> dict:
+    """One run's database row (without the key columns)."""
+    family = cache.setdefault(("family", case.family), load_family(case.family))
+    scenario = variation(family, case.variation, case.seed)
+    key = ("controller", case.controller)
+    if key not in cache:
+        cache[key] = make_controller(case.controller)
+    log = simulate(scenario, cache[key]).log
+    m = metrics(scenario, log)
+    row = {c: m.get(c) for c in COLUMNS if c in m}
+    row["latency_median_ms"], row["latency_p99_ms"] = m["latency_ms"]["median"], m["latency_ms"]["p99"]
+    row["hazardous"] = scenario.annotations.hazardous
+    row["avoidable"] = avoidable(scenario)
+    row["metrics"] = json.dumps(m)
+    return row
+
+
+def _worker(connection) -> None:
+    cache: dict = {}
+    while True:
+        case = connection.recv()
+        if case is None:
+            return
+        try:
+            connection.send(("ok", run_case(case, cache), ""))
+        except Exception:  # a failing run is a result, not the end of the sweep
+            connection.send(("error", None, traceback.format_exc(limit=3)))
+
+
+# --- the results database -------------------------------------------------------------
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS runs (
+    controller TEXT NOT NULL, scenario TEXT NOT NULL, variation INTEGER NOT NULL, seed INTEGER NOT NULL,
+    version TEXT NOT NULL, status TEXT NOT NULL, detail TEXT, hazardous INTEGER, avoidable INTEGER,
+    collision INTEGER, impact_speed REAL, min_gap REAL, min_ttc REAL, first_warning_time REAL, lead_time REAL,
+    false_alarm INTEGER, miss INTEGER, peak_deceleration REAL, peak_jerk REAL, latency_median_ms REAL,
+    latency_p99_ms REAL, fallback_steps INTEGER, wall_time REAL, metrics TEXT,
+    PRIMARY KEY (controller, scenario, variation, seed, version)
+)
+"""
+
+
+def connect(path: Path) -> sqlite3.Connection:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    connection = sqlite3.connect(path)
+    connection.execute("PRAGMA journal_mode=WAL")
+    connection.execute(SCHEMA)
+    return connection
+
+
+def _store(connection, case: Case, status: str, row: dict | None, detail: str, wall: float) -> None:
+    values = {"controller": case.controller, "scenario": case.family, "variation": case.variation,
+              "seed": case.seed, "version": __version__, "status": status, "detail": detail, "wall_time": wall}
+    if row:
+        values.update(row)
+    names = ", ".join(values)
+    with connection:  # one transaction per finished run
+        connection.execute(f"INSERT OR REPLACE INTO runs ({names}) VALUES ({', '.join('?' * len(values))})",
+                           list(values.values()))
+
+
+def done_cases(connection) -> set[tuple]:
+    rows = connection.execute("SELECT controller, scenario, variation, seed FROM runs WHERE version = ?",
+                              (__version__,))
+    return {tuple(r) for r in rows}
+
+
+def plan_cases(controllers, family_names, variations: int | None, seed: int) -> list[Case]:
+    cases = []
+    for name in family_names:
+        count = load_family(name).variations if variations is None else variations
+        cases += [Case(c, name, i, seed) for c in controllers for i in range(count)]
+    return cases
+
+
+def sweep(cases: list[Case], database: Path, jobs: int = 2, time_limit: float = 120.0,
+          progress: bool = True) -> dict:
+    """Run every case not yet in ``database``; returns counts by status."""
+    connection = connect(database)
+    todo = [c for c in cases if (c.controller, c.family, c.variation, c.seed) not in done_cases(connection)]
+    counts = {"skipped": len(cases) - len(todo), "ok": 0, "error": 0, "timeout": 0, "crashed": 0}
+    context = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+
+    def spawn():
+        parent, child = context.Pipe()
+        process = context.Process(target=_worker, args=(child,), daemon=True)
+        process.start()
+        child.close()
+        return parent, process
+
+    pending = list(reversed(todo))
+    busy: dict = {}  # connection -> (case, start, process)
+    idle = [spawn() for _ in range(max(1, min(jobs, len(todo))))]
+    finished = 0
+    try:
+        while pending or busy:
+            while idle and pending:
+                conn, process = idle.pop()
+                case = pending.pop()
+                conn.send(case)
+                busy[conn] = (case, time.monotonic(), process)
+            ready = wait(list(busy), timeout=0.2)
+            now = time.monotonic()
+            for conn in list(busy):
+                case, start, process = busy[conn]
+                if conn in ready:
+                    try:
+                        status, row, detail = conn.recv()
+                    except EOFError:
+                        status, row, detail = "crashed", None, f"worker exit code {process.exitcode}"
+                    _store(connection, case, status, row, detail, now - start)
+                    counts[status] += 1
+                    finished += 1
+                    del busy[conn]
+                    if status == "crashed":
+                        process.join(1)
+                        idle.append(spawn())
+                    else:
+                        idle.append((conn, process))
+                elif now - start > time_limit:
+                    process.kill()
+                    process.join(1)
+                    _store(connection, case, "timeout", None, f"exceeded {time_limit:g} s", now - start)
+                    counts["timeout"] += 1
+                    finished += 1
+                    del busy[conn]
+                    idle.append(spawn())
+            if progress and sys.stderr.isatty() and todo:
+                filled = int(30 * finished / len(todo))
+                sys.stderr.write(f"\r  [{'#' * filled}{'.' * (30 - filled)}] {finished}/{len(todo)} runs")
+                sys.stderr.flush()
+    finally:
+        for conn, process in idle + [(c, p) for c, (_, _, p) in busy.items()]:
+            try:
+                conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+            process.join(1)
+            if process.is_alive():
+                process.kill()
+        connection.close()
+        if progress and sys.stderr.isatty() and todo:
+            sys.stderr.write("\n")
+    return counts

@@ -1,0 +1,92 @@
+import sqlite3
+
+import numpy as np
+import pytest
+
+from react_mpc.bench.families import load_family, variation
+from react_mpc.bench.report import report, summarise, wilson
+from react_mpc.bench.sweep import make_controller, plan_cases, sweep
+
+METRICS = ("collision", "impact_speed", "min_gap", "min_ttc", "first_warning_time", "lead_time", "false_alarm", "miss",
+           "peak_deceleration", "peak_jerk", "avoidable")
+
+
+def rows(db):
+    with sqlite3.connect(db) as connection:
+        connection.row_factory = sqlite3.Row
+        return [dict(r) for r in connection.execute("SELECT * FROM runs ORDER BY controller, scenario, variation")]
+
+
+def test_same_seed_same_variations_and_different_seed_different_ones():
+    family = load_family("car_following_braking")
+    a = [variation(family, i, seed=3) for i in range(4)]
+    b = [variation(family, i, seed=3) for i in range(4)]
+    c = [variation(family, i, seed=4) for i in range(4)]
+    assert a == b and a != c
+    speeds = [s.ego.speed * 3.6 for s in a]
+    assert all(15.0 <= v <= 25.0 for v in speeds) and len(set(speeds)) == 4
+    assert all(s.annotations.t_f == s.participants[0].behaviour.params["at"] for s in a)  # [family.follow]
+
+
+def test_same_command_same_metrics(tmp_path):
+    cases = plan_cases(["aeb", "cruise"], ["car_following_braking", "cut_in"], 2, seed=1)
+    for name in ("a", "b"):
+        sweep(cases, tmp_path / f"{name}.sqlite", jobs=2, progress=False)
+    first, second = rows(tmp_path / "a.sqlite"), rows(tmp_path / "b.sqlite")
+    assert len(first) == len(cases) and all(r["status"] == "ok" for r in first)
+    for x, y in zip(first, second):
+        assert [x[k] for k in METRICS] == [y[k] for k in METRICS]
+
+
+def test_failures_are_recorded_and_a_rerun_completes_only_what_is_missing(tmp_path):
+    db = tmp_path / "runs.sqlite"
+    fake = "tests.bench.fake_controllers"
+    cases = plan_cases([f"{fake}:Raising", f"{fake}:Hanging", "cruise"], ["free_driving"], 2, seed=0)
+    interrupted = [c for c in cases if c.controller == "cruise"][:1]  # a sweep stopped after one run
+    assert sweep(interrupted, db, jobs=1, progress=False)["ok"] == 1
+    counts = sweep(cases, db, jobs=2, time_limit=5.0, progress=False)
+    assert counts == {"skipped": 1, "ok": 1, "error": 2, "timeout": 2, "crashed": 0}
+    status = {(r["controller"].split(":")[-1], r["variation"]): r["status"] for r in rows(db)}
+    assert status == {("Raising", 0): "error", ("Raising", 1): "error", ("Hanging", 0): "timeout",
+                      ("Hanging", 1): "timeout", ("cruise", 0): "ok", ("cruise", 1): "ok"}
+    assert "injected failure" in next(r["detail"] for r in rows(db) if r["status"] == "error")
+    again = sweep(cases, db, jobs=2, time_limit=5.0, progress=False)
+    assert again["skipped"] == len(cases) and again["ok"] == 0
+
+
+def test_a_user_controller_runs_through_the_whole_pipeline(tmp_path):
+    db = tmp_path / "user.sqlite"
+    cases = plan_cases(["tests.bench.fake_controllers:Coasting"], ["car_following_braking"], 2, seed=0)
+    assert sweep(cases, db, jobs=1, progress=False)["ok"] == 2
+    (summary,) = report(db)
+    assert summary["controller"] == "tests.bench.fake_controllers:Coasting"
+    assert summary["collision_rate"] == 1.0  # coasting into a braking lead
+
+
+def test_unknown_controllers_are_named():
+    with pytest.raises(ValueError, match="unknown controller 'warp'"):
+        make_controller("warp")
+    with pytest.raises(ValueError, match="controller 'nosuch.module:X'"):
+        make_controller("nosuch.module:X")
+
+
+def test_the_report_equals_what_the_rows_say(tmp_path):
+    db = tmp_path / "r.sqlite"
+    sweep(plan_cases(["cruise", "aeb"], ["car_following_braking", "free_driving"], 3, seed=2), db, jobs=2,
+          progress=False)
+    data = rows(db)
+    for s in summarise(data):
+        group = [r for r in data if r["controller"] == s["controller"] and r["scenario"] == s["scenario"]]
+        collisions = sum(r["collision"] for r in group)
+        assert s["runs"] == len(group) == 3
+        assert s["collision_rate"] == pytest.approx(collisions / 3)
+        assert s["collision_ci"] == pytest.approx(wilson(collisions, 3))
+        assert s["false_alarm_rate"] == pytest.approx(np.mean([r["false_alarm"] for r in group]))
+        gaps = [r["min_gap"] for r in group if r["min_gap"] is not None]
+        assert s["min_gap"] == (pytest.approx(min(gaps)) if gaps else None)
+
+
+def test_wilson_interval_matches_a_known_value():
+    low, high = wilson(0, 50)
+    assert low == 0.0 and high == pytest.approx(0.0713, abs=1e-4)
+    assert wilson(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
