@@ -34,6 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--time-limit", type=float, default=120.0, help="per run [s] (default 120)")
     run.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database")
     run.add_argument("--out", type=Path, default=Path("results"), help="folder for the report's plots")
+    run.add_argument("--scheduler", default=None,
+                     help="a Dask scheduler address: run on that cluster (needs the 'dask' extra)")
     rep = sub.add_parser("report", help="summary of a results database")
     rep.add_argument("--db", type=Path, default=Path("results/bench.sqlite"))
     rep.add_argument("--json", action="store_true")
@@ -86,7 +88,10 @@ def _sweep(args, parser) -> int:
     if args.variations is not None and args.variations < 1:
         parser.error(f"--variations must be >= 1, got {args.variations}")
     cases = plan_cases(controllers, names, args.variations, args.seed)
-    counts = sweep(cases, args.db, jobs=args.jobs, time_limit=args.time_limit)
+    try:
+        counts = sweep(cases, args.db, jobs=args.jobs, time_limit=args.time_limit, scheduler=args.scheduler)
+    except ValueError as error:
+        parser.error(str(error))
     print(f"{len(cases)} runs: " + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"; database {args.db}")
     return _report(argparse.Namespace(db=args.db, json=False, csv=None, out=args.out))
 

@@ -194,12 +194,71 @@ def plan_cases(controllers, family_names, variations: int | None, seed: int) -> 
     return cases
 
 
+def _dask_run(case: Case) -> tuple:
+    """A run on a Dask worker; controllers are cached on the worker like in a local worker."""
+    from distributed import get_worker
+
+    worker = get_worker()
+    cache = getattr(worker, "_react_mpc_cache", None)
+    if cache is None:
+        cache = worker._react_mpc_cache = {}
+    start = time.monotonic()
+    try:
+        return "ok", run_case(case, cache), "", time.monotonic() - start
+    except Exception:
+        return "error", None, traceback.format_exc(limit=3), time.monotonic() - start
+
+
+def _sweep_dask(todo: list[Case], connection, scheduler: str, time_limit: float, counts: dict) -> None:
+    """The same runs on a Dask distributed cluster; rows are written here as results arrive."""
+    try:
+        from distributed import Client, wait as dask_wait
+    except ImportError:
+        raise ValueError("--scheduler needs the 'dask' extra: pip install 'react-mpc[dask]'") from None
+    with Client(scheduler) as client:
+        futures = {client.submit(_dask_run, case, pure=False): case for case in todo}
+        started = time.monotonic()
+        pending = set(futures)
+        while pending:
+            try:
+                done, pending = dask_wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished within the second (distributed raises here)
+                done = set()
+            for future in done:
+                case = futures[future]
+                try:
+                    status, row, detail, wall = future.result()
+                except Exception as error:  # the worker died under the task
+                    status, row, detail, wall = "crashed", None, repr(error), time.monotonic() - started
+                _store(connection, case, status, row, detail, wall)
+                counts[status] += 1
+            # A task may wait in a queue, so its own limit counts from when the sweep
+            # could have started it: limit × (position in the queue / workers + 1).
+            workers = max(1, len(client.scheduler_info()["workers"]))
+            for future in list(pending):
+                position = todo.index(futures[future])
+                if time.monotonic() - started > time_limit * (position // workers + 1):
+                    future.cancel()
+                    pending.discard(future)
+                    _store(connection, futures[future], "timeout", None, f"exceeded {time_limit:g} s",
+                           time_limit)
+                    counts["timeout"] += 1
+
+
 def sweep(cases: list[Case], database: Path, jobs: int = 2, time_limit: float = 120.0,
-          progress: bool = True) -> dict:
-    """Run every case not yet in ``database``; returns counts by status."""
+          progress: bool = True, scheduler: str | None = None) -> dict:
+    """Run every case not yet in ``database``; returns counts by status. With
+    ``scheduler`` (a Dask scheduler address) the runs go to that cluster instead of
+    local worker processes."""
     connection = connect(database)
     todo = [c for c in cases if (c.controller, c.family, c.variation, c.seed) not in done_cases(connection)]
     counts = {"skipped": len(cases) - len(todo), "ok": 0, "error": 0, "timeout": 0, "crashed": 0}
+    if scheduler is not None:
+        try:
+            _sweep_dask(todo, connection, scheduler, time_limit, counts)
+        finally:
+            connection.close()
+        return counts
     context = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
 
     def spawn():

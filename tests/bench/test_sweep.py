@@ -90,3 +90,18 @@ def test_wilson_interval_matches_a_known_value():
     low, high = wilson(0, 50)
     assert low == 0.0 and high == pytest.approx(0.0713, abs=1e-4)
     assert wilson(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+
+
+def test_a_sweep_on_a_local_dask_cluster_gives_the_process_pool_results(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cases = plan_cases(["aeb", "tests.bench.fake_controllers:Raising"], ["car_following_braking"], 2, seed=5)
+    sweep(cases, tmp_path / "local.sqlite", jobs=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        counts = sweep(cases, tmp_path / "dask.sqlite", scheduler=cluster.scheduler_address, progress=False)
+    assert counts["ok"] == 2 and counts["error"] == 2
+    local, remote = rows(tmp_path / "local.sqlite"), rows(tmp_path / "dask.sqlite")
+    assert [(r["controller"], r["variation"], r["status"]) for r in local] == \
+        [(r["controller"], r["variation"], r["status"]) for r in remote]
+    for x, y in zip(local, remote):
+        assert [x[k] for k in METRICS] == [y[k] for k in METRICS]
