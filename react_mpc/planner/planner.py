@@ -114,11 +114,10 @@ class Planner:
                 # The mode REACT's level chose cannot keep the plan collision-free (the
                 # collision slacks are in use): plan again with the emergency bounds, from
                 # this solution, in the same step.
-                self._previous, self._guess, self._warm = plan, (plan.states, plan.controls), True
                 emergency = select_mode(2, assessment.direction, ego.speed, desired, lane, road,
                                         self.parameters, self.vehicle)
                 escalated = self._optimise(ego, others, predicted, road, emergency, assessment, x0, heading_ref,
-                                           start)
+                                           start, guess=(plan.states, plan.controls))
                 plan = dataclasses.replace(escalated, detail=f"escalated from {mode.name}: {escalated.detail}")
         except Exception as error:  # the loop must go on: any internal failure becomes a fallback
             plan = self._fallback(SolverResult(np.zeros(0), "error", f"{type(error).__name__}: {error}", 0, 0.0),
@@ -248,18 +247,22 @@ class Planner:
         return problem.bounds(x0, applied, lower, upper, v.max_speed, mode.lateral_band[0], mode.lateral_band[1],
                               active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width))
 
-    def _optimise(self, ego, others, predicted, road, mode, assessment, x0, heading_ref, start) -> Plan:
+    def _optimise(self, ego, others, predicted, road, mode, assessment, x0, heading_ref, start,
+                  guess: tuple[np.ndarray, np.ndarray] | None = None) -> Plan:
+        """Solve with ``mode``; ``guess`` (this step's states and controls) replaces the
+        shifted previous solution as the starting point."""
         slots = _slots_for(len(others), self.parameters.max_participants)
         problem, solver = self._problem(slots, len(road.lanes) + 1)
         applied = np.array([ego.acceleration, ego.steering])
         p, active = self._parameters(problem, ego, predicted, others, road, mode, x0, heading_ref, slots)
-        guess_states, guess_controls = self._initial_guess(x0, applied)
-        if not self._warm:
+        guess_states, guess_controls = self._initial_guess(x0, applied) if guess is None else guess
+        if guess is None and not self._warm:
             guess_states, guess_controls = self._safer_guess(problem, p, guess_states, guess_controls, applied,
                                                              x0, road, mode, heading_ref)
         bounds = self._bounds(problem, ego, mode, guess_states, x0, applied, active)
         budget = self.parameters.time_budget if self.backend == "rti" else self.parameters.ipopt_time_budget
-        iterations = self.parameters.max_iterations if self._warm else self.parameters.cold_iterations
+        iterations = self.parameters.max_iterations if (self._warm or guess is not None) else \
+            self.parameters.cold_iterations
         try:
             result = solver.solve(problem.assemble(guess_states, guess_controls, applied), p, bounds, budget,
                                   iterations)

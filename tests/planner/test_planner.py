@@ -109,3 +109,15 @@ def test_plan_is_immutable_and_complete(two_lane_road):
     assert set(plan.cost) == {"tracking", "comfort", "risk", "slack"}
     assert plan.solve_time > 0 and plan.step_time >= plan.solve_time and plan.iterations >= 1
     np.testing.assert_allclose(plan.times[-1], 3.0)
+
+
+def test_a_plan_that_needs_collision_slack_is_escalated_to_the_emergency_bounds(two_lane_road):
+    from react_mpc import risk_parameters
+
+    silent = risk_parameters().replace(T1=0.98, T2=0.99)  # REACT stays at level 0 here
+    obstacle = car(30.0, 0.0, 0.0)  # 50 km/h: comfortable 2.5 m/s² braking needs 39 m
+    planner = Planner(risk=silent)
+    plans, egos = run(planner, ego_at(13.9), [obstacle], two_lane_road, 40, desired_speed=13.9)
+    assert plans[0].level == 0 and plans[0].mode == "emergency" and "escalated from nominal" in plans[0].detail
+    assert not any(overlaps(e, obstacle) for e in egos)
+    assert min(p.controls[0][0] for p in plans) < -planner.parameters.nominal.max_brake
