@@ -13,13 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ._files import atomic_path
 from .risk import assess
 from .risk.riskmap import SECTORS
 from .scene import EgoState, Participant
@@ -31,10 +30,8 @@ COLOURS = {"react": "tab:red", "human": "tab:blue", "cruise": "tab:green"}
 
 
 def _atomic_save(fig, path: Path, **kwargs) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=path.suffix, delete=False) as handle:
-        fig.savefig(handle, **kwargs)
-    os.replace(handle.name, path)
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, **kwargs)
 
 
 def _draw_roads(ax, scenario) -> None:
@@ -72,7 +69,7 @@ def timeline(log) -> list[str]:
 
 
 def write_figures(runs: dict, out: Path) -> list[Path]:
-    """The four figures of a demo run (plus the comparison runs), written atomically."""
+    """The demo's three figures (with the comparison runs drawn in), written atomically."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -189,11 +186,8 @@ def write_animation(run, out: Path) -> Path:
 
     animation = FuncAnimation(fig, frame, frames=range(0, len(log.time), 2))
     path = out / f"{scenario.name}.gif"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".gif", delete=False) as handle:
-        name = handle.name
-    animation.save(name, writer=PillowWriter(fps=int(round(0.5 / log.dt))))
-    os.replace(name, path)
+    with atomic_path(path) as temporary:
+        animation.save(temporary, writer=PillowWriter(fps=int(round(0.5 / log.dt))))
     plt.close(fig)
     return path
 

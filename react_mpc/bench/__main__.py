@@ -1,4 +1,4 @@
-"""``python -m react_mpc.bench latency [--json] [--repeats N]``."""
+"""``python -m react_mpc.bench {latency, calibration, sweep, report}``: see ``--help`` of each."""
 
 from __future__ import annotations
 
@@ -110,7 +110,7 @@ def _report(args) -> int:
         return 0
     print(table(summary))
     if summary:
-        print("plots: " + ", ".join(str(p) for p in plot(summary, args.db, args.out)))
+        print("plots: " + ", ".join(str(p) for p in plot(summary, args.out)))
     return 0
 
 

@@ -24,13 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sim.scenario import Scenario, ScenarioError, list_scenarios, read_scenario_file, scenario_from_data
+from ..sim.scenario import Scenario, ScenarioError, read_scenario_file, scenario_from_data
 
 
 @dataclass(frozen=True)
 class Family:
     name: str
-    hazardous: bool
     variations: int
     ranges: dict
     choices: dict
@@ -69,15 +68,10 @@ def load_family(name: str) -> Family:
     for key, bounds in ranges.items():
         if len(bounds) != 2 or not bounds[0] <= bounds[1]:
             raise ScenarioError(f"{path.name}: family.ranges.{key}: must be [low, high], got {list(bounds)!r}")
-    family = Family(name=data.get("name", name), hazardous=bool(data.get("annotations", {}).get("hazardous")),
-                    variations=int(table.get("variations", 20)), ranges=ranges,
+    family = Family(name=data.get("name", name), variations=int(table.get("variations", 20)), ranges=ranges,
                     choices=dict(table.get("choices", {})), follow=dict(table.get("follow", {})), data=data, path=path)
     variation(family, 0, 0)  # every key must exist and every variation must validate
     return family
-
-
-def families() -> list[Family]:
-    return [load_family(name) for name in list_scenarios()]
 
 
 def variation(family: Family, index: int, seed: int) -> Scenario:

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import sqlite3
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from .._files import atomic_path
 from .sweep import connect
 
 
@@ -104,18 +103,16 @@ def export_csv(database: Path, path: Path) -> Path:
         rows = _rows(connection)
     finally:
         connection.close()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".csv", delete=False, newline="") as handle:
+    with atomic_path(path) as temporary, open(temporary, "w", newline="", encoding="utf-8") as handle:
         if rows:
             writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
             writer.writeheader()
             writer.writerows(rows)
-    os.replace(handle.name, path)
     return path
 
 
-def plot(summary: list[dict], database: Path, out: Path) -> list[Path]:
-    """Collision and false-alarm rates per family, and latency distributions."""
+def plot(summary: list[dict], out: Path) -> list[Path]:
+    """Collision and false-alarm rates per controller and family."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -136,10 +133,8 @@ def plot(summary: list[dict], database: Path, out: Path) -> list[Path]:
     axes[1].set_xticks(np.arange(len(scenarios)) + 0.4 - width / 2, scenarios, rotation=30, ha="right", fontsize=8)
     axes[0].legend(fontsize=8, ncol=len(controllers))
     fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
     path = out / "bench-rates.png"
-    with tempfile.NamedTemporaryFile(dir=out, suffix=".png", delete=False) as handle:
-        fig.savefig(handle, dpi=110)
-    os.replace(handle.name, path)
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, dpi=110)
     plt.close(fig)
     return [path]

@@ -121,8 +121,9 @@ class Case:
 
 def run_case(case: Case, cache: dict) -> dict:
     """One run's database row (without the key columns)."""
-    family = cache.setdefault(("family", case.family), load_family(case.family))
-    scenario = variation(family, case.variation, case.seed)
+    if ("family", case.family) not in cache:
+        cache["family", case.family] = load_family(case.family)
+    scenario = variation(cache["family", case.family], case.variation, case.seed)
     key = ("controller", case.controller)
     if key not in cache:
         cache[key] = make_controller(case.controller)
@@ -131,7 +132,10 @@ def run_case(case: Case, cache: dict) -> dict:
     row = {c: m.get(c) for c in COLUMNS if c in m}
     row["latency_median_ms"], row["latency_p99_ms"] = m["latency_ms"]["median"], m["latency_ms"]["p99"]
     row["hazardous"] = scenario.annotations.hazardous
-    row["avoidable"] = avoidable(scenario)
+    key = ("avoidable", case.family, case.variation, case.seed)  # the same for every controller
+    if key not in cache:
+        cache[key] = avoidable(scenario)
+    row["avoidable"] = cache[key]
     row["metrics"] = json.dumps(m)
     return row
 
@@ -196,12 +200,17 @@ def plan_cases(controllers, family_names, variations: int | None, seed: int) -> 
 
 def _dask_run(case: Case) -> tuple:
     """A run on a Dask worker; controllers are cached on the worker like in a local worker."""
+    import threading
+
     from distributed import get_worker
 
+    # A Dask worker may run several tasks at once in threads: one cache (planners with
+    # their warm starts and evaluation buffers) per thread.
     worker = get_worker()
-    cache = getattr(worker, "_react_mpc_cache", None)
-    if cache is None:
-        cache = worker._react_mpc_cache = {}
+    caches = getattr(worker, "_react_mpc_caches", None)
+    if caches is None:
+        caches = worker._react_mpc_caches = {}
+    cache = caches.setdefault(threading.get_ident(), {})
     start = time.monotonic()
     try:
         return "ok", run_case(case, cache), "", time.monotonic() - start

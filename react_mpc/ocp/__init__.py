@@ -1,4 +1,4 @@
-"""The optimal-control problem (CasADi) and its solver backends (OSQP real-time iteration, IPOPT)."""
+"""The optimal-control problem (CasADi) and its solver backends (real-time SQP with HPIPM or OSQP, IPOPT)."""
 
 from .problem import AvoidanceProblem, ProblemSize
 from .solvers import BACKENDS, IpoptSolver, RTISolver, SolverResult

@@ -36,7 +36,7 @@ _REGULARISATION = 1e-4
 @dataclass(frozen=True)
 class SolverResult:
     z: np.ndarray  # decision vector (the last iterate, whatever the status)
-    status: str  # "ok", "time_budget", "solver_failed" or "non_finite"
+    status: str  # "ok", "time_budget", "solver_failed", "non_finite" (the planner adds "defect", "error")
     detail: str  # the solver's own words
     iterations: int  # SQP iterations (rti) or IPOPT iterations
     solve_time: float  # wall time [s]
@@ -145,6 +145,9 @@ class RTISolver:
                 return SolverResult(z, "non_finite", f"{detail}: non-finite step", iterations,
                                     time.perf_counter() - start)
             z = z + step
+            if time.perf_counter() - start > time_budget:  # HPIPM has no time limit of its own
+                return SolverResult(z, "time_budget", f"{detail}; budget {time_budget:g} s exceeded", iterations,
+                                    time.perf_counter() - start)
             if np.max(np.abs(step)) < self.tolerance:
                 break
         return SolverResult(z, "ok", detail, iterations, time.perf_counter() - start)

@@ -37,11 +37,12 @@ _PARKED = 1e3
 
 
 def _slots_for(n: int, cap: int) -> int:
-    """Compiled slot count: the next power of two ≥ n (≥ 1), so few problem sizes exist."""
+    """Compiled slot count: the next power of two ≥ n (≥ 1), so few problem sizes exist,
+    but never more than ``cap``."""
     slots = 1
     while slots < min(n, cap):
         slots *= 2
-    return slots
+    return min(slots, cap)
 
 
 class Planner:
@@ -99,8 +100,8 @@ class Planner:
         start = time.perf_counter()
         ego, others, road, _ = resolve_scene(ego, participants, road, self.risk)
         braking = check.in_range("braking", braking, 0.0, 1.0)
-        desired = ego.speed if desired_speed is None else check.in_range(
-            "desired_speed", desired_speed, 0.0, self.vehicle.max_speed)
+        # A desired speed above the vehicle's top speed is capped by the mode, not refused.
+        desired = ego.speed if desired_speed is None else check.non_negative("desired_speed", desired_speed)
         predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions)
         assessment = assess(ego, others, road, braking=braking, desired_speed=desired, parameters=self.risk)
         lane = current_lane(road, ego.x, ego.y)
@@ -117,8 +118,9 @@ class Planner:
                 emergency = select_mode(2, assessment.direction, ego.speed, desired, lane, road,
                                         self.parameters, self.vehicle)
                 escalated = self._optimise(ego, others, predicted, road, emergency, assessment, x0, heading_ref,
-                                           start, guess=(plan.states, plan.controls))
-                plan = dataclasses.replace(escalated, detail=f"escalated from {mode.name}: {escalated.detail}")
+                                           start, guess=(plan.states, plan.controls), spent=plan.solve_time)
+                if not escalated.fallback:  # else keep this step's own (slack-using) plan
+                    plan = dataclasses.replace(escalated, detail=f"escalated from {mode.name}: {escalated.detail}")
         except Exception as error:  # the loop must go on: any internal failure becomes a fallback
             plan = self._fallback(SolverResult(np.zeros(0), "error", f"{type(error).__name__}: {error}", 0, 0.0),
                                   None, None, x0, road, mode, assessment, heading_ref, start)
@@ -248,9 +250,10 @@ class Planner:
                               active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width))
 
     def _optimise(self, ego, others, predicted, road, mode, assessment, x0, heading_ref, start,
-                  guess: tuple[np.ndarray, np.ndarray] | None = None) -> Plan:
+                  guess: tuple[np.ndarray, np.ndarray] | None = None, spent: float = 0.0) -> Plan:
         """Solve with ``mode``; ``guess`` (this step's states and controls) replaces the
-        shifted previous solution as the starting point."""
+        shifted previous solution as the starting point; ``spent`` is the solver time this
+        step has already used."""
         slots = _slots_for(len(others), self.parameters.max_participants)
         problem, solver = self._problem(slots, len(road.lanes) + 1)
         applied = np.array([ego.acceleration, ego.steering])
@@ -261,6 +264,7 @@ class Planner:
                                                              x0, road, mode, heading_ref)
         bounds = self._bounds(problem, ego, mode, guess_states, x0, applied, active)
         budget = self.parameters.time_budget if self.backend == "rti" else self.parameters.ipopt_time_budget
+        budget -= spent  # one solver budget per step, escalation included
         iterations = self.parameters.max_iterations if (self._warm or guess is not None) else \
             self.parameters.cold_iterations
         try:
@@ -324,6 +328,7 @@ class Planner:
         if problem is not None and previous is not None and not previous.fallback:
             controls = shifted_controls(np.asarray(previous.controls))
             states = self.model.rollout(x0, controls)
+            controls[:, 0] = np.diff(states[:, 3]) / self.model.dt  # braking ends at standstill
             if self._collision_free(problem, p, bounds, states, controls, applied):
                 what = f"shifted previous plan ({result.detail})"
                 return self._plan(states, controls, mode, assessment, _with(result, what), problem, p, start, applied)

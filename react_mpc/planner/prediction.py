@@ -64,11 +64,12 @@ MODELS = {
 }
 
 
-def external_prediction(trajectory, n_points: int, dt: float, where: str) -> np.ndarray:
+def external_prediction(trajectory, n_points: int, dt: float, where: str, heading: float = 0.0) -> np.ndarray:
     """Validate a supplied trajectory (n_points, 2..4) and complete it to (n_points, 4).
 
     Columns are x, y[, heading[, speed]]; missing headings and speeds are taken from
-    finite differences of the positions (the last difference repeated).
+    finite differences of the positions (the last difference repeated; a participant
+    standing still keeps its heading).
     """
     try:
         array = np.array(trajectory, dtype=float)
@@ -85,7 +86,16 @@ def external_prediction(trajectory, n_points: int, dt: float, where: str) -> np.
     steps = np.vstack([steps, steps[-1:]]) if len(steps) else np.zeros((1, 2))
     out = np.empty((n_points, 4))
     out[:, :2] = array[:, :2]
-    out[:, 2] = array[:, 2] if array.shape[1] >= 3 else np.unwrap(np.arctan2(steps[:, 1], steps[:, 0]))
+    if array.shape[1] >= 3:
+        out[:, 2] = array[:, 2]
+    else:  # heading of each step; where the participant stands still, the last one (from ``heading``)
+        moving = np.hypot(steps[:, 0], steps[:, 1]) > 1e-6
+        angles = np.where(moving, np.arctan2(steps[:, 1], steps[:, 0]), np.nan)
+        angles[0] = angles[0] if moving[0] else heading
+        for k in range(1, len(angles)):
+            if not moving[k]:
+                angles[k] = angles[k - 1]
+        out[:, 2] = np.unwrap(angles)
     out[:, 3] = array[:, 3] if array.shape[1] == 4 else np.hypot(steps[:, 0], steps[:, 1]) / dt
     return out
 
@@ -118,7 +128,7 @@ def predict(
     for i, participant in enumerate(participants):
         given = None if supplied is None else supplied[i]
         if given is not None:
-            out[i] = external_prediction(given, horizon + 1, dt, f"predictions[{i}]")
+            out[i] = external_prediction(given, horizon + 1, dt, f"predictions[{i}]", participant.heading)
         elif model != "constant_velocity":
             out[i] = MODELS[model](participant, times)
     return out

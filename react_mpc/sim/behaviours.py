@@ -148,7 +148,8 @@ class IDM:
 
     def __init__(self, spec: ParticipantSpec):
         self.leader = spec.behaviour.params["leader"]
-        self.desired = spec.behaviour.params["desired"] or spec.initial.speed
+        desired = spec.behaviour.params["desired"]
+        self.desired = spec.initial.speed if desired is None else desired
         self.params = idm_parameters()
 
     def step(self, state, t, dt, world):

@@ -3,7 +3,8 @@ cruise control (IDM) and a human driver with a perception–reaction delay (the 
 "without warning" condition).
 
 A controller has ``reset()`` and ``act(t, ego, participants, road, desired_speed, braking)
--> Action``. Users plug in their own by providing the same two methods.
+-> Action``. Users plug in their own by providing the same two methods; the benchmark's
+registry of named controllers is ``react_mpc.bench.sweep.CONTROLLERS``.
 """
 
 from __future__ import annotations
@@ -157,5 +158,3 @@ class HumanDriver(ACCController):
         note = "human: reacting" if self.perceived_at is not None else "human: cruise"
         return Action(np.array([accel, steer]), note=note)
 
-
-CONTROLLERS = {"react": ReactController, "cruise": CruiseController, "acc": ACCController, "human": HumanDriver}

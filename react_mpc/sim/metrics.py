@@ -1,6 +1,6 @@
 """Metrics of one run (paper Table 4 and what a controller comparison needs).
 
-Definitions (also in the README):
+Definitions:
 
 * ``min_gap`` — smallest distance between the ego body and any participant's body [m].
 * ``min_ttc`` — smallest time to collision, each participant's clearance divided by
@@ -55,7 +55,7 @@ def metrics(scenario: Scenario, log: Log) -> dict:
     else:
         false_alarm = bool(warned.size)
         miss = False
-    accel = log.control[:, 0]
+    accel = log.control[np.isfinite(log.control[:, 0]), 0]  # the impact step has no control
     jerk = np.abs(np.diff(accel)) / log.dt if len(accel) > 1 else np.zeros(1)
     latency_ms = 1e3 * log.latency
     return {

@@ -11,8 +11,6 @@ the controller, so warnings can be scored for every condition. A run is determin
 from __future__ import annotations
 
 import dataclasses
-import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +18,7 @@ from typing import Callable
 
 import numpy as np
 
+from .._files import atomic_path
 from ..risk import assess
 from ..risk.riskmap import SECTORS
 from ..scene import EgoState
@@ -59,11 +58,9 @@ class Log:
     def save(self, path: str | Path) -> Path:
         """Write the log as .npz atomically (a temporary file renamed into place)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         fields = {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
-        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as handle:
+        with atomic_path(path) as temporary, open(temporary, "wb") as handle:
             np.savez_compressed(handle, **fields)
-        os.replace(handle.name, path)
         return path
 
     @classmethod
@@ -116,7 +113,10 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0,
     steps = scenario.steps
     for k in range(steps):
         t = k * dt
-        braking = float(np.clip(-applied[0] / vehicle.max_brake, 0.0, 1.0))
+        # S_brake of eq. 11 from the applied deceleration, kept below 1: Table 2 silences
+        # REACT for a driver braking fully, which for an automated ego braking at its
+        # limit would switch its own emergency mode off (and on again next step).
+        braking = float(np.clip(-applied[0] / vehicle.max_brake, 0.0, 0.99))
         start = time.perf_counter()
         action = controller.act(t, ego, others, road, scenario.desired_speed, braking)
         latency = time.perf_counter() - start
@@ -144,7 +144,7 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0,
         if hit is not None:
             collision, collision_time = hit, t
             impact = float(np.linalg.norm(ego.velocity - others[hit].velocity))
-            rows["control"].append([0.0, 0.0])
+            rows["control"].append([np.nan, np.nan])  # no control is applied after the impact
             break
 
         queue.append(_limited(np.asarray(action.control, float), applied, vehicle, dt))

@@ -69,7 +69,8 @@ def test_a_broken_solver_never_breaks_the_loop(two_lane_road, monkeypatch, failu
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(desired_speed=-1.0), r"desired_speed must lie in \[0.0, 40.0\], got -1.0"),
+        (dict(desired_speed=-1.0), r"desired_speed must be >= 0, got -1.0"),
+        (dict(desired_speed=float("nan")), r"desired_speed must be finite, got nan"),
         (dict(braking=2.0), r"braking must lie in \[0.0, 1.0\], got 2.0"),
         (dict(predictions=[np.zeros((3, 2))]), r"predictions\[0\] must have shape \(31, 2\.\.4\)"),
     ],

@@ -121,3 +121,8 @@ def test_a_plan_that_needs_collision_slack_is_escalated_to_the_emergency_bounds(
     assert plans[0].level == 0 and plans[0].mode == "emergency" and "escalated from nominal" in plans[0].detail
     assert not any(overlaps(e, obstacle) for e in egos)
     assert min(p.controls[0][0] for p in plans) < -planner.parameters.nominal.max_brake
+
+
+def test_desired_speed_above_top_speed_is_capped_not_refused(two_lane_road):
+    plan = Planner().step(ego_at(30.0), [], two_lane_road, desired_speed=100.0)
+    assert plan.status == "ok" and plan.limits.target_speed == Planner().vehicle.max_speed

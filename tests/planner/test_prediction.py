@@ -53,3 +53,10 @@ def test_an_external_trajectory_is_completed_with_heading_and_speed():
 def test_bad_external_predictions_name_the_entry(supplied, match):
     with pytest.raises(ValueError, match=match):
         predict([car(0, 0, 1.0)], horizon=30, dt=0.1, supplied=supplied)
+
+
+def test_a_supplied_standstill_keeps_the_participants_heading():
+    parked = car(10.0, 0.0, 0.0, heading=math.pi / 2)
+    out = predict([parked], horizon=30, dt=0.1, supplied=[np.tile([10.0, 0.0], (31, 1))])[0]
+    np.testing.assert_allclose(out[:, 2], math.pi / 2)
+    np.testing.assert_allclose(out[:, 3], 0.0)

@@ -38,8 +38,8 @@ EARLY += [
         "REACT never warns: the car behind closes at 1.4 m/s and Ω reaches only 6 m behind the ego at "
         "15 km/h, where the Gaussian field of a slowly closing car stays small (the planner still avoids it)"))),
     pytest.param("intersection", marks=pytest.mark.xfail(strict=True, reason=(
-        "t_f = 0 (the conflict exists from the start) and REACT first warns at 6.1 s, 1.5 s before the "
-        "crossing car reaches the ego's lane; the paper reports Δt_wf = 4.4 s, itself later than t_f + 3 s"))),
+        "t_f = 0 (the conflict exists from the start) and REACT first warns at 6.1 s, 0.4 s before the "
+        "crossing car's front enters the ego's lane; the paper reports Δt_wf = 4.4 s, itself later than t_f + 3 s"))),
 ]
 
 
@@ -55,7 +55,7 @@ def test_react_warns_before_t_f_plus_3_s(name):
 QUIET = [pytest.param(n) for n in NORMAL if n != "ngsim_following"]
 QUIET += [pytest.param("ngsim_following", marks=pytest.mark.xfail(strict=True, reason=(
     "REACT warns (level 1) in real stop-and-go following; as a monitor of the recorded followers it "
-    "warns in 60 of the 75 NGSIM chains: the calibration of κ and T1 on hand-built cases is too tight")))]
+    "warns in 58 of 72 NGSIM chains: the calibration of κ and T1 on hand-built cases is too tight")))]
 
 
 @pytest.mark.parametrize("name", QUIET)
