@@ -41,7 +41,7 @@ class ConstraintMode:
     target_speed: float  # v_ref [m/s]
     lane: int  # index of the lane being tracked
     lateral_band: tuple[float, float]  # road-frame band the body must stay in [m]
-    opened: tuple[str, ...]  # sides opened beyond the current lane ("left", "right")
+    opened: tuple[str, ...]  # sides opened beyond the current lane ("left", "right" of the ego)
     lateral_weight: float
     risk_weight: float
 
@@ -64,8 +64,12 @@ def select_mode(
     road: Road,
     controller: ControllerParameters,
     vehicle: VehicleParameters,
+    against: bool = False,
 ) -> ConstraintMode:
-    """The constraint mode for a warning ``level`` and dominant direction ``direction``."""
+    """The constraint mode for a warning ``level`` and dominant direction ``direction``.
+
+    ``against``: the ego drives against the road's s axis, so its left is the road's right.
+    """
     if not controller.mode_selection:
         level = 0
     mode = controller.mode(level)
@@ -84,13 +88,14 @@ def select_mode(
     low, high = here.offset - here.width / 2, here.offset + here.width / 2
     opened = []
     if mode.open_lanes:
-        sides = SAFE_SIDES[direction]
-        if "left" in sides and here.left == "dashed" and lane + 1 < len(lanes):
-            high = lanes[lane + 1].offset + lanes[lane + 1].width / 2
-            opened.append("left")
-        if "right" in sides and here.right == "dashed" and lane > 0:
-            low = lanes[lane - 1].offset - lanes[lane - 1].width / 2
-            opened.append("right")
+        for side in SAFE_SIDES[direction]:  # the ego's sides, in its own frame
+            road_left = (side == "left") != against
+            if road_left and here.left == "dashed" and lane + 1 < len(lanes):
+                high = lanes[lane + 1].offset + lanes[lane + 1].width / 2
+                opened.append(side)
+            elif not road_left and here.right == "dashed" and lane > 0:
+                low = lanes[lane - 1].offset - lanes[lane - 1].width / 2
+                opened.append(side)
     return ConstraintMode(
         name=mode.name,
         level=level,

@@ -105,10 +105,11 @@ class Planner:
         predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions)
         assessment = assess(ego, others, road, braking=braking, desired_speed=desired, parameters=self.risk)
         lane = current_lane(road, ego.x, ego.y)
-        mode = select_mode(assessment.level, assessment.direction, ego.speed, desired, lane, road,
-                           self.parameters, self.vehicle)
-        x0 = np.array([ego.x, ego.y, ego.heading, ego.speed])
         heading_ref = self._heading_reference(road, ego.heading)
+        against = abs(math.remainder(heading_ref - road.heading, 2 * math.pi)) > math.pi / 2
+        mode = select_mode(assessment.level, assessment.direction, ego.speed, desired, lane, road,
+                           self.parameters, self.vehicle, against)
+        x0 = np.array([ego.x, ego.y, ego.heading, ego.speed])
         try:
             plan = self._optimise(ego, others, predicted, road, mode, assessment, x0, heading_ref, start)
             if self._needs_escalation(plan):
@@ -116,7 +117,7 @@ class Planner:
                 # collision slacks are in use): plan again with the emergency bounds, from
                 # this solution, in the same step.
                 emergency = select_mode(2, assessment.direction, ego.speed, desired, lane, road,
-                                        self.parameters, self.vehicle)
+                                        self.parameters, self.vehicle, against)
                 escalated = self._optimise(ego, others, predicted, road, emergency, assessment, x0, heading_ref,
                                            start, guess=(plan.states, plan.controls), spent=plan.solve_time)
                 if not escalated.fallback:  # else keep this step's own (slack-using) plan

@@ -59,3 +59,10 @@ def test_without_mode_selection_every_level_plans_nominally(two_lane_road):
 def test_current_lane_falls_back_to_the_nearest_lane_off_the_road(two_lane_road):
     assert current_lane(two_lane_road, 0.0, 3.0) == 1
     assert current_lane(two_lane_road, 0.0, -9.0) == 0
+
+
+def test_driving_against_the_road_axis_swaps_the_sides(two_lane_road):
+    # Westbound in lane 1: the ego's right is the road's left (no lane there), its left is lane 0.
+    m = select_mode(2, "FR", 14.0, 14.0, 1, two_lane_road, CONTROLLER, SEDAN, against=True)
+    assert m.opened == ("left",) and m.lateral_band == (-1.75, 5.25)
+    assert select_mode(2, "FL", 14.0, 14.0, 1, two_lane_road, CONTROLLER, SEDAN, against=True).opened == ()
