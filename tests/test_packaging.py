@@ -44,3 +44,18 @@ def test_installed_wheel_finds_its_models_away_from_the_checkout(wheel, tmp_path
     models_dir, level = result.stdout.split()
     assert Path(models_dir).is_relative_to(target)
     assert level == "2"
+
+
+def test_installed_wheel_ships_and_loads_every_scenario(wheel, tmp_path):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for data in list((ROOT / "scenarios").glob("*.toml")) + list((ROOT / "scenarios" / "data").glob("*/*.csv")):
+        assert f"react_mpc/{data.relative_to(ROOT).as_posix()}" in names
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
+                   check=True)
+    script = ("from react_mpc.sim import list_scenarios, load_scenario;"
+              "print(len([load_scenario(n) for n in list_scenarios()]))")
+    env = {**os.environ, "PYTHONPATH": str(target)}
+    result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True,
+                            check=True)
+    assert int(result.stdout) == len(list((ROOT / "scenarios").glob("*.toml")))
