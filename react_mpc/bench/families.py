@@ -9,8 +9,9 @@ A scenario file may carry a ``[family]`` table (ignored by the simulator)::
     "participants.0.behaviour.at" = [5.0, 8.0]
     [family.choices]                     # one of a list
     "participants.0.kind" = ["car", "truck"]
-    [family.follow]                      # keys set equal to another key after sampling
+    [family.follow]                      # keys set from another key after sampling
     "annotations.t_f" = "participants.0.behaviour.at"
+    "ego.speed_kmh" = ["participants.0.speed_kmh", 1.0]   # ... plus an offset
 
 Variation ``i`` of family ``name`` under ``seed`` draws from a generator seeded with
 (seed, i, crc32(name)), keys in sorted order, so every machine gets the same cases.
@@ -85,6 +86,9 @@ def variation(family: Family, index: int, seed: int) -> Scenario:
         options = family.choices[key]
         _set(data, key, options[int(rng.integers(len(options)))], family.name)
     for key in sorted(family.follow):
-        _set(data, key, _get(data, family.follow[key], family.name), family.name)
+        source = family.follow[key]  # "other.key" or ["other.key", offset]
+        other, offset = (source, 0.0) if isinstance(source, str) else (source[0], float(source[1]))
+        value = _get(data, other, family.name)
+        _set(data, key, value + offset if offset else value, family.name)
     data["name"] = family.name
     return scenario_from_data(data, family.path)
