@@ -80,6 +80,7 @@ CONTROLLERS = {
     "react-ipopt": lambda: ReactController(backend="ipopt"),
     "react-osqp": lambda: ReactController(parameters=_with_qp("osqp")),
     "no-risk": lambda: ReactController(parameters="no_risk"),
+    "drf": lambda: ReactController(parameters="drf"),
     "cruise": CruiseController,
     "acc": ACCController,
     "aeb": AEBController,

@@ -45,7 +45,8 @@ import numpy as np
 
 from .._casadi import NumpyFunction
 from ..params import RiskParameters
-from ..risk.field import N_ROW, total_field_expression
+from ..risk.baselines import DRFParameters, drf_height
+from ..risk.field import CASADI, N_ROW, total_field_expression
 from ..vehicle.bicycle import KinematicBicycle
 
 #: Order of the weight block of the parameter vector.
@@ -63,6 +64,7 @@ class ProblemSize:
     slots: int  # participant slots compiled in (unused ones are switched off)
     boundaries: int  # lane boundaries of the road (lanes + 1)
     discs: int  # discs covering the ego body
+    risk_model: str = "react"  # the soft cost: "react" (eq. 8) or "drf" (the DRF ablation)
 
 
 def disc_geometry(length, width, discs: int):
@@ -74,11 +76,37 @@ def disc_geometry(length, width, discs: int):
     return offsets, radius
 
 
+#: Width of the smoothed step of the DRF at the ego's position [m] (the planner's cost only).
+_DRF_SMOOTH = 0.5
+
+
+def _drf_cost(px, py, psi, v, rows, params: DRFParameters):
+    """Σ_j λ_j ∫ DRF over participant j's footprint, the DRF along the straight path of the
+    planned ego pose (``risk/baselines.py::drf_height``): the ablation that puts Kolekar et
+    al.'s field in REACT's place as the planner's soft cost. Across the path the Gaussian
+    is integrated exactly over the footprint's width (erf), along it the centre's value is
+    taken times the length — the DRF's σ of ≈ 0.5 m makes a point sample far too sharp."""
+    c, s = ca.cos(psi), ca.sin(psi)
+    total = 0
+    for row in rows:
+        dx, dy = row[0] - px, row[1] - py
+        along, across = c * dx + s * dy, -s * dx + c * dy
+        ridge = drf_height(along, 0.0, params.width_slope, v * params.look_ahead, params, CASADI, smooth=_DRF_SMOOTH)
+        sigma = ca.fmax(params.width_slope * along + params.width_offset, params.width_offset)  # as in drf_height
+        half, scale = 0.5 * row[7], math.sqrt(2.0) * sigma
+        across_integral = sigma * math.sqrt(math.pi / 2) * (ca.erf((across + half) / scale) - ca.erf((across - half) / scale))
+        total = total + row[4] * row[6] * ridge * across_integral  # λ_j (0 for unused slots) · L_j · ∫ dn
+    return total
+
+
 class AvoidanceProblem:
     """Symbols, functions and index layout of the OCP for one :class:`ProblemSize`."""
 
-    def __init__(self, vehicle: KinematicBicycle, risk: RiskParameters, size: ProblemSize):
+    def __init__(self, vehicle: KinematicBicycle, risk: RiskParameters, size: ProblemSize,
+                 drf: DRFParameters | None = None):
         self.vehicle, self.risk, self.size = vehicle, risk, size
+        if size.risk_model == "drf" and drf is None:
+            raise ValueError("a DRF problem needs the DRF parameters")
         N, S, B, D = size.horizon, size.slots, size.boundaries, size.discs
         dt = vehicle.dt
 
@@ -140,8 +168,11 @@ class AvoidanceProblem:
             comfort += [ca.sqrt(w["accel"]) * x[4], ca.sqrt(w["steer"]) * x[5]]
             agents_k = [agents[:, (k - 1) * S + j] for j in range(S)]
             velocity = ca.vertcat(v * ca.cos(psi), v * ca.sin(psi))
-            field = total_field_expression(ca.vertcat(px, py), velocity, P["body"], agents_k,
-                                           P["road"], offsets, lambdas, risk)
+            if size.risk_model == "drf":
+                field = _drf_cost(px, py, psi, v, agents_k, drf)
+            else:
+                field = total_field_expression(ca.vertcat(px, py), velocity, P["body"], agents_k,
+                                               P["road"], offsets, lambdas, risk)
             risk_terms.append(w["risk"] * field)
             lincon = []
             if k < N:

@@ -13,6 +13,7 @@ from ..resources import load_toml
 
 MODES = ("nominal", "decelerate", "emergency")  # selected by warning level 0, 1, 2
 BACKENDS = ("rti", "ipopt")
+RISK_MODELS = ("react", "drf")  # what the soft cost and the warning levels come from
 QP_SOLVERS = ("hpipm", "osqp")
 PREDICTIONS = ("constant_velocity", "constant_acceleration", "constant_turn_rate")
 
@@ -49,6 +50,7 @@ class ControllerParameters:
     """One MPC configuration: horizon, weights, solver settings and the three modes."""
 
     mode_selection: bool
+    risk_model: str
     backend: str
     horizon: int
     dt: float
@@ -87,6 +89,7 @@ class ControllerParameters:
         if not isinstance(self.mode_selection, bool):
             raise ValueError(f"{name}.mode_selection must be true or false, got {self.mode_selection!r}")
         check.one_of(f"{name}.backend", self.backend, BACKENDS)
+        check.one_of(f"{name}.risk_model", self.risk_model, RISK_MODELS)
         check.one_of(f"{name}.prediction", self.prediction, PREDICTIONS)
         check.one_of(f"{name}.qp_solver", self.qp_solver, QP_SOLVERS)
         for field in ("horizon", "ego_discs", "max_participants", "max_iterations", "cold_iterations", "osqp_max_iter",

@@ -21,7 +21,9 @@ from ..ocp.solvers import BACKENDS, SolverResult
 from ..params import RiskParameters, VehicleParameters, risk_parameters, vehicle_parameters
 from ..risk import Assessment, assess
 from ..risk.assess import reference_energy
+from ..risk.baselines import baseline_parameters, drf
 from ..risk.field import N_ROW, boundary_weights
+from ..risk.riskmap import SECTORS
 from ..risk.inputs import resolve_scene
 from ..scene import EgoState, Participant, Road
 from ..vehicle.bicycle import KinematicBicycle
@@ -66,6 +68,7 @@ class Planner:
         self.risk = risk_parameters(risk) if isinstance(risk, str) else risk
         if not isinstance(self.risk, RiskParameters):
             raise ValueError(f"risk must be RiskParameters or a set name, got {risk!r}")
+        self.baselines = baseline_parameters()  # the DRF of the ablation
         self.model = KinematicBicycle(self.vehicle, self.parameters.dt)
         self.horizon = self.parameters.horizon
         self._problems: dict[tuple[int, int], tuple[AvoidanceProblem, object]] = {}
@@ -104,11 +107,12 @@ class Planner:
         desired = ego.speed if desired_speed is None else check.non_negative("desired_speed", desired_speed)
         predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions)
         assessment = assess(ego, others, road, braking=braking, desired_speed=desired, parameters=self.risk)
+        level, direction = self._warning(assessment, ego, others, road)
+        self._step_level = level  # the warning level of the step in progress, for its Plan
         lane = current_lane(road, ego.x, ego.y)
         heading_ref = self._heading_reference(road, ego.heading)
         against = abs(math.remainder(heading_ref - road.heading, 2 * math.pi)) > math.pi / 2
-        mode = select_mode(assessment.level, assessment.direction, ego.speed, desired, lane, road,
-                           self.parameters, self.vehicle, against)
+        mode = select_mode(level, direction, ego.speed, desired, lane, road, self.parameters, self.vehicle, against)
         x0 = np.array([ego.x, ego.y, ego.heading, ego.speed])
         try:
             plan = self._optimise(ego, others, predicted, road, mode, assessment, x0, heading_ref, start)
@@ -116,8 +120,8 @@ class Planner:
                 # The mode REACT's level chose cannot keep the plan collision-free (the
                 # collision slacks are in use): plan again with the emergency bounds, from
                 # this solution, in the same step.
-                emergency = select_mode(2, assessment.direction, ego.speed, desired, lane, road,
-                                        self.parameters, self.vehicle, against)
+                emergency = select_mode(2, direction, ego.speed, desired, lane, road, self.parameters,
+                                        self.vehicle, against)
                 escalated = self._optimise(ego, others, predicted, road, emergency, assessment, x0, heading_ref,
                                            start, guess=(plan.states, plan.controls), spent=plan.solve_time)
                 if not escalated.fallback:  # else keep this step's own (slack-using) plan
@@ -131,6 +135,18 @@ class Planner:
         return plan
 
     # --- internals ----------------------------------------------------------------------
+    def _warning(self, assessment: Assessment, ego: EgoState, others, road: Road) -> tuple[int, str]:
+        """The level and direction that select the mode: REACT's, or the DRF ablation's
+        (its level, and the sector of the participant it rates riskiest)."""
+        if self.parameters.risk_model == "react":
+            return assessment.level, assessment.direction
+        result = drf(ego, others, road, parameters=self.baselines)
+        if result.source is None:
+            return result.level, "F"
+        other = others[result.source]
+        bearing = math.atan2(other.y - ego.y, other.x - ego.x) - ego.heading
+        return result.level, SECTORS[int(round(math.remainder(bearing, 2 * math.pi) / (math.pi / 4))) % 8]
+
     def _needs_escalation(self, plan: Plan) -> bool:
         return (self.parameters.mode_selection and plan.limits.level < 2 and not plan.fallback
                 and plan.max_collision_slack > self.parameters.escalation_slack)
@@ -146,8 +162,8 @@ class Planner:
     def _problem(self, slots: int, boundaries: int):
         key = (slots, boundaries)
         if key not in self._problems:
-            size = ProblemSize(self.horizon, slots, boundaries, self.parameters.ego_discs)
-            problem = AvoidanceProblem(self.model, self.risk, size)
+            size = ProblemSize(self.horizon, slots, boundaries, self.parameters.ego_discs, self.parameters.risk_model)
+            problem = AvoidanceProblem(self.model, self.risk, size, self.baselines.drf)
             p = self.parameters
             if self.backend == "rti":
                 solver = BACKENDS["rti"](problem, qp_solver=p.qp_solver, tolerance=p.tolerance, eps=p.osqp_eps,
@@ -222,7 +238,8 @@ class Planner:
         frame = (road.origin[0], road.origin[1], road.heading)
         weights = dict(lateral=mode.lateral_weight, heading=c.heading, speed=c.speed, accel=c.accel,
                        steer=c.steer, accel_rate=c.accel_rate, steer_rate=c.steer_rate,
-                       risk=mode.risk_weight / reference_energy(ego.speed, ego.mass, self.risk),
+                       risk=mode.risk_weight / (reference_energy(ego.speed, ego.mass, self.risk)
+                                                if self.parameters.risk_model == "react" else self.baselines.drf.emergency),
                        terminal=c.terminal)
         p = problem.pack(
             reference=[road.lanes[mode.lane].offset, heading_ref, mode.target_speed],
@@ -309,7 +326,7 @@ class Planner:
         states.flags.writeable = controls.flags.writeable = False
         max_slack = 0.0 if (slacks is None or problem is None) else float(
             np.max(slacks[problem.ix_slack_collision], initial=0.0))
-        return Plan(states=states, controls=controls, dt=self.parameters.dt, level=assessment.level, mode=mode.name,
+        return Plan(states=states, controls=controls, dt=self.parameters.dt, level=self._step_level, mode=mode.name,
                     status=result.status, detail=result.detail, backend=self.backend, iterations=result.iterations,
                     solve_time=result.solve_time, step_time=time.perf_counter() - start,
                     cost=cost, defect=defect, limits=mode, assessment=assessment, max_collision_slack=max_slack)

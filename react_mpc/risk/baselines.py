@@ -38,6 +38,7 @@ from .. import _validate as check
 from ..params import vehicle_parameters, from_table
 from ..resources import parameter_set
 from ..scene import EgoState, Participant, Road, participants_tuple
+from .field import NUMPY
 
 INF = math.inf
 
@@ -285,17 +286,25 @@ def _path_coordinates(ego: EgoState, x: np.ndarray, y: np.ndarray) -> tuple[np.n
     return radius * swept, np.abs(r - radius), r < radius
 
 
+def drf_height(s, n, widening, reach, params: DRFParameters, ops, smooth: float = 0.0):
+    """DRF height at path coordinates (s along, n across): p (s − d_la)² exp(−n² / 2σ²) for
+    0 <= s <= d_la = ``reach``, σ = widening · s + c; zero elsewhere. Generic over
+    :class:`react_mpc.risk.field.Ops`; ``smooth`` > 0 replaces the step at s = 0 by a
+    logistic of that width [m], so the planner's cost is differentiable."""
+    # σ >= c wherever the field is non-zero; the floor only keeps exp() finite behind the ego.
+    sigma = ops.fmax(widening * s + params.width_offset, params.width_offset)
+    ahead = ops.fmax(reach - s, 0.0)
+    window = 1.0 / (1.0 + ops.exp(-s / smooth)) if smooth > 0 else ops.where(s >= 0.0, 1.0, 0.0)
+    return params.steepness * ahead**2 * window * ops.exp(-(n**2) / (2.0 * sigma**2))
+
+
 def drf_field(ego: EgoState, x, y, params: DRFParameters) -> np.ndarray:
-    """DRF height at world points: p (s − d_la)² exp(−n² / 2σ²) for 0 <= s <= d_la, with
-    σ = (m + k |δ|) s + c and k = k_1 inside / k_2 outside the turn; zero elsewhere."""
+    """DRF height at world points along the ego's kinematic path (:func:`drf_height`), with
+    σ's slope m + k |δ| and k = k_1 inside / k_2 outside the turn."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    reach = ego.speed * params.look_ahead
     s, n, inside = _path_coordinates(ego, x, y)
     k = np.where(inside, params.k_inner, params.k_outer)
-    # σ >= c wherever the field is non-zero; the floor only keeps exp() finite behind the ego.
-    sigma = np.maximum((params.width_slope + k * abs(ego.steering)) * s + params.width_offset, params.width_offset)
-    height = np.where((s >= 0.0) & (s <= reach), params.steepness * (s - reach) ** 2, 0.0)
-    return height * np.exp(-(n**2) / (2.0 * sigma**2))
+    return drf_height(s, n, params.width_slope + k * abs(ego.steering), ego.speed * params.look_ahead, params, NUMPY)
 
 
 def _footprint_samples(p: Participant, cell: float) -> tuple[np.ndarray, np.ndarray, float]:

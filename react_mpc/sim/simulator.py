@@ -38,7 +38,7 @@ class Log:
     time: np.ndarray  # (T,)
     ego: np.ndarray  # (T, 4): x, y, heading, speed at the start of each step
     control: np.ndarray  # (T, 2): applied acceleration, steering
-    level: np.ndarray  # (T,) REACT warning level
+    level: np.ndarray  # (T,) warning level: REACT's, or the planner's own risk model's
     risk: np.ndarray  # (T,) normalised runtime risk R_t
     direction: np.ndarray  # (T,) index into SECTORS of d*
     dominant: np.ndarray  # (T,) index of the dominant participant, -1 for the road
@@ -129,7 +129,8 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0,
         boxes = [corners(p.x, p.y, p.heading, p.length, p.width) for p in others]
         rows["time"].append(t)
         rows["ego"].append([ego.x, ego.y, ego.heading, ego.speed])
-        rows["level"].append(assessment.level)
+        # The level the controller acted on (the DRF ablation's own); REACT's otherwise.
+        rows["level"].append(plan.level if plan is not None else assessment.level)
         rows["risk"].append(assessment.risk)
         rows["direction"].append(SECTORS.index(assessment.direction))
         rows["dominant"].append(-1 if assessment.dominant_index is None else assessment.dominant_index)

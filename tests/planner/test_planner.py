@@ -126,3 +126,20 @@ def test_a_plan_that_needs_collision_slack_is_escalated_to_the_emergency_bounds(
 def test_desired_speed_above_top_speed_is_capped_not_refused(two_lane_road):
     plan = Planner().step(ego_at(30.0), [], two_lane_road, desired_speed=100.0)
     assert plan.status == "ok" and plan.limits.target_speed == Planner().vehicle.max_speed
+
+
+def test_the_drf_ablation_plans_with_the_drf_and_its_levels(two_lane_road):
+    from react_mpc.risk.baselines import drf
+
+    ego, parked = ego_at(13.9), car(24.0, 0.0, 0.0)
+    planner = Planner("drf")
+    plan = planner.step(ego, [parked], two_lane_road, desired_speed=13.9)
+    assert plan.level == drf(ego, [parked], two_lane_road).level == 2 and plan.mode == "emergency"
+    assert plan.status == "ok" and plan.cost["risk"] > 0.0
+    # Behind the ego the DRF (a field ahead along the path) costs nothing; REACT's field does not vanish.
+    behind = [car(-12.0, 0.0, 13.9)]
+    drf_behind = Planner("drf").step(ego, behind, two_lane_road).cost["risk"]
+    assert drf_behind < 1e-5  # only the logistic tail of the smoothed window
+    assert Planner().step(ego, behind, two_lane_road).cost["risk"] > 100 * drf_behind
+    plans, egos = run(Planner("drf"), ego, [parked], two_lane_road, 40, desired_speed=13.9)
+    assert not any(overlaps(e, parked) for e in egos)
