@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(error))
 
     progress = None if args.json else _progress
-    runs = {"react": simulate(scenario, ReactController(), progress=progress)}
+    runs = {"react": simulate(scenario, ReactController(vehicle=scenario.ego.vehicle), progress=progress)}
     if args.compare:
         runs["human"] = simulate(scenario, HumanDriver(scenario.ego.vehicle), progress=progress)
     results = {name: metrics(scenario, run.log) for name, run in runs.items()}
