@@ -4,7 +4,8 @@ The control loop must always get a finite, applicable plan. Two candidates, in o
 
 1. the previous plan shifted by one stage and re-simulated from the current state, if
    it still satisfies the collision constraints for the current predictions;
-2. maximum braking along the current lane, steering with a lane-keeping law
+2. maximum braking along the current lane, steering with the lane-keeping law of
+   ``vehicle/lane_keeping.py``
    (:func:`lane_plan`, which also gives the planner its cold-start guesses).
 """
 
@@ -15,9 +16,8 @@ import math
 import numpy as np
 
 from ..vehicle.bicycle import KinematicBicycle
+from ..vehicle.lane_keeping import lane_keeping_steer
 
-#: Lane-keeping law of the braking plan: δ = −k_ψ·e_ψ − k_l·e_l / max(v, v_min).
-_K_HEADING, _K_LATERAL, _V_MIN = 1.0, 0.5, 2.0
 
 
 def shifted_controls(controls: np.ndarray) -> np.ndarray:
@@ -38,10 +38,10 @@ def lane_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, acceleratio
     for _ in range(horizon):
         x, y, psi, v = states[-1]
         lateral = -math.sin(road_heading) * (x - x_road) + math.cos(road_heading) * (y - y_road)
-        steer = -_K_HEADING * (psi - heading_reference) - _K_LATERAL * (lateral - lateral_reference) / max(v, _V_MIN)
+        steer = lane_keeping_steer(psi - heading_reference, lateral - lateral_reference, v, max_steer)
         accel = max(acceleration, -v / model.dt) if acceleration < 0 else min(
             acceleration, (model.parameters.max_speed - v) / model.dt)
-        control = np.array([accel, float(np.clip(steer, -max_steer, max_steer))])
+        control = np.array([accel, steer])
         controls.append(control)
         states.append(model.step(states[-1], control))
     return np.array(states), np.array(controls)

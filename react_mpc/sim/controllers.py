@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cache
 
 import numpy as np
 
@@ -20,6 +19,7 @@ from ..planner import Plan, Planner
 from ..resources import parameter_set
 from ..risk.baselines import find_lead
 from ..scene import EgoState, Road
+from ..vehicle.lane_keeping import lane_keeping_steer as steer_law
 from .behaviours import idm_acceleration, idm_parameters
 from .geometry import corners, overlap
 
@@ -31,21 +31,13 @@ class Action:
     note: str = ""  # what the controller is doing, for the log
 
 
-@cache
-def _lane_keeping() -> dict:
-    return parameter_set("drivers.toml", "lane_keeping")
-
-
 def lane_keeping_steer(ego: EgoState, road: Road, max_steer: float) -> float:
-    """Steering that holds the centre of the current lane (δ = −k_ψ e_ψ − k_l e_l / v)."""
-    gains = _lane_keeping()
+    """Steering that holds the centre of the current lane (``vehicle/lane_keeping.py``)."""
     _, lateral = road.to_frame(ego.x, ego.y)
     lane = road.lane_index(ego.x, ego.y)
     centre = road.lanes[lane if lane is not None else 0].offset
-    heading_error = math.remainder(ego.heading - road.heading, 2 * math.pi)
-    steer = -gains["heading_gain"] * heading_error - gains["lateral_gain"] * (float(lateral) - centre) / max(
-        ego.speed, gains["min_speed"])
-    return float(np.clip(steer, -max_steer, max_steer))
+    return steer_law(math.remainder(ego.heading - road.heading, 2 * math.pi), float(lateral) - centre, ego.speed,
+                     max_steer)
 
 
 class ReactController:
@@ -73,8 +65,8 @@ class CruiseController:
 
     def __init__(self, vehicle: str = "sedan"):
         self.vehicle = vehicle_parameters(vehicle)
-        self.gain = _lane_keeping()["speed_gain"]
-        self.limit = _lane_keeping()["cruise_accel"]
+        cruise = parameter_set("drivers.toml", "cruise")
+        self.gain, self.limit = cruise["speed_gain"], cruise["cruise_accel"]
 
     def reset(self) -> None:
         pass
