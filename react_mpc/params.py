@@ -132,8 +132,7 @@ class RiskParameters:
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("k_lane", "lambda_dashed", "lambda_solid", "lambda_edge", "ahead_time", "behind_time"):
             check.non_negative(f"{name}.{field}", getattr(self, field))
-        if not isinstance(self.stationary_fix, bool):
-            raise ValueError(f"{name}.stationary_fix must be true or false, got {self.stationary_fix!r}")
+        check.boolean(f"{name}.stationary_fix", self.stationary_fix)
         check.one_of(f"{name}.cos_convention", self.cos_convention, ("closing", "paper"))
         check.one_of(f"{name}.road_field", self.road_field, ("band", "paper"))
         check.positive_int(f"{name}.n_long", self.n_long)

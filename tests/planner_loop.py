@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from react_mpc import EgoState, Participant, Planner, Road
+from react_mpc.sim.geometry import corners, overlap
 
 
 def advance(p: Participant, dt: float) -> Participant:
@@ -36,16 +37,6 @@ def run(planner: Planner, ego: EgoState, participants, road: Road, steps: int, d
 
 
 def overlaps(ego: EgoState, other: Participant) -> bool:
-    """Exact oriented-rectangle overlap (separating axis test)."""
-    def corners(x, y, h, length, width):
-        c, s = math.cos(h), math.sin(h)
-        return np.array([[x + c * dl - s * dw, y + s * dl + c * dw]
-                         for dl in (-length / 2, length / 2) for dw in (-width / 2, width / 2)])
-    a = corners(ego.x, ego.y, ego.heading, ego.length, ego.width)
-    b = corners(other.x, other.y, other.heading, other.length, other.width)
-    for h in (ego.heading, other.heading):
-        for axis in (np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])):
-            pa, pb = a @ axis, b @ axis
-            if pa.max() < pb.min() or pb.max() < pa.min():
-                return False
-    return True
+    """Exact oriented-rectangle overlap, the simulator's own test."""
+    return overlap(corners(ego.x, ego.y, ego.heading, ego.length, ego.width),
+                   corners(other.x, other.y, other.heading, other.length, other.width))

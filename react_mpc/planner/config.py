@@ -41,8 +41,7 @@ class ModeParameters:
             check.non_negative(f"{where}.{name}", getattr(self, name))
         check.positive(f"{where}.max_brake", self.max_brake)
         check.positive(f"{where}.max_lateral_accel", self.max_lateral_accel)
-        if not isinstance(self.open_lanes, bool):
-            raise ValueError(f"{where}.open_lanes must be true or false, got {self.open_lanes!r}")
+        check.boolean(f"{where}.open_lanes", self.open_lanes)
 
 
 @dataclass(frozen=True)
@@ -86,8 +85,7 @@ class ControllerParameters:
 
     def __post_init__(self) -> None:
         name = "ControllerParameters"
-        if not isinstance(self.mode_selection, bool):
-            raise ValueError(f"{name}.mode_selection must be true or false, got {self.mode_selection!r}")
+        check.boolean(f"{name}.mode_selection", self.mode_selection)
         check.one_of(f"{name}.backend", self.backend, BACKENDS)
         check.one_of(f"{name}.risk_model", self.risk_model, RISK_MODELS)
         check.one_of(f"{name}.prediction", self.prediction, PREDICTIONS)

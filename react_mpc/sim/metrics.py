@@ -58,13 +58,14 @@ def metrics(scenario: Scenario, log: Log) -> dict:
     accel = log.control[np.isfinite(log.control[:, 0]), 0]  # the impact step has no control
     jerk = np.abs(np.diff(accel)) / log.dt if len(accel) > 1 else np.zeros(1)
     latency_ms = 1e3 * log.latency
+    min_ttc = _ttc(log)
     return {
         "scenario": scenario.name,
         "controller": log.controller,
         "collision": bool(collided),
         "impact_speed": None if not collided else float(log.impact_speed),
         "min_gap": None if not math.isfinite(min_gap) else min_gap,
-        "min_ttc": None if not math.isfinite(_ttc(log)) else _ttc(log),
+        "min_ttc": None if not math.isfinite(min_ttc) else min_ttc,
         "first_warning_time": t_w,
         "lead_time": None if (t_w is None or not notes.hazardous) else t_w - notes.t_f,
         "false_alarm": false_alarm,

@@ -241,18 +241,7 @@ def _read_replay(path: Path, names: dict, table: _Table) -> dict:
 
 def load_scenario(source: str | Path) -> Scenario:
     """Load a scenario by name (a file of ``scenarios/``) or by path."""
-    path = Path(source)
-    if path.suffix != ".toml":
-        path = data_dir("scenarios") / f"{source}.toml"
-    if not path.is_file():
-        known = ", ".join(list_scenarios())
-        raise ScenarioError(f"{source}: no such scenario file (shipped: {known})")
-    file = path.name
-    try:
-        with path.open("rb") as handle:
-            data = tomllib.load(handle)
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"{file}: not valid TOML: {error}") from None
+    data, path = read_scenario_file(source)
     data.pop("family", None)  # variation ranges for the benchmark (react_mpc.bench.families)
     return scenario_from_data(data, path)
 
