@@ -98,6 +98,13 @@ def write_figures(runs: dict, out: Path) -> list[Path]:
     for other in others:
         _box(ax, other.x, other.y, other.heading, other.length, other.width, "tab:blue")
         ax.annotate(other.label, (other.x, other.y), fontsize=7, ha="center", va="bottom", zorder=6)
+    if assessment.lookahead > 0:  # the warning is for the predicted scene: draw where everyone will be
+        tau = assessment.lookahead
+        for i, body in enumerate([ego, *others]):
+            outline = corners(body.x + body.velocity[0] * tau, body.y + body.velocity[1] * tau, body.heading,
+                              body.length, body.width)
+            ax.plot(*np.vstack([outline, outline[:1]]).T, color="w", ls="--", lw=1.0, zorder=6,
+                    label=f"predicted in {tau:.1f} s (risk map)" if i == 0 else None)
     if not np.all(np.isnan(log.plan[k])):
         ax.plot(log.plan[k][:, 0], log.plan[k][:, 1], color="cyan", lw=2, zorder=5, label="planned trajectory")
     reach = max(30.0, 3 * ego.speed + 10)

@@ -95,7 +95,8 @@ class RiskParameters:
     """REACT field, risk-map and warning parameters (``models/risk.toml``).
 
     Units: ``k_long`` [s]; lengths [m]; ``epsilon`` [m^2/s^2]; ``distance_eps`` [m^2];
-    ``speed_floor`` [m/s]; ``dv_scale`` [km/h]; everything else dimensionless.
+    ``speed_floor`` [m/s]; ``preview_time``, ``preview_step`` [s]; ``dv_scale`` [km/h];
+    everything else dimensionless.
     """
 
     beta: float
@@ -120,6 +121,8 @@ class RiskParameters:
     n_lat: int
     speed_floor: float
     reference_fraction: float
+    preview_time: float
+    preview_step: float
     T1: float
     T2: float
     dv_scale: float
@@ -128,9 +131,11 @@ class RiskParameters:
         name = "RiskParameters"
         check.non_negative(f"{name}.beta", self.beta)
         for field in ("epsilon", "k_long", "lateral_scale", "y_max", "distance_eps", "ahead_min",
-                      "behind_min", "half_width", "speed_floor", "reference_fraction", "dv_scale"):
+                      "behind_min", "half_width", "speed_floor", "reference_fraction", "dv_scale",
+                      "preview_step"):
             check.positive(f"{name}.{field}", getattr(self, field))
-        for field in ("k_lane", "lambda_dashed", "lambda_solid", "lambda_edge", "ahead_time", "behind_time"):
+        for field in ("k_lane", "lambda_dashed", "lambda_solid", "lambda_edge", "ahead_time", "behind_time",
+                      "preview_time"):
             check.non_negative(f"{name}.{field}", getattr(self, field))
         check.boolean(f"{name}.stationary_fix", self.stationary_fix)
         check.one_of(f"{name}.cos_convention", self.cos_convention, ("closing", "paper"))

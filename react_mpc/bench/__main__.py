@@ -20,9 +20,11 @@ def main(argv: list[str] | None = None) -> int:
     latency.add_argument("--repeats", type=int, default=2000, help="timed assessments per case (default 2000)")
     latency.add_argument("--plan-repeats", type=int, default=200,
                          help="timed planner steps per case for the real-time backend, a tenth for IPOPT (default 200)")
-    calib = sub.add_parser("calibration", help="κ against NGSIM false alarms and closed-loop warnings")
+    calib = sub.add_parser("calibration", help="REACT's free parameters against labelled hazards and real traffic")
     calib.add_argument("--ngsim", type=Path, required=True, help="folder of NGSIM I-80 chain CSV files")
-    calib.add_argument("--json", action="store_true", help="print a machine-readable result")
+    calib.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    calib.add_argument("--top", type=int, default=15, help="candidates printed, best first (default 15)")
+    calib.add_argument("--json", action="store_true", help="print every candidate, machine-readable")
     run = sub.add_parser("sweep", help="controllers × scenario families × variations into a results database")
     run.add_argument("--controllers", default="react,aeb,human",
                      help="comma-separated: registered names (react, react-ipopt, react-osqp, no-risk, cruise, acc, "
@@ -119,22 +121,25 @@ def _calibration(args) -> int:
 
     if not args.ngsim.is_dir():
         raise SystemExit(f"--ngsim: no such folder {args.ngsim}")
-    rows = calibration(args.ngsim)
+    if args.jobs < 1:
+        raise SystemExit(f"--jobs must be >= 1, got {args.jobs}")
+    rows = calibration(args.ngsim, jobs=args.jobs)
     if args.json:
         json.dump(rows, sys.stdout, indent=2)
         print()
         return 0
-    names = list(rows[0]["scenarios"])
-    print(f"{'kappa':>6} {'NGSIM warned':>13} {'R_t med/p99':>12}  " + " ".join(f"{n[:10]:>10}" for n in names))
-    for row in rows:
-        cells = []
-        for n in names:
-            s = row["scenarios"][n]
-            t_w = "-" if s["first_warning_time"] is None else f"{s['first_warning_time']:.1f}"
-            cells.append(f"{('C ' if s['collision'] else '') + ('FA ' if s['false_alarm'] else '') + t_w:>10}")
-        ng = row["ngsim"]
-        print(f"{row['reference_fraction']:>6.2f} {ng['warned']:>6} / {ng['chains']:<4} "
-              f"{ng['risk_median']:.2f} / {ng['risk_p99']:.2f}  " + " ".join(cells))
+    names = list(rows[0]["result"]["episodes"])
+    keys = ("reference_fraction", "beta", "ahead_time", "preview_time")
+    print("REACT as a monitor: Δt_wf = t_w − t_f [s] per hazardous scenario, FA = false alarm, miss = no warning")
+    print(f"{'set':>8} {'kappa':>6} {'beta':>6} {'ahead':>6} {'prev':>5} {'FA':>3} {'miss':>4} {'late':>4} "
+          f"{'NGSIM':>8}  " + " ".join(f"{n[:9]:>9}" for n in names))
+    for row in rows[:args.top] + [r for r in rows[args.top:] if r["name"]]:
+        r = row["result"]
+        params = {k: row["changes"].get(k) for k in keys}
+        values = " ".join("     -" if v is None else f"{v:>6g}" for v in params.values())
+        cells = " ".join(f"{str(r['episodes'][n]):>9}" for n in names)
+        print(f"{row['name'] or '':>8} {values} {r['false_alarms']:>3} {r['misses']:>4} {r['late']:>4} "
+              f"{r['ngsim_warned']:>3} / {r['ngsim_chains']:<3} {cells}")
     return 0
 
 

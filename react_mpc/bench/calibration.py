@@ -1,13 +1,27 @@
-"""How REACT's reference fraction κ trades false alarms on real traffic against warnings.
+"""Calibrating REACT's free parameters on labelled scenes: hazards it must warn of, real traffic it must not.
 
-``python -m react_mpc.bench calibration --ngsim DIR``: REACT as a monitor of the
-recorded followers of the NGSIM I-80 chains in DIR (``shared/data/ngsim-i80`` of the
-project's data, 75 files; the three pairs its README names as reconstruction artefacts
-are skipped), and the REACT planner in closed loop on every shipped scenario, for each κ.
+``python -m react_mpc.bench calibration --ngsim DIR``. REACT runs as a *monitor* — it
+assesses, it does not drive — on three labelled sets:
+
+* the shipped hazardous scenarios, driven by the modelled human without warning (the
+  paper's "without warning" condition, Fig. 7–10 (a)/(c)): a warning must come at or
+  after t_f (earlier is a false alarm) and its lead time Δt_wf = t_w − t_f is reported;
+* the shipped normal-driving scenarios, driven the same way: any warning is a false alarm;
+* the recorded followers of the NGSIM I-80 chains in DIR (real, collision-free stop-and-go
+  traffic; the three pairs the data README names as reconstruction artefacts are left
+  out): a chain with any warning counts as a false alarm.
+
+Each candidate parameter set is ``models/risk.toml [default]`` with some of κ
+(``reference_fraction``), β, Ω's reach ahead and the preview changed; the table ranks them
+by false alarms, then misses, then late warnings (Δt_wf ≥ 3 s), then NGSIM chains warned.
+The paper gives none of these four values; its thresholds T1, T2 and k = 0.2 s are kept.
 """
 
 from __future__ import annotations
 
+import itertools
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,47 +33,162 @@ from ..scene import EgoState, Participant, Road
 #: Chains whose last follower is a reconstruction artefact (data README).
 ARTEFACTS = ("124_136_140_146_162_164", "202_210_213_222_234_252", "46_45_53_68_72_81")
 CAR_HALF_LENGTH = 2.25  # NGSIM positions are front bumpers of ~4.5 m cars
+NGSIM_STRIDE = 3  # assess every 0.3 s of the 10 Hz recordings
+NGSIM_BRAKE = 8.0  # S_brake = deceleration / this [m/s²], as the simulator's sedan
+LATE = 3.0  # a warning later than t_f + this is late [s]
+
+#: The default grid: every combination is one candidate.
+GRID = {
+    "reference_fraction": (0.3, 1.0, 2.0, 3.0),
+    "beta": (16.0, 64.0, 128.0, 256.0),
+    "ahead_time": (1.5, 2.0),
+    "preview_time": (0.0, 3.0),
+}
 
 
-def ngsim_monitor(folder: Path, params: RiskParameters, stride: int = 3) -> dict:
-    """Chains in which REACT warns on the recorded follower, and the distribution of R_t."""
+@dataclass(frozen=True)
+class Scene:
+    """What REACT is given at one step: the arguments of :func:`assess`."""
+
+    time: float
+    ego: EgoState
+    participants: tuple[Participant, ...]
+    road: Road
+    desired_speed: float | None
+    braking: float
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One labelled run: its scenes, whether a warning is due, and from when (t_f)."""
+
+    name: str
+    scenes: tuple[Scene, ...]
+    hazardous: bool
+    t_f: float | None
+
+
+class _Recorder:
+    """Drives like ``inner`` and keeps every scene it was shown."""
+
+    def __init__(self, inner):
+        self.inner, self.name, self.scenes = inner, inner.name, []
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.scenes = []
+
+    def act(self, t, ego, participants, road, desired_speed, braking):
+        self.scenes.append(Scene(t, ego, tuple(participants), road, desired_speed, braking))
+        return self.inner.act(t, ego, participants, road, desired_speed, braking)
+
+
+def scenario_episodes(names=None) -> list[Episode]:
+    """The shipped scenarios (all but the NGSIM replay, which the chains cover) under the human driver."""
+    from ..sim import HumanDriver, list_scenarios, load_scenario, simulate
+
+    episodes = []
+    for name in names or list_scenarios():
+        if name == "ngsim_following":
+            continue
+        scenario = load_scenario(name)
+        recorder = _Recorder(HumanDriver(scenario.ego.vehicle))
+        simulate(scenario, recorder)
+        notes = scenario.annotations
+        episodes.append(Episode(name, tuple(recorder.scenes), notes.hazardous, notes.t_f))
+    return episodes
+
+
+def ngsim_episodes(folder: Path) -> list[Episode]:
+    """Each chain's recorded follower (vehicle 6) as the ego, its three leaders as the participants."""
     road = Road.straight(lanes=1, lane_width=3.7)
-    warned, risks, chains = 0, [], 0
+    episodes = []
     for path in sorted(Path(folder).glob("*.csv")):
         if path.stem in ARTEFACTS:
             continue
         data = np.genfromtxt(path, delimiter=",", names=True)
-        chains += 1
-        any_warning = False
-        for k in range(0, len(data), stride):
+        scenes = []
+        for k in range(0, len(data), NGSIM_STRIDE):
             ego = EgoState(x=data["Y6"][k] - CAR_HALF_LENGTH, y=0.0, heading=0.0, speed=max(data["v6"][k], 0.0),
                            acceleration=data["a6"][k])
-            others = [Participant(kind="car", x=data[f"Y{j}"][k] - CAR_HALF_LENGTH, y=0.0, heading=0.0,
-                                  speed=max(data[f"v{j}"][k], 0.0), acceleration=data[f"a{j}"][k]) for j in (5, 4, 3)]
-            braking = float(np.clip(-data["a6"][k] / 8.0, 0.0, 0.999))
-            result = assess(ego, others, road, braking=braking, parameters=params)
-            risks.append(result.risk)
-            any_warning |= result.level >= 1
-        warned += any_warning
-    return {"chains": chains, "warned": warned, "risk_median": float(np.median(risks)),
-            "risk_p99": float(np.percentile(risks, 99))}
+            others = tuple(Participant(kind="car", x=data[f"Y{j}"][k] - CAR_HALF_LENGTH, y=0.0, heading=0.0,
+                                       speed=max(data[f"v{j}"][k], 0.0), acceleration=data[f"a{j}"][k])
+                           for j in (5, 4, 3))
+            braking = float(np.clip(-data["a6"][k] / NGSIM_BRAKE, 0.0, 0.999))
+            scenes.append(Scene(float(data["t1"][k]), ego, others, road, None, braking))
+        episodes.append(Episode(f"ngsim:{path.stem}", tuple(scenes), False, None))
+    return episodes
 
 
-def closed_loop(params: RiskParameters) -> dict:
-    from ..sim import ReactController, list_scenarios, load_scenario, metrics, simulate
-
-    out = {}
-    for name in list_scenarios():
-        scenario = load_scenario(name)
-        m = metrics(scenario, simulate(scenario, ReactController(risk=params)).log)
-        out[name] = {k: m[k] for k in ("collision", "first_warning_time", "false_alarm")}
-    return out
+def first_warning(episode: Episode, params: RiskParameters) -> float | None:
+    """Time of REACT's first level ≥ 1 in the episode, None if it never warns."""
+    for s in episode.scenes:
+        if assess(s.ego, s.participants, s.road, braking=s.braking, desired_speed=s.desired_speed,
+                  parameters=params).level >= 1:
+            return s.time
+    return None
 
 
-def calibration(folder: Path, fractions=(0.3, 0.6, 1.0, 1.5)) -> list[dict]:
-    rows = []
-    for kappa in fractions:
-        params = risk_parameters().replace(reference_fraction=kappa)
-        rows.append({"reference_fraction": kappa, "ngsim": ngsim_monitor(folder, params),
-                     "scenarios": closed_loop(params)})
-    return rows
+def evaluate(params: RiskParameters, episodes: list[Episode]) -> dict:
+    """Per-episode outcome and the counts the ranking uses."""
+    outcome, false_alarms, misses, late, ngsim_warned, ngsim = {}, 0, 0, 0, 0, 0
+    for episode in episodes:
+        t_w = first_warning(episode, params)
+        if episode.name.startswith("ngsim:"):
+            ngsim += 1
+            ngsim_warned += t_w is not None
+            continue
+        if not episode.hazardous:
+            outcome[episode.name] = "FA" if t_w is not None else "quiet"
+            false_alarms += t_w is not None
+        elif t_w is None:
+            outcome[episode.name] = "miss"
+            misses += 1
+        elif t_w < episode.t_f - 1e-9:
+            outcome[episode.name] = "FA"
+            false_alarms += 1
+        else:
+            outcome[episode.name] = round(t_w - episode.t_f, 2)
+            late += t_w - episode.t_f >= LATE
+    return {"false_alarms": false_alarms, "misses": misses, "late": late, "ngsim_warned": ngsim_warned,
+            "ngsim_chains": ngsim, "episodes": outcome}
+
+
+def candidates(grid: dict | None = None) -> list[dict]:
+    grid = GRID if grid is None else grid
+    keys = list(grid)
+    return [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
+
+
+_EPISODES: list[Episode] = []  # a worker's copy, sent once by the pool's initializer
+
+
+def _keep(episodes: list[Episode]) -> None:
+    _EPISODES[:] = episodes
+
+
+def _evaluate_candidate(changes: dict):
+    return changes, evaluate(risk_parameters().replace(**changes), _EPISODES)
+
+
+def rank_key(row: dict) -> tuple:
+    r = row["result"]
+    return (r["false_alarms"], r["misses"], r["late"], r["ngsim_warned"])
+
+
+def calibration(folder: Path, grid: dict | None = None, jobs: int = 1) -> list[dict]:
+    """Every candidate of ``grid`` (default :data:`GRID`) evaluated on the labelled episodes, best first.
+
+    The shipped ``default`` and ``paper`` sets are evaluated too and flagged by ``name``."""
+    episodes = scenario_episodes() + ngsim_episodes(folder)
+    tasks = candidates(grid)
+    if jobs > 1:
+        with ProcessPoolExecutor(jobs, initializer=_keep, initargs=(episodes,)) as pool:
+            results = list(pool.map(_evaluate_candidate, tasks))
+    else:
+        _keep(episodes)
+        results = [_evaluate_candidate(t) for t in tasks]
+    rows = [{"name": None, "changes": c, "result": r} for c, r in results]
+    for name in ("default", "paper"):
+        rows.append({"name": name, "changes": {}, "result": evaluate(risk_parameters(name), episodes)})
+    return sorted(rows, key=rank_key)

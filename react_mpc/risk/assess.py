@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping, Sequence
@@ -13,7 +12,7 @@ from .. import _validate as check
 from ..params import RiskParameters
 from ..scene import EgoState, Participant, Road
 from .inputs import resolve_scene
-from .riskmap import SECTORS, RiskMap, build_risk_map, mean_risk, sector_means
+from .riskmap import SECTORS, RiskMap, build_risk_map, mean_risk, predicted, sector_of, preview_mean_risks, preview_times, sector_means
 from .warning import level_of, message, recommended_action, thresholds
 
 
@@ -23,25 +22,27 @@ class Assessment:
 
     level: int  # 0 safe, 1 warning, 2 emergency (Table 2)
     direction: str  # dominant risk direction d*, one of SECTORS
-    risk: float  # normalised runtime risk R_t in [0, 1)
-    raw_risk: float  # mean cell risk of eq. 9 [J]
-    sector_risks: Mapping[str, float]  # mean cell risk per sector, eq. 10 [J]
+    risk: float  # normalised runtime risk R_t in [0, 1): the largest over the preview
+    raw_risk: float  # mean cell risk of eq. 9 in the governing scene [J]
+    sector_risks: Mapping[str, float]  # mean cell risk per sector in that scene, eq. 10 [J]
     dominant: Participant | None  # participant contributing most to d* (None: the road)
     dominant_index: int | None  # its index in the participants given
     thresholds: tuple[float, float]  # (T1', T2') of eq. 11
     action: str  # recommended response
     message: str  # human-readable warning
-    map: RiskMap  # the grid, its coordinates and its cell risks
+    map: RiskMap  # the grid of the governing scene, its coordinates and its cell risks
+    lookahead: float  # τ of the governing scene: 0 = now, else the predicted scene τ s ahead [s]
+    preview: tuple[tuple[float, float], ...]  # (τ, R_t) of every scene assessed
 
 
-def normalise(raw_risk: float, ego: EgoState, params: RiskParameters) -> float:
+def normalise(raw_risk, ego: EgoState, params: RiskParameters):
     """Normalised runtime risk R_t = 1 − exp(−Ū / (κ·½·m_ego·max(v, v_floor)²)).
 
     Ū/(½ m v²) is the mean risk energy in Ω as a fraction of the ego's own kinetic
     energy; κ (``reference_fraction``) is the fraction that maps to 1 − 1/e ≈ 0.63. The
     exponential keeps R_t in [0, 1) so the paper's thresholds T1 = 0.3, T2 = 0.7 apply.
     """
-    return float(1.0 - math.exp(-raw_risk / reference_energy(ego.speed, ego.mass, params)))
+    return 1.0 - np.exp(-np.asarray(raw_risk) / reference_energy(ego.speed, ego.mass, params))
 
 
 def reference_energy(speed: float, mass: float, params: RiskParameters) -> float:
@@ -73,7 +74,15 @@ def assess(
     if desired_speed is not None:
         delta_v = 3.6 * (check.non_negative("desired_speed", desired_speed) - ego.speed)
 
-    grid = build_risk_map(ego, others, road, params)
+    times = preview_times(params)
+    risks = normalise(preview_mean_risks(ego, others, road, params, times), ego, params)
+    t1, t2 = thresholds(params, braking, delta_v)
+    levels = [level_of(float(r), t1, t2, braking) for r in risks]
+    level = max(levels)
+    governing = levels.index(level)  # the earliest scene that reaches the level: now, when nothing does
+    lookahead = float(times[governing])
+    scene_ego, scene_others = predicted(ego, others, road, lookahead)
+    grid = build_risk_map(scene_ego, scene_others, road, params)
     total = grid.total
     raw = mean_risk(total, grid)  # eq. 9
     sectors = sector_means(total, grid)  # eq. 10
@@ -88,10 +97,12 @@ def assess(
         if shares[leader] >= road_share:
             dominant_index = leader
     dominant = None if dominant_index is None else others[dominant_index]
+    if lookahead > 0 and dominant is not None:
+        # Where the threat is now, not where the extrapolation puts it: extrapolated past an
+        # obstacle, the ego would otherwise read a stopped car ahead as a threat from behind.
+        direction = SECTORS[sector_of(dominant.x - ego.x, dominant.y - ego.y, ego.heading)]
 
-    risk = normalise(raw, ego, params)
-    t1, t2 = thresholds(params, braking, delta_v)
-    level = level_of(risk, t1, t2, braking)
+    risk = float(risks[governing])
     return Assessment(
         level=level,
         direction=direction,
@@ -102,6 +113,8 @@ def assess(
         dominant_index=dominant_index,
         thresholds=(t1, t2),
         action=recommended_action(level, direction),
-        message=message(level, direction, dominant, ego),
+        message=message(level, direction, dominant, ego, lookahead),
         map=grid,
+        lookahead=lookahead,
+        preview=tuple(zip(map(float, times), map(float, risks))),
     )

@@ -17,10 +17,20 @@ runtime risk, and the warning would depend on which lane it drives in.
 Choice: the paper names front-left as θ ∈ [45°, 90°] but also lists eight positions
 front/front-left/…; we centre each sector on its direction (F = [−22.5°, 22.5°],
 FL = [22.5°, 67.5°], …) so that "front" means straight ahead.
+
+Choice (not in the paper): a **preview**. The field of eq. 5 is centred on where each
+participant is now, so a car crossing the ego's path is seen only about a second before
+it arrives, whatever its speed (a = 0.2 s·|v_j|). Theorem 1 asks the system to respond to
+the true future trajectory; REACT therefore also assesses the scene predicted at
+τ = Δτ, 2Δτ, … ≤ ``preview_time`` with everyone keeping their speed and course
+(:func:`predicted`; the ego along its road), and the warning follows the earliest of
+these scenes that reaches the highest level. The
+``paper`` parameter set has no preview.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -73,7 +83,15 @@ def reach(ego: EgoState, params: RiskParameters) -> tuple[float, float]:
     )
 
 
-def build_risk_map(ego: EgoState, participants: tuple[Participant, ...], road: Road, params: RiskParameters) -> RiskMap:
+def sector_of(dx, dy, heading: float):
+    """Index into :data:`SECTORS` of the direction (dx, dy) seen from a vehicle with ``heading``."""
+    c, s = math.cos(heading), math.sin(heading)
+    angle = np.arctan2(-s * np.asarray(dx) + c * np.asarray(dy), c * np.asarray(dx) + s * np.asarray(dy))
+    return np.mod(np.rint(angle / (math.pi / 4)).astype(int), 8)
+
+
+def _cells(ego: EgoState, params: RiskParameters):
+    """Cell centres of Ω in the ego frame: (along, across) axes and their meshgrid."""
     ahead, behind = reach(ego, params)
     step_long = (ahead + behind) / params.n_long
     step_lat = 2.0 * params.half_width / params.n_lat
@@ -81,35 +99,91 @@ def build_risk_map(ego: EgoState, participants: tuple[Participant, ...], road: R
     across = -params.half_width + step_lat * (np.arange(params.n_lat) + 0.5)
     grid_along, grid_across = np.meshgrid(along, across)
     c, s = math.cos(ego.heading), math.sin(ego.heading)
-    world_x = ego.x + c * grid_along - s * grid_across
-    world_y = ego.y + s * grid_along + c * grid_across
+    return along, across, ego.x + c * grid_along - s * grid_across, ego.y + s * grid_along + c * grid_across
 
+
+def _field_on(world_x, world_y, ego: EgoState, rows: np.ndarray, road: Road, params: RiskParameters):
+    """Participant fields (..., P, n_lat, n_long), road field and reachability on Ω's cells.
+
+    ``world_x``/``world_y`` are (..., n_lat, n_long) and ``rows`` (..., P, 8) with the same
+    leading shape (one scene, or one per preview time).
+    """
     ego_vx, ego_vy = ego.velocity
-    columns = participant_rows(participants).T[:, :, None, None]  # (8, P, 1, 1): each field broadcasts to (P, grid)
-    if len(participants):
-        per_participant = participant_field(
-            world_x, world_y, ego_vx, ego_vy, ego.length, ego.width, columns, params, NUMPY
-        )
+    if rows.shape[-2]:
+        columns = np.moveaxis(rows, -1, 0)[..., None, None]  # (8, ..., P, 1, 1)
+        per_participant = participant_field(world_x[..., None, :, :], world_y[..., None, :, :], ego_vx, ego_vy,
+                                            ego.length, ego.width, columns, params, NUMPY)
     else:
-        per_participant = np.zeros((0,) + world_x.shape)
-
+        per_participant = np.zeros(world_x.shape[:-2] + (0,) + world_x.shape[-2:])
     offsets, markings = zip(*road.boundaries())
     _, lateral = road.to_frame(world_x, world_y)
-    road_risk = road_field(
-        lateral, ego.speed, ego.mass, ego.width, offsets, boundary_weights(markings, params), params, NUMPY
-    )
+    road_risk = road_field(lateral, ego.speed, ego.mass, ego.width, offsets, boundary_weights(markings, params),
+                           params, NUMPY)
     reachable = (lateral >= offsets[0]) & (lateral <= offsets[-1])
-    if not reachable.any():  # the ego is off the road: keep the whole box
-        reachable = np.ones_like(reachable)
-    angle = np.arctan2(grid_across, grid_along)
-    sector = np.mod(np.rint(angle / (math.pi / 4)).astype(int), 8)
+    # An ego off the road keeps its whole box.
+    reachable = reachable | ~reachable.any(axis=(-2, -1), keepdims=True)
+    return per_participant, np.broadcast_to(road_risk, world_x.shape), reachable
+
+
+def build_risk_map(ego: EgoState, participants: tuple[Participant, ...], road: Road, params: RiskParameters) -> RiskMap:
+    along, across, world_x, world_y = _cells(ego, params)
+    per_participant, road_risk, reachable = _field_on(world_x, world_y, ego, participant_rows(participants), road,
+                                                      params)
+    grid_along, grid_across = np.meshgrid(along, across)
+    sector = sector_of(grid_along, grid_across, 0.0)
     # Sector means become one matrix product: columns are the averaging weights of eq. 10.
     weights = (sector.ravel()[:, None] == np.arange(8)) & reachable.ravel()[:, None]
     weights = weights / np.maximum(weights.sum(axis=0), 1)
-    arrays = (along, across, world_x, world_y, per_participant, np.asarray(road_risk), sector, reachable, weights)
+    arrays = (along, across, world_x, world_y, per_participant, np.array(road_risk), sector, reachable, weights)
     for array in arrays:
         array.flags.writeable = False  # the map is part of an immutable Assessment
     return RiskMap(*arrays)
+
+
+def preview_times(params: RiskParameters) -> np.ndarray:
+    """τ = 0, Δτ, 2Δτ, … ≤ ``preview_time``: the times ahead at which the scene is assessed [s]."""
+    count = int(math.floor(params.preview_time / params.preview_step + 1e-9))
+    return params.preview_step * np.arange(count + 1)
+
+
+def ego_course(ego: EgoState, road: Road) -> np.ndarray:
+    """Unit vector of the ego's predicted course: along its road, in the road direction it faces.
+
+    The ego is predicted to keep its speed *and its place on the road*: extrapolating its
+    heading would send every lane change or swerve off the road within the preview and
+    raise the road field's alarm for a manoeuvre the ego is steering through.
+    """
+    direction = np.array([math.cos(road.heading), math.sin(road.heading)])
+    return direction if math.cos(ego.heading - road.heading) >= 0.0 else -direction
+
+
+def predicted(ego: EgoState, participants: tuple[Participant, ...], road: Road, tau: float):
+    """The scene τ seconds ahead: the ego keeps its speed along its road, every participant its velocity."""
+    dx, dy = ego.speed * tau * ego_course(ego, road)
+    ahead = dataclasses.replace(ego, x=ego.x + dx, y=ego.y + dy)
+    moved = tuple(dataclasses.replace(p, x=p.x + p.velocity[0] * tau, y=p.y + p.velocity[1] * tau)
+                  for p in participants)
+    return ahead, moved
+
+
+def preview_mean_risks(ego: EgoState, participants: tuple[Participant, ...], road: Road, params: RiskParameters,
+                       times: np.ndarray) -> np.ndarray:
+    """Raw runtime risk (eq. 9) of the scene predicted at each preview time τ, in one batch [J].
+
+    Equals ``mean_risk(build_risk_map(*predicted(ego, participants, road, τ), road, params).total, ...)``
+    for every τ; the ego's speed, hence Ω's shape, is the same at every τ.
+    """
+    _, _, world_x, world_y = _cells(ego, params)
+    vx, vy = ego.speed * ego_course(ego, road)
+    t = np.asarray(times, float)[:, None, None]
+    rows = np.broadcast_to(participant_rows(participants), (len(times), len(participants), N_ROW)).copy()
+    if len(participants):
+        speed, heading = rows[..., 3], rows[..., 2]
+        rows[..., 0] += speed * np.cos(heading) * t[:, :, 0]
+        rows[..., 1] += speed * np.sin(heading) * t[:, :, 0]
+    per_participant, road_risk, reachable = _field_on(world_x + vx * t, world_y + vy * t, ego, rows, road, params)
+    total = per_participant.sum(axis=-3) + road_risk
+    return (total * reachable).sum(axis=(-2, -1)) / reachable.sum(axis=(-2, -1))
 
 
 def sector_means(values: np.ndarray, grid: RiskMap) -> np.ndarray:

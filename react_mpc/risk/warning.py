@@ -95,11 +95,13 @@ def recommended_action(level: int, direction: str) -> str:
     }[direction]
 
 
-def message(level: int, direction: str, source: Participant | None, ego: EgoState) -> str:
-    """The human-readable warning of Table 2 / Algorithm 1."""
+def message(level: int, direction: str, source: Participant | None, ego: EgoState, lookahead: float = 0.0) -> str:
+    """The human-readable warning of Table 2 / Algorithm 1; ``lookahead`` > 0 says the risk is predicted."""
     if level == 0:
         return "Normal driving"
     where = DIRECTION_NAMES[direction]
+    if lookahead > 0:
+        where = f"{where} in {lookahead:.1f} s"
     if source is None:
         what = f"Road boundary close on the {where}"
     else:

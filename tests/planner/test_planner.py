@@ -89,7 +89,7 @@ def test_fast_car_from_behind_makes_the_emergency_plan_accelerate(two_lane_road)
 
 def test_cut_in_from_the_right_slows_or_shifts_left(two_lane_road):
     ego = ego_at(5.6, y=3.5)  # 20 km/h in the left lane
-    cutter = car(10.0, 1.2, 6.9, heading=0.25)  # 25 km/h, entering from the right
+    cutter = car(10.0, 1.2, 4.5, heading=0.25)  # 16 km/h, slower (paper Fig. 3), entering from the right
     plans, egos = run(Planner(), ego, [cutter], two_lane_road, 15, desired_speed=5.6)
     assert max(p.level for p in plans) >= 1
     slowed = min(e.speed for e in egos) < ego.speed - 0.3
@@ -114,7 +114,7 @@ def test_plan_is_immutable_and_complete(two_lane_road):
 def test_a_plan_that_needs_collision_slack_is_escalated_to_the_emergency_bounds(two_lane_road):
     from react_mpc import risk_parameters
 
-    silent = risk_parameters().replace(T1=0.98, T2=0.99)  # REACT stays at level 0 here
+    silent = risk_parameters().replace(T1=0.98, T2=0.99, preview_time=0.0)  # REACT stays at level 0 here
     obstacle = car(30.0, 0.0, 0.0)  # 50 km/h: comfortable 2.5 m/s² braking needs 39 m
     planner = Planner(risk=silent)
     plans, egos = run(planner, ego_at(13.9), [obstacle], two_lane_road, 40, desired_speed=13.9)

@@ -57,19 +57,19 @@ def test_hard_braking_lead_escalates_to_warning_then_emergency_before_the_gap_cl
     assert all(direction == "F" for level, direction in levels if level == 2)
 
 
-def cut_in_history(two_lane_road, steps=60, dt=0.05, ahead=5.0):
-    """Ego in the left lane at 20 km/h; a car in the right lane ``ahead`` m in front moves across at ~1 m/s."""
-    v = 20 * KMH
-    heading = math.asin(1.0 / v)
+def cut_in_history(two_lane_road, steps=60, dt=0.05, ahead=15.0, v=30 * KMH, u=15 * KMH):
+    """Ego in the left lane at ``v``; a slower car (``u``) in the right lane ``ahead`` m in front
+    (centres) moves across at ~1 m/s (paper Fig. 3: the cutter is slower than the ego)."""
+    heading = math.asin(1.0 / u)
     ego_x, other_x, other_y = 0.0, ahead, 0.0
     history = []
     for _ in range(steps):
         ego = ego_at(v, x=ego_x, y=3.5)
-        other = car(other_x, other_y, v, heading)
+        other = car(other_x, other_y, u, heading)
         history.append((ego, other, assess(ego, [other], two_lane_road)))
         ego_x += v * dt
-        other_x += v * math.cos(heading) * dt
-        other_y += v * math.sin(heading) * dt
+        other_x += u * math.cos(heading) * dt
+        other_y += u * math.sin(heading) * dt
     return history
 
 
@@ -77,7 +77,7 @@ def test_cut_in_from_the_right_warns_while_the_car_is_still_crossing_the_line(tw
     history = cut_in_history(two_lane_road)
     first = next((ego, other, a) for ego, other, a in history if a.level >= 1)
     ego, other, a = first
-    assert a.direction in ("FR", "R")
+    assert a.direction in ("F", "FR", "R")  # where the cutter is now, seen from the ego
     assert a.dominant is other and "cutting in" in a.message
     line = 1.75
     assert abs(other.y - line) < other.width / 2 + 0.9  # the car's body is still on the lane line
@@ -86,10 +86,11 @@ def test_cut_in_from_the_right_warns_while_the_car_is_still_crossing_the_line(tw
 
 def test_fast_vehicle_from_behind_is_reported_from_the_rear(two_lane_road):
     ego = ego_at(15 * KMH)
-    rear = car(-9.0, 0.0, 20 * KMH)
+    rear = car(-12.0, 0.0, 20 * KMH)  # 7.5 m gap, closing at 5 km/h
     a = assess(ego, [rear], two_lane_road)
     assert a.direction == "B"
-    assert a.level == 1 and a.message == "Car approaching from the rear: keep lane, watch the gap"
+    assert a.level == 1 and a.message.startswith("Car approaching from the rear")
+    assert a.message.endswith(": keep lane, watch the gap")
     closer = assess(ego, [car(-6.0, 0.0, 30 * KMH)], two_lane_road)
     assert closer.level == 2 and closer.message.endswith("from the rear: keep lane, accelerate")
 
@@ -117,7 +118,7 @@ def test_full_braking_state_gives_level_zero(two_lane_road):
 
 def test_partial_braking_lowers_the_emergency_threshold(two_lane_road):
     ego = ego_at(50 * KMH)
-    lead = car(24.5, 0.0, 35 * KMH)  # closing at 15 km/h, 20 m gap: a warning, not an emergency
+    lead = car(54.5, 0.0, 20 * KMH)  # closing at 30 km/h, 50 m gap: a warning, not an emergency
     free, braking = assess(ego, [lead], two_lane_road), assess(ego, [lead], two_lane_road, braking=0.5)
     assert free.level == 1 and 0.35 <= free.risk < 0.7
     assert braking.thresholds[1] == pytest.approx(0.5 * free.thresholds[1])

@@ -32,14 +32,14 @@ def test_react_planner_avoids_every_collision(name):
     assert not m["collision"], m
 
 
-EARLY = [pytest.param(n) for n in ("car_following_braking", "cut_in", "highway_cut_in", "highway_chain_braking")]
+EARLY = [pytest.param(n) for n in ("car_following_braking", "cut_in", "intersection", "highway_cut_in",
+                                    "highway_chain_braking")]
 EARLY += [
     pytest.param("rear_approaching", marks=pytest.mark.xfail(strict=True, reason=(
-        "REACT never warns: the car behind closes at 1.4 m/s and Ω reaches only 6 m behind the ego at "
-        "15 km/h, where the Gaussian field of a slowly closing car stays small (the planner still avoids it)"))),
-    pytest.param("intersection", marks=pytest.mark.xfail(strict=True, reason=(
-        "t_f = 0 (the conflict exists from the start) and REACT first warns at 6.1 s, 0.4 s before the "
-        "crossing car's front enters the ego's lane; the paper reports Δt_wf = 4.4 s, itself later than t_f + 3 s"))),
+        "REACT never warns: the planner's risk cost already speeds the ego up at level 0, so the car "
+        "behind (closing at 1.4 m/s) never comes close; as a monitor of the human-driven run REACT warns "
+        "9 s after t_f. Warning within 3 s would mean flagging a 1.4 m/s closing at 16 m, which happens "
+        "in 60 of 72 NGSIM chains (README)"))),
 ]
 
 
@@ -52,13 +52,7 @@ def test_react_warns_before_t_f_plus_3_s(name):
     assert not m["false_alarm"]
 
 
-QUIET = [pytest.param(n) for n in NORMAL if n != "ngsim_following"]
-QUIET += [pytest.param("ngsim_following", marks=pytest.mark.xfail(strict=True, reason=(
-    "REACT warns (level 1) in real stop-and-go following; as a monitor of the recorded followers it "
-    "warns in 58 of 72 NGSIM chains: the calibration of κ and T1 on hand-built cases is too tight")))]
-
-
-@pytest.mark.parametrize("name", QUIET)
+@pytest.mark.parametrize("name", NORMAL)
 def test_no_false_alarm_in_normal_driving(name):
     _, m = run(name)
     assert not m["false_alarm"] and not m["collision"], m
@@ -66,8 +60,7 @@ def test_no_false_alarm_in_normal_driving(name):
 
 @pytest.mark.parametrize("name", [
     "car_following_braking",
-    pytest.param("intersection", marks=pytest.mark.xfail(strict=True, reason=(
-        "REACT first warns at 6.1 s; the modelled human perceives the conflict 3 s ahead and brakes at 5.1 s"))),
+    "intersection",
     pytest.param("rear_approaching", marks=pytest.mark.xfail(strict=True, reason="REACT does not warn here (above)")),
 ])
 def test_the_human_reacts_later_than_react_warns(name):
