@@ -179,3 +179,29 @@ def test_without_a_road_the_ego_drives_in_one_lane_of_its_own():
     ego = EgoState(x=30.0, y=50.0, heading=1.0, speed=10.0)
     assert assess(ego, []).level == 0
     assert assess(ego, []).risk == pytest.approx(assess(ego_at(10.0), [], Road.straight(lanes=1)).risk)
+
+
+def test_the_preview_batch_equals_assessing_each_predicted_scene():
+    from react_mpc import risk_parameters
+    from react_mpc.risk.riskmap import build_risk_map, mean_risk, predicted, preview_mean_risks, preview_times
+
+    road = Road.straight(lanes=3, origin=(0.0, -3.5))
+    ego = EgoState(x=0.0, y=0.0, heading=0.1, speed=8.0)
+    others = (car(15.0, 1.0, 3.0, heading=0.3), car(-12.0, -3.0, 12.0, kind="truck"))
+    params = risk_parameters()
+    times = preview_times(params)
+    assert times[-1] == pytest.approx(params.preview_time) and len(times) > 1
+    one_by_one = [mean_risk(m.total, m) for m in (build_risk_map(*predicted(ego, others, road, t), road, params)
+                                                    for t in times)]
+    np.testing.assert_allclose(preview_mean_risks(ego, others, road, params, times), one_by_one, rtol=1e-12)
+
+
+def test_the_preview_sees_a_crossing_car_that_the_current_scene_alone_does_not():
+    from react_mpc import risk_parameters
+
+    ego = ego_at(20 * KMH, x=-20.0)  # 20 m from the crossing at x = 0, 3.6 s away
+    crossing = car(1.75, -20.0, 20 * KMH, heading=math.pi / 2)  # arrives at the same time
+    now = assess(ego, [crossing], Road.straight(lanes=2, origin=(-60.0, 0.0)))
+    assert now.level >= 1 and now.lookahead > 0 and now.direction in ("FR", "R", "F")
+    no_preview = risk_parameters().replace(preview_time=0.0)
+    assert assess(ego, [crossing], Road.straight(lanes=2, origin=(-60.0, 0.0)), parameters=no_preview).level == 0
