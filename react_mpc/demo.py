@@ -20,7 +20,7 @@ import numpy as np
 
 from ._files import atomic_path
 from .risk import assess
-from .risk.riskmap import SECTORS
+from .risk.riskmap import SECTORS, predicted
 from .scene import EgoState, Participant
 from .sim import HumanDriver, ReactController, list_scenarios, load_scenario, metrics, simulate
 from .sim.geometry import corners
@@ -100,9 +100,9 @@ def write_figures(runs: dict, out: Path) -> list[Path]:
         ax.annotate(other.label, (other.x, other.y), fontsize=7, ha="center", va="bottom", zorder=6)
     if assessment.lookahead > 0:  # the warning is for the predicted scene: draw where everyone will be
         tau = assessment.lookahead
-        for i, body in enumerate([ego, *others]):
-            outline = corners(body.x + body.velocity[0] * tau, body.y + body.velocity[1] * tau, body.heading,
-                              body.length, body.width)
+        ahead, moved = predicted(ego, tuple(others), scenario.road.road, tau)
+        for i, body in enumerate([ahead, *moved]):
+            outline = corners(body.x, body.y, body.heading, body.length, body.width)
             ax.plot(*np.vstack([outline, outline[:1]]).T, color="w", ls="--", lw=1.0, zorder=6,
                     label=f"predicted in {tau:.1f} s (risk map)" if i == 0 else None)
     if not np.all(np.isnan(log.plan[k])):
