@@ -23,6 +23,9 @@ def main(argv: list[str] | None = None) -> int:
     calib = sub.add_parser("calibration", help="REACT's free parameters against labelled hazards and real traffic")
     calib.add_argument("--ngsim", type=Path, required=True, help="folder of NGSIM I-80 chain CSV files")
     calib.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    calib.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2",
+                       help="search these values of a risk parameter (repeatable; default: the built-in grid)")
+    calib.add_argument("--scenarios", default=None, help="comma-separated shipped scenarios (default: all)")
     calib.add_argument("--top", type=int, default=15, help="candidates printed, best first (default 15)")
     calib.add_argument("--json", action="store_true", help="print every candidate, machine-readable")
     run = sub.add_parser("sweep", help="controllers × scenario families × variations into a results database")
@@ -117,21 +120,28 @@ def _report(args) -> int:
 
 
 def _calibration(args) -> int:
-    from .calibration import calibration
+    from .calibration import calibration, parse_grid
 
+    try:
+        grid = parse_grid(args.grid) if args.grid else None
+    except ValueError as error:
+        raise SystemExit(str(error)) from None
+    scenarios = args.scenarios.split(",") if args.scenarios else None
     if not args.ngsim.is_dir():
         raise SystemExit(f"--ngsim: no such folder {args.ngsim}")
     if args.jobs < 1:
         raise SystemExit(f"--jobs must be >= 1, got {args.jobs}")
-    rows = calibration(args.ngsim, jobs=args.jobs)
+    rows = calibration(args.ngsim, grid, jobs=args.jobs, scenarios=scenarios)
     if args.json:
         json.dump(rows, sys.stdout, indent=2)
         print()
         return 0
     names = list(rows[0]["result"]["episodes"])
-    keys = ("reference_fraction", "beta", "ahead_time", "preview_time")
+    keys = tuple(grid) if grid else ("reference_fraction", "beta", "ahead_time", "preview_time")
     print("REACT as a monitor: Δt_wf = t_w − t_f [s] per hazardous scenario, FA = false alarm, miss = no warning")
-    print(f"{'set':>8} {'kappa':>6} {'beta':>6} {'ahead':>6} {'prev':>5} {'FA':>3} {'miss':>4} {'late':>4} "
+    labels = {"reference_fraction": "kappa", "ahead_time": "ahead", "preview_time": "prev"}
+    header = " ".join(f"{labels.get(k, k)[:6]:>6}" for k in keys)
+    print(f"{'set':>8} {header} {'FA':>3} {'miss':>4} {'late':>4} "
           f"{'NGSIM':>8}  " + " ".join(f"{n[:9]:>9}" for n in names))
     for row in rows[:args.top] + [r for r in rows[args.top:] if r["name"]]:
         r = row["result"]

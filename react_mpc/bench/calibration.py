@@ -176,11 +176,30 @@ def rank_key(row: dict) -> tuple:
     return (r["false_alarms"], r["misses"], r["late"], r["ngsim_warned"])
 
 
-def calibration(folder: Path, grid: dict | None = None, jobs: int = 1) -> list[dict]:
+def parse_grid(items: list[str]) -> dict:
+    """``["beta=64,128", "preview_time=0"]`` → ``{"beta": (64.0, 128.0), "preview_time": (0.0,)}``.
+
+    Keys are :class:`RiskParameters` fields; a key not given keeps the ``default`` set's value."""
+    known = set(risk_parameters().__dataclass_fields__)
+    grid = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        key = key.strip()
+        if not sep or key not in known:
+            raise ValueError(f"--grid {item!r}: expected FIELD=V1,V2,... with FIELD a risk parameter")
+        try:
+            grid[key] = tuple(float(v) for v in values.split(","))
+        except ValueError:
+            raise ValueError(f"--grid {item!r}: the values must be numbers") from None
+    return grid
+
+
+def calibration(folder: Path, grid: dict | None = None, jobs: int = 1, scenarios=None) -> list[dict]:
     """Every candidate of ``grid`` (default :data:`GRID`) evaluated on the labelled episodes, best first.
 
-    The shipped ``default`` and ``paper`` sets are evaluated too and flagged by ``name``."""
-    episodes = scenario_episodes() + ngsim_episodes(folder)
+    ``scenarios`` restricts the shipped scenarios used (default: all). The shipped
+    ``default`` and ``paper`` sets are evaluated too and flagged by ``name``."""
+    episodes = scenario_episodes(scenarios) + ngsim_episodes(folder)
     tasks = candidates(grid)
     if jobs > 1:
         with ProcessPoolExecutor(jobs, initializer=_keep, initargs=(episodes,)) as pool:

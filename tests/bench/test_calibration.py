@@ -1,0 +1,70 @@
+"""The calibration study: REACT as a monitor on labelled scenes, and its command line."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from react_mpc.bench.__main__ import main
+from react_mpc.bench.calibration import calibration, evaluate, ngsim_episodes, parse_grid, scenario_episodes
+from react_mpc.params import risk_parameters
+
+NGSIM = Path(__file__).resolve().parents[2] / "scenarios" / "data" / "ngsim-i80"
+SCENARIOS = ["car_following_braking", "steady_following"]
+
+
+@pytest.fixture(scope="module")
+def episodes():
+    return scenario_episodes(SCENARIOS) + ngsim_episodes(NGSIM)
+
+
+def test_the_episodes_carry_their_labels(episodes):
+    by_name = {e.name: e for e in episodes}
+    braking = by_name["car_following_braking"]
+    assert braking.hazardous and braking.t_f > 0
+    assert not by_name["steady_following"].hazardous
+    chains = [e for e in episodes if e.name.startswith("ngsim:")]
+    assert len(chains) == 1 and not chains[0].hazardous
+    # Every 0.3 s of the 10 Hz recording, the follower behind its three leaders.
+    scenes = chains[0].scenes
+    assert scenes[1].time - scenes[0].time == pytest.approx(0.3)
+    assert all(len(s.participants) == 3 and all(p.x > s.ego.x for p in s.participants) for s in scenes)
+
+
+def test_an_oversensitive_set_false_alarms_and_a_deaf_one_misses(episodes):
+    default = evaluate(risk_parameters(), episodes)
+    assert default["episodes"]["steady_following"] == "quiet"
+    assert isinstance(default["episodes"]["car_following_braking"], float)  # a lead time, not FA or miss
+
+    touchy = evaluate(risk_parameters().replace(reference_fraction=1e-3), episodes)
+    assert touchy["episodes"]["steady_following"] == "FA"
+    assert touchy["ngsim_warned"] == 1 and touchy["false_alarms"] >= 1
+
+    deaf = evaluate(risk_parameters().replace(reference_fraction=1e6), episodes)
+    assert deaf["episodes"]["car_following_braking"] == "miss"
+    assert deaf["misses"] == 1 and deaf["ngsim_warned"] == 0 and deaf["false_alarms"] == 0
+
+
+def test_candidates_are_ranked_false_alarms_first():
+    rows = calibration(NGSIM, {"reference_fraction": (1e-3, 2.0)}, scenarios=SCENARIOS)
+    ranked = [(r["name"], r["changes"].get("reference_fraction")) for r in rows]
+    assert ranked.index((None, 2.0)) < ranked.index((None, 1e-3))
+    counts = [(r["result"]["false_alarms"], r["result"]["misses"]) for r in rows]
+    assert counts == sorted(counts)
+    # The candidate equal to the shipped default gives the default's outcome.
+    by_set = {r["name"]: r["result"] for r in rows}
+    same = next(r["result"] for r in rows if r["changes"] == {"reference_fraction": 2.0})
+    assert risk_parameters().reference_fraction == 2.0 and same == by_set["default"]
+
+
+def test_the_command_line_prints_json_and_rejects_a_bad_grid(capsys):
+    code = main(["calibration", "--ngsim", str(NGSIM), "--jobs", "1", "--scenarios", "steady_following",
+                 "--grid", "beta=64,128", "--json"])
+    rows = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert sorted(r["changes"].get("beta") for r in rows if r["name"] is None) == [64.0, 128.0]
+    assert {r["name"] for r in rows} == {None, "default", "paper"}
+    with pytest.raises(SystemExit, match="kappa"):
+        main(["calibration", "--ngsim", str(NGSIM), "--grid", "kappa=1"])
+    with pytest.raises(ValueError, match="numbers"):
+        parse_grid(["beta=fast"])
