@@ -71,7 +71,7 @@ def avoidable(scenario) -> bool | None:
     from t_f on (no reaction time) avoids every collision; None when not hazardous."""
     if not scenario.annotations.hazardous:
         return None
-    return any(simulate(scenario, _Oracle(scenario.annotations.t_f, accelerate)).log.collision < 0
+    return any(simulate(scenario, _Oracle(scenario.annotations.t_f, accelerate), monitor=False).log.collision < 0
                for accelerate in (False, True))
 
 

@@ -15,32 +15,37 @@ def corners(x: float, y: float, heading: float, length: float, width: float) -> 
     return np.array([x, y]) + local @ np.array([[c, s], [-s, c]])
 
 
+def _axes(polygon: np.ndarray) -> np.ndarray:
+    """Edge normals (n, 2) of a polygon: the candidate separating axes."""
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    return np.stack([-edges[:, 1], edges[:, 0]], axis=1)
+
+
 def overlap(a: np.ndarray, b: np.ndarray) -> bool:
     """Do two convex polygons (corners counter-clockwise) overlap? Separating-axis test;
     touching edges count as overlap."""
-    for polygon in (a, b):
-        edges = np.roll(polygon, -1, axis=0) - polygon
-        for edge in edges:
-            axis = np.array([-edge[1], edge[0]])
-            pa, pb = a @ axis, b @ axis
-            if pa.max() < pb.min() or pb.max() < pa.min():
-                return False
-    return True
+    axes = np.concatenate([_axes(a), _axes(b)])
+    pa, pb = a @ axes.T, b @ axes.T  # (corners, axes)
+    separated = (pa.max(axis=0) < pb.min(axis=0)) | (pb.max(axis=0) < pa.min(axis=0))
+    return not separated.any()
 
 
-def _point_segment(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
-    segment = end - start
-    t = np.clip(np.dot(point - start, segment) / max(np.dot(segment, segment), 1e-12), 0.0, 1.0)
-    return float(np.linalg.norm(point - (start + t * segment)))
+def _points_to_boundary(points: np.ndarray, polygon: np.ndarray) -> float:
+    """Smallest distance from any of ``points`` (m, 2) to the edges of ``polygon`` [m]."""
+    start = polygon
+    segment = np.roll(polygon, -1, axis=0) - polygon  # (n, 2)
+    relative = points[:, None, :] - start[None, :, :]  # (m, n, 2)
+    length_sq = np.maximum((segment**2).sum(axis=1), 1e-12)
+    t = np.clip((relative * segment).sum(axis=2) / length_sq, 0.0, 1.0)
+    offset = relative - t[..., None] * segment
+    return float(np.sqrt((offset**2).sum(axis=2).min()))
 
 
 def clearance(a: np.ndarray, b: np.ndarray) -> float:
-    """Smallest distance between two convex polygons [m]; 0 when they overlap."""
+    """Smallest distance between two convex polygons [m]; 0 when they overlap.
+
+    For disjoint convex polygons the closest pair always involves a corner of one of
+    them, so corner-to-edge distances both ways are exact."""
     if overlap(a, b):
         return 0.0
-    best = math.inf
-    for p, q in ((a, b), (b, a)):
-        for point in p:
-            for i in range(len(q)):
-                best = min(best, _point_segment(point, q[i], q[(i + 1) % len(q)]))
-    return best
+    return min(_points_to_boundary(a, b), _points_to_boundary(b, a))

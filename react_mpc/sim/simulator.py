@@ -82,6 +82,20 @@ class Run:
     plans: tuple  # the controller's Plan objects per step (None entries when it does not plan)
 
 
+@dataclass(frozen=True)
+class _Unassessed:
+    """What an unmonitored step logs in place of an assessment."""
+
+    level: int = -1
+    risk: float = float("nan")
+    direction: str = SECTORS[0]
+    dominant_index: int | None = None
+    message: str = ""
+
+
+_NOT_ASSESSED = _Unassessed()
+
+
 def _limited(control, previous, vehicle, dt) -> np.ndarray:
     """The control the actuators can deliver: magnitude and rate limits."""
     accel = float(np.clip(control[0], -vehicle.max_brake, vehicle.max_accel))
@@ -91,9 +105,15 @@ def _limited(control, previous, vehicle, dt) -> np.ndarray:
     return np.array([accel, steer])
 
 
-def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0,
+def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor: bool = True,
              progress: Callable[[int, int], None] | None = None) -> Run:
-    """Run ``scenario`` in closed loop with ``controller``; stops at a collision."""
+    """Run ``scenario`` in closed loop with ``controller``; stops at a collision.
+
+    With ``monitor`` (default) REACT assesses every step a controller that does not plan
+    (its warnings are what the metrics score); without it such steps are logged as not
+    assessed — level −1, risk NaN — which only a caller asking about collisions alone
+    (the benchmark's avoidability oracle) should want.
+    """
     controller.reset()
     dt = scenario.dt
     plant = KinematicBicycle(scenario.ego.vehicle, dt)
@@ -121,8 +141,12 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0,
         action = controller.act(t, ego, others, road, scenario.desired_speed, braking)
         latency = time.perf_counter() - start
         plan = action.plan
-        assessment = plan.assessment if plan is not None else assess(
-            ego, others, road, braking=braking, desired_speed=scenario.desired_speed)
+        if plan is not None:
+            assessment = plan.assessment
+        elif monitor:
+            assessment = assess(ego, others, road, braking=braking, desired_speed=scenario.desired_speed)
+        else:
+            assessment = _NOT_ASSESSED
         if plan is not None and horizon_points is None:
             horizon_points = len(plan.states)
         ego_box = corners(ego.x, ego.y, ego.heading, ego.length, ego.width)

@@ -47,6 +47,15 @@ def test_plain_cruise_collides_where_the_hazards_are_real():
     assert not cut_in["collision"] and cut_in["min_gap"] < 2.0
 
 
+def test_an_unmonitored_run_differs_only_in_what_reacts_assessment_logged():
+    scenario = load_scenario("car_following_braking")
+    watched, unwatched = (simulate(scenario, CruiseController(), monitor=m).log for m in (True, False))
+    assert watched.level.max() >= 1
+    assert (unwatched.level == -1).all() and np.isnan(unwatched.risk).all()
+    for name in ("time", "ego", "control", "participants", "clearance", "collision", "collision_time"):
+        np.testing.assert_equal(getattr(watched, name), getattr(unwatched, name), err_msg=name)
+
+
 def test_metrics_follow_their_definitions():
     scenario = load_scenario("car_following_braking")
     run = simulate(scenario, ReactController())
