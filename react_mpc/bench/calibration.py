@@ -7,9 +7,10 @@ assesses, it does not drive — on three labelled sets:
   paper's "without warning" condition, Fig. 7–10 (a)/(c)): a warning must come at or
   after t_f (earlier is a false alarm) and its lead time Δt_wf = t_w − t_f is reported;
 * the shipped normal-driving scenarios, driven the same way: any warning is a false alarm;
-* the recorded followers of the NGSIM I-80 chains in DIR (real, collision-free stop-and-go
-  traffic; the three pairs the data README names as reconstruction artefacts are left
-  out): a chain with any warning counts as a false alarm.
+* the NGSIM I-80 chains in DIR (real, collision-free stop-and-go traffic; the three chains
+  with pairs the data README names as reconstruction artefacts are left out), seen from
+  the fifth of each chain's six cars — four cars ahead of it and one behind: a chain with
+  any warning counts as a false alarm.
 
 Each candidate parameter set is ``models/risk.toml [default]`` with some of κ
 (``reference_fraction``), β, Ω's reach ahead and the preview changed; the table ranks them
@@ -30,7 +31,7 @@ from ..params import RiskParameters, risk_parameters
 from ..risk import assess
 from ..scene import EgoState, Participant, Road
 
-#: Chains whose last follower is a reconstruction artefact (data README).
+#: Chains with a pair the data README calls a reconstruction artefact.
 ARTEFACTS = ("124_136_140_146_162_164", "202_210_213_222_234_252", "46_45_53_68_72_81")
 CAR_HALF_LENGTH = 2.25  # NGSIM positions are front bumpers of ~4.5 m cars
 NGSIM_STRIDE = 3  # assess every 0.3 s of the 10 Hz recordings
@@ -99,9 +100,21 @@ def scenario_episodes(names=None) -> list[Episode]:
     return episodes
 
 
-def ngsim_episodes(folder: Path) -> list[Episode]:
-    """Each chain's recorded follower (vehicle 6) as the ego, its three leaders as the participants."""
+def _on_lane(data, vehicle: int, k: int) -> dict:
+    """Vehicle ``vehicle``'s state at row k: centre on the lane axis, speed, acceleration."""
+    return {"x": data[f"Y{vehicle}"][k] - CAR_HALF_LENGTH, "y": 0.0, "heading": 0.0,
+            "speed": max(data[f"v{vehicle}"][k], 0.0), "acceleration": data[f"a{vehicle}"][k]}
+
+
+def ngsim_episodes(folder: Path, ego_vehicle: int = 5) -> list[Episode]:
+    """Each chain's vehicle ``ego_vehicle`` (of 1–6, leader first) as the ego, the other five as the participants.
+
+    The default, vehicle 5, drives amid traffic: four cars ahead and the recorded follower
+    behind, so real rear approaches are scored too, not only real leads."""
+    if ego_vehicle not in range(1, 7):
+        raise ValueError(f"ego_vehicle must be one of 1..6, got {ego_vehicle!r}")
     road = Road.straight(lanes=1, lane_width=3.7)
+    others_k = [j for j in range(1, 7) if j != ego_vehicle]
     episodes = []
     for path in sorted(Path(folder).glob("*.csv")):
         if path.stem in ARTEFACTS:
@@ -109,12 +122,9 @@ def ngsim_episodes(folder: Path) -> list[Episode]:
         data = np.genfromtxt(path, delimiter=",", names=True)
         scenes = []
         for k in range(0, len(data), NGSIM_STRIDE):
-            ego = EgoState(x=data["Y6"][k] - CAR_HALF_LENGTH, y=0.0, heading=0.0, speed=max(data["v6"][k], 0.0),
-                           acceleration=data["a6"][k])
-            others = tuple(Participant(kind="car", x=data[f"Y{j}"][k] - CAR_HALF_LENGTH, y=0.0, heading=0.0,
-                                       speed=max(data[f"v{j}"][k], 0.0), acceleration=data[f"a{j}"][k])
-                           for j in (5, 4, 3))
-            braking = float(np.clip(-data["a6"][k] / NGSIM_BRAKE, 0.0, 0.999))
+            ego = EgoState(**_on_lane(data, ego_vehicle, k))
+            others = tuple(Participant(kind="car", **_on_lane(data, j, k)) for j in others_k)
+            braking = float(np.clip(-data[f"a{ego_vehicle}"][k] / NGSIM_BRAKE, 0.0, 0.999))
             scenes.append(Scene(float(data["t1"][k]), ego, others, road, None, braking))
         episodes.append(Episode(f"ngsim:{path.stem}", tuple(scenes), False, None))
     return episodes

@@ -25,10 +25,12 @@ def test_the_episodes_carry_their_labels(episodes):
     assert not by_name["steady_following"].hazardous
     chains = [e for e in episodes if e.name.startswith("ngsim:")]
     assert len(chains) == 1 and not chains[0].hazardous
-    # Every 0.3 s of the 10 Hz recording, the follower behind its three leaders.
+    # Every 0.3 s of the 10 Hz recording, the fifth car amid the other five: four ahead, one behind.
     scenes = chains[0].scenes
     assert scenes[1].time - scenes[0].time == pytest.approx(0.3)
-    assert all(len(s.participants) == 3 and all(p.x > s.ego.x for p in s.participants) for s in scenes)
+    assert all([p.x > s.ego.x for p in s.participants] == [True] * 4 + [False] for s in scenes)
+    with pytest.raises(ValueError, match="ego_vehicle"):
+        ngsim_episodes(NGSIM, ego_vehicle=7)
 
 
 def test_an_oversensitive_set_false_alarms_and_a_deaf_one_misses(episodes):
