@@ -12,7 +12,8 @@ from .. import _validate as check
 from ..params import RiskParameters
 from ..scene import EgoState, Participant, Road
 from .inputs import resolve_scene
-from .riskmap import SECTORS, RiskMap, build_risk_map, mean_risk, predicted, sector_of, preview_mean_risks, preview_times, sector_means
+from .riskmap import (SECTORS, RiskMap, build_risk_map, frame_heading, mean_risk, predicted, preview_mean_risks,
+                      preview_times, sector_means, sector_of)
 from .warning import level_of, message, recommended_action, thresholds
 
 
@@ -100,7 +101,7 @@ def assess(
     if lookahead > 0 and dominant is not None:
         # Where the threat is now, not where the extrapolation puts it: extrapolated past an
         # obstacle, the ego would otherwise read a stopped car ahead as a threat from behind.
-        direction = SECTORS[sector_of(dominant.x - ego.x, dominant.y - ego.y, ego.heading)]
+        direction = SECTORS[sector_of(dominant.x - ego.x, dominant.y - ego.y, frame_heading(ego, road))]
 
     risk = float(risks[governing])
     return Assessment(

@@ -1,18 +1,25 @@
 """The ego-centred grid risk map (paper §3.1.2, eq. 7–10 of that section).
 
-The local reachable space Ω is a box in the ego frame that scales with the ego's
-speed: it reaches ``max(ahead_min, v·ahead_time)`` ahead, ``max(behind_min,
+The local reachable space Ω is a box around the ego, aligned with its road, that scales
+with the ego's speed: it reaches ``max(ahead_min, v·ahead_time)`` ahead, ``max(behind_min,
 v·behind_time)`` behind and ``half_width`` to each side, so it sees a lead vehicle at
 normal following gaps and rear and lateral threats. Ω is split into ``n_long × n_lat``
 cells; every cell centre is a place the ego could be, and its risk is the total field
 U_a there (eq. 8). The runtime risk is the cell mean (eq. 9) and each of the eight
-sectors, centred on the eight compass directions of the ego frame, has its own mean
+sectors, centred on the eight compass directions of that frame, has its own mean
 (eq. 10).
 
 Choice: Ω is the *reachable* space, so cells whose centre lies off the road (beyond its
 outermost boundaries) are not part of it and are left out of every mean. Otherwise an
 ego in the rightmost lane would always carry the road field of the verge in its
 runtime risk, and the warning would depend on which lane it drives in.
+
+Choice: Ω is aligned with the ego's *road* (in the direction the ego faces), not with its
+heading. Ω reaches tens of metres ahead at speed, and aligned with the heading its far end
+swings into the next lane at a few degrees of yaw: at 80 km/h a 3° correction back to the
+lane centre put a car overtaking in the adjacent lane inside Ω and raised an emergency
+(sweep family ``overtaken``). Along the road, Ω stays the ego lane's band whatever the
+ego's yaw, and a swerve is judged by the road field, not by where the grid points.
 
 Choice: the paper names front-left as θ ∈ [45°, 90°] but also lists eight positions
 front/front-left/…; we centre each sector on its direction (F = [−22.5°, 22.5°],
@@ -54,7 +61,7 @@ def participant_rows(participants: tuple[Participant, ...]) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RiskMap:
-    """Ω and its risk: cell centres in the ego frame and in the world, cell risks [J].
+    """Ω and its risk: cell centres in Ω's frame (along the ego's road) and in the world, cell risks [J].
 
     ``participant_risk`` holds each participant's share (P × n_lat × n_long), ``road_risk``
     the road field's; ``total`` is their sum (the matrix of eq. 8 in §3.1.2).
@@ -90,15 +97,20 @@ def sector_of(dx, dy, heading: float):
     return np.mod(np.rint(angle / (math.pi / 4)).astype(int), 8)
 
 
-def _cells(ego: EgoState, params: RiskParameters):
-    """Cell centres of Ω in the ego frame: (along, across) axes and their meshgrid."""
+def frame_heading(ego: EgoState, road: Road) -> float:
+    """Heading of Ω's frame: the road's direction, or its reverse when the ego faces against it."""
+    return road.heading if math.cos(ego.heading - road.heading) >= 0.0 else road.heading + math.pi
+
+
+def _cells(ego: EgoState, params: RiskParameters, heading: float):
+    """Cell centres of Ω in its frame (``heading``): (along, across) axes, and in the world."""
     ahead, behind = reach(ego, params)
     step_long = (ahead + behind) / params.n_long
     step_lat = 2.0 * params.half_width / params.n_lat
     along = -behind + step_long * (np.arange(params.n_long) + 0.5)
     across = -params.half_width + step_lat * (np.arange(params.n_lat) + 0.5)
     grid_along, grid_across = np.meshgrid(along, across)
-    c, s = math.cos(ego.heading), math.sin(ego.heading)
+    c, s = math.cos(heading), math.sin(heading)
     return along, across, ego.x + c * grid_along - s * grid_across, ego.y + s * grid_along + c * grid_across
 
 
@@ -126,7 +138,7 @@ def _field_on(world_x, world_y, ego: EgoState, rows: np.ndarray, road: Road, par
 
 
 def build_risk_map(ego: EgoState, participants: tuple[Participant, ...], road: Road, params: RiskParameters) -> RiskMap:
-    along, across, world_x, world_y = _cells(ego, params)
+    along, across, world_x, world_y = _cells(ego, params, frame_heading(ego, road))
     per_participant, road_risk, reachable = _field_on(world_x, world_y, ego, participant_rows(participants), road,
                                                       params)
     grid_along, grid_across = np.meshgrid(along, across)
@@ -153,8 +165,8 @@ def ego_course(ego: EgoState, road: Road) -> np.ndarray:
     heading would send every lane change or swerve off the road within the preview and
     raise the road field's alarm for a manoeuvre the ego is steering through.
     """
-    direction = np.array([math.cos(road.heading), math.sin(road.heading)])
-    return direction if math.cos(ego.heading - road.heading) >= 0.0 else -direction
+    heading = frame_heading(ego, road)
+    return np.array([math.cos(heading), math.sin(heading)])
 
 
 def predicted(ego: EgoState, participants: tuple[Participant, ...], road: Road, tau: float):
@@ -173,7 +185,7 @@ def preview_mean_risks(ego: EgoState, participants: tuple[Participant, ...], roa
     Equals ``mean_risk(build_risk_map(*predicted(ego, participants, road, τ), road, params).total, ...)``
     for every τ; the ego's speed, hence Ω's shape, is the same at every τ.
     """
-    _, _, world_x, world_y = _cells(ego, params)
+    _, _, world_x, world_y = _cells(ego, params, frame_heading(ego, road))
     vx, vy = ego.speed * ego_course(ego, road)
     t = np.asarray(times, float)[:, None, None]
     rows = np.broadcast_to(participant_rows(participants), (len(times), len(participants), N_ROW)).copy()

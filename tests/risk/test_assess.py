@@ -149,6 +149,21 @@ def test_off_road_cells_are_not_part_of_the_reachable_space(two_lane_road):
     assert a.map.reachable[(lateral > -1.7) & (lateral < 5.2)].all()
 
 
+def test_omega_follows_the_road_not_the_egos_yaw():
+    """At 80 km/h Ω reaches 44 m ahead: aligned with a 3° yaw its tip would lie in the next lane."""
+    road = Road.straight(lanes=2, lane_width=3.75)
+    ego = EgoState(x=0.0, y=-0.4, heading=0.054, speed=22.2)  # steering back to the lane centre
+    a = assess(ego, [], road)
+    _, lateral = road.to_frame(a.map.world_x, a.map.world_y)
+    np.testing.assert_allclose(lateral.min(axis=1), lateral.max(axis=1))  # rows run along the road
+    assert lateral.max() < -0.4 + 1.75 + 1e-9
+    # The regression it fixes (sweep family "overtaken"): a car passing at 121 km/h in the next lane.
+    overtaker = car(2.0, 3.75, 33.6)
+    assert assess(ego, [overtaker], road).level == 0
+    facing_back = assess(EgoState(x=0.0, y=0.0, heading=math.pi - 0.05, speed=10.0), [], road)
+    assert facing_back.map.world_x[0, -1] < facing_back.map.world_x[0, 0]  # Ω ahead of an ego driving against s
+
+
 def test_risk_is_invariant_to_rotating_the_whole_scene():
     road = Road.straight(lanes=2)
     ego, lead = ego_at(10.0), car(12.0, 0.5, 3.0, heading=0.1)
