@@ -30,8 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     calib.add_argument("--json", action="store_true", help="print every candidate, machine-readable")
     run = sub.add_parser("sweep", help="controllers × scenario families × variations into a results database")
     run.add_argument("--controllers", default="react,aeb,human",
-                     help="comma-separated: registered names (react, react-ipopt, react-osqp, no-risk, cruise, acc, "
-                          "aeb, human) or module:attribute (default react,aeb,human)")
+                     help="comma-separated: registered names (react, react-ipopt, react-osqp, react-cv, no-risk, "
+                          "drf, cruise, acc, aeb, human) or module:attribute (default react,aeb,human)")
     run.add_argument("--families", default="all", help="comma-separated scenario names, or 'all' (default)")
     run.add_argument("--variations", type=int, default=None, help="per family (default: each family's own)")
     run.add_argument("--seed", type=int, default=0)
@@ -106,7 +106,10 @@ def _report(args) -> int:
 
     if not args.db.is_file():
         raise SystemExit(f"--db: no such results database {args.db}")
-    summary = report(args.db)
+    try:
+        summary = report(args.db)
+    except ValueError as error:
+        raise SystemExit(str(error)) from None
     if args.csv:
         export_csv(args.db, args.csv)
     if args.json:

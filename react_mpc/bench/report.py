@@ -45,6 +45,7 @@ def summarise(rows: list[dict]) -> list[dict]:
         avoidable = [r for r in ok if r["avoidable"]]
         hazardous = bool(ok and ok[0]["hazardous"])
         leads = _finite(r["lead_time"] for r in ok)
+        responses = _finite(r["response_lead_time"] for r in ok)
         gaps, ttcs = _finite(r["min_gap"] for r in ok), _finite(r["min_ttc"] for r in ok)
         out.append({
             "controller": controller, "scenario": scenario, "hazardous": hazardous, "runs": len(group), "ok": n,
@@ -56,6 +57,11 @@ def summarise(rows: list[dict]) -> list[dict]:
             "miss_rate": (sum(bool(r["miss"]) for r in ok) / n if n else math.nan) if hazardous else None,
             "lead_time_mean": float(np.mean(leads)) if leads else None,
             "lead_time_min": float(np.min(leads)) if leads else None,
+            # The controller's own reaction (AEB braking, the human braking, REACT's level ≥ 1).
+            "response_false_alarm_rate": sum(bool(r["response_false_alarm"]) for r in ok) / n if n else math.nan,
+            "response_miss_rate": (sum(bool(r["response_miss"]) for r in ok) / n if n else math.nan)
+            if hazardous else None,
+            "response_lead_mean": float(np.mean(responses)) if responses else None,
             "min_gap": float(np.min(gaps)) if gaps else None,
             "min_ttc": float(np.min(ttcs)) if ttcs else None,
             "peak_deceleration": max((r["peak_deceleration"] for r in ok), default=None),
@@ -82,7 +88,8 @@ def _fmt(value, spec=".2f") -> str:
 
 def table(summary: list[dict]) -> str:
     head = (f"{'controller':<13}{'scenario':<23}{'runs':>5}{'fail':>5}{'collision [95% CI]':>22}{'avoid.':>8}"
-            f"{'FA':>6}{'miss':>6}{'lead mean/min s':>17}{'gap m':>7}{'TTC s':>7}{'decel':>7}{'lat ms':>8}")
+            f"{'FA':>6}{'miss':>6}{'lead mean/min s':>17}{'rFA':>6}{'rmiss':>6}{'rlead':>7}"
+            f"{'gap m':>7}{'TTC s':>7}{'decel':>7}{'lat ms':>8}")
     lines = [head, "-" * len(head)]
     for s in summary:
         ci = s["collision_ci"]
@@ -90,9 +97,13 @@ def table(summary: list[dict]) -> str:
         avoid = f"{s['avoidable_collisions']}/{s['avoidable']}" if s["hazardous"] else "—"
         lead = f"{_fmt(s['lead_time_mean'], '.1f')}/{_fmt(s['lead_time_min'], '.1f')}"
         lines.append(f"{s['controller']:<13}{s['scenario']:<23}{s['runs']:>5}{s['failed']:>5}{collision:>22}{avoid:>8}"
-                     f"{_fmt(s['false_alarm_rate']):>6}{_fmt(s['miss_rate']):>6}{lead:>17}{_fmt(s['min_gap'], '.1f'):>7}"
+                     f"{_fmt(s['false_alarm_rate']):>6}{_fmt(s['miss_rate']):>6}{lead:>17}"
+                     f"{_fmt(s['response_false_alarm_rate']):>6}{_fmt(s['response_miss_rate']):>6}"
+                     f"{_fmt(s['response_lead_mean'], '+.1f'):>7}{_fmt(s['min_gap'], '.1f'):>7}"
                      f"{_fmt(s['min_ttc'], '.1f'):>7}{_fmt(s['peak_deceleration'], '.1f'):>7}"
                      f"{_fmt(s['latency_median_ms'], '.1f'):>8}")
+    lines.append("FA, miss, lead: REACT's warnings (assessed whoever drives); rFA, rmiss, rlead: the controller's "
+                 "own response (AEB or human braking, REACT level >= 1)")
     return "\n".join(lines)
 
 
@@ -112,7 +123,7 @@ def export_csv(database: Path, path: Path) -> Path:
 
 
 def plot(summary: list[dict], out: Path) -> list[Path]:
-    """Collision and false-alarm rates per controller and family."""
+    """Collision rate and the controller's own response false-alarm and miss rates per controller and family."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -121,16 +132,18 @@ def plot(summary: list[dict], out: Path) -> list[Path]:
     controllers = sorted({s["controller"] for s in summary})
     scenarios = sorted({s["scenario"] for s in summary})
     index = {(s["controller"], s["scenario"]): s for s in summary}
-    fig, axes = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(11, 8.5), sharex=True)
     width = 0.8 / max(len(controllers), 1)
     for i, controller in enumerate(controllers):
         xs = np.arange(len(scenarios)) + i * width
-        for ax, key in zip(axes, ("collision_rate", "false_alarm_rate")):
-            values = [index.get((controller, s), {}).get(key, np.nan) for s in scenarios]
+        for ax, key in zip(axes, ("collision_rate", "response_false_alarm_rate", "response_miss_rate")):
+            values = [index.get((controller, s), {}).get(key) for s in scenarios]
+            values = [np.nan if v is None else v for v in values]
             ax.bar(xs, values, width, label=controller)
     axes[0].set(ylabel="collision rate", ylim=(0, 1.05))
-    axes[1].set(ylabel="false-alarm rate", ylim=(0, 1.05))
-    axes[1].set_xticks(np.arange(len(scenarios)) + 0.4 - width / 2, scenarios, rotation=30, ha="right", fontsize=8)
+    axes[1].set(ylabel="response false-alarm rate", ylim=(0, 1.05))
+    axes[2].set(ylabel="response miss rate", ylim=(0, 1.05))
+    axes[2].set_xticks(np.arange(len(scenarios)) + 0.4 - width / 2, scenarios, rotation=30, ha="right", fontsize=8)
     axes[0].legend(fontsize=8, ncol=len(controllers))
     fig.tight_layout()
     path = out / "bench-rates.png"

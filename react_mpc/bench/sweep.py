@@ -30,7 +30,8 @@ from ..sim.controllers import Action, lane_keeping_steer
 from .families import load_family, variation
 
 COLUMNS = ("collision", "impact_speed", "min_gap", "min_ttc", "first_warning_time", "lead_time", "false_alarm",
-           "miss", "peak_deceleration", "peak_jerk", "latency_median_ms", "latency_p99_ms", "fallback_steps")
+           "miss", "first_response_time", "response_lead_time", "response_false_alarm", "response_miss",
+           "peak_deceleration", "peak_jerk", "latency_median_ms", "latency_p99_ms", "fallback_steps")
 
 
 class AEBController(CruiseController):
@@ -46,7 +47,8 @@ class AEBController(CruiseController):
     def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
         action = super().act(t, ego, participants, road, desired_speed, braking)
         if participants and ttc(ego, participants, road).value < self.threshold:
-            return Action(np.array([-self.vehicle.max_brake, action.control[1]]), note="aeb: braking")
+            return Action(np.array([-self.vehicle.max_brake, action.control[1]]), note="aeb: braking",
+                          responding=True)
         return action
 
 
@@ -78,7 +80,8 @@ def avoidable(scenario) -> bool | None:
 CONTROLLERS = {
     "react": lambda: ReactController(),
     "react-ipopt": lambda: ReactController(backend="ipopt"),
-    "react-osqp": lambda: ReactController(parameters=_with_qp("osqp")),
+    "react-osqp": lambda: ReactController(parameters=_default_with(qp_solver="osqp")),
+    "react-cv": lambda: ReactController(parameters=_default_with(prediction="constant_velocity")),
     "no-risk": lambda: ReactController(parameters="no_risk"),
     "drf": lambda: ReactController(parameters="drf"),
     "cruise": CruiseController,
@@ -88,10 +91,11 @@ CONTROLLERS = {
 }
 
 
-def _with_qp(qp: str):
+def _default_with(**changes):
+    """The planner's default parameter set with ``changes``."""
     from ..planner import controller_parameters
 
-    return controller_parameters().replace(qp_solver=qp)
+    return controller_parameters().replace(**changes)
 
 
 def make_controller(name: str):
@@ -159,7 +163,8 @@ CREATE TABLE IF NOT EXISTS runs (
     controller TEXT NOT NULL, scenario TEXT NOT NULL, variation INTEGER NOT NULL, seed INTEGER NOT NULL,
     version TEXT NOT NULL, status TEXT NOT NULL, detail TEXT, hazardous INTEGER, avoidable INTEGER,
     collision INTEGER, impact_speed REAL, min_gap REAL, min_ttc REAL, first_warning_time REAL, lead_time REAL,
-    false_alarm INTEGER, miss INTEGER, peak_deceleration REAL, peak_jerk REAL, latency_median_ms REAL,
+    false_alarm INTEGER, miss INTEGER, first_response_time REAL, response_lead_time REAL,
+    response_false_alarm INTEGER, response_miss INTEGER, peak_deceleration REAL, peak_jerk REAL, latency_median_ms REAL,
     latency_p99_ms REAL, fallback_steps INTEGER, wall_time REAL, metrics TEXT,
     PRIMARY KEY (controller, scenario, variation, seed, version)
 )
@@ -171,6 +176,12 @@ def connect(path: Path) -> sqlite3.Connection:
     connection = sqlite3.connect(path)
     connection.execute("PRAGMA journal_mode=WAL")
     connection.execute(SCHEMA)
+    present = {row[1] for row in connection.execute("PRAGMA table_info(runs)")}
+    missing = [c for c in COLUMNS if c not in present]
+    if missing:
+        connection.close()
+        raise ValueError(f"results database {path} has an older layout (no column {', '.join(missing)}); "
+                         "move it away or give another --db")
     return connection
 
 

@@ -15,7 +15,7 @@ MODES = ("nominal", "decelerate", "emergency")  # selected by warning level 0, 1
 BACKENDS = ("rti", "ipopt")
 RISK_MODELS = ("react", "drf")  # what the soft cost and the warning levels come from
 QP_SOLVERS = ("hpipm", "osqp")
-PREDICTIONS = ("constant_velocity", "constant_acceleration", "constant_turn_rate")
+PREDICTIONS = ("constant_velocity", "constant_acceleration", "constant_turn_rate", "lane_following")
 
 
 @dataclass(frozen=True)

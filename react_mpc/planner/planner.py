@@ -105,7 +105,8 @@ class Planner:
         braking = check.in_range("braking", braking, 0.0, 1.0)
         # A desired speed above the vehicle's top speed is capped by the mode, not refused.
         desired = ego.speed if desired_speed is None else check.non_negative("desired_speed", desired_speed)
-        predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions)
+        predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions,
+                            road)
         assessment = assess(ego, others, road, braking=braking, desired_speed=desired, parameters=self.risk)
         level, direction = self._warning(assessment, ego, others, road)
         self._step_level = level  # the warning level of the step in progress, for its Plan

@@ -1,18 +1,19 @@
 """Prediction of the other participants over the planning horizon.
 
 A prediction is an array (N+1, 4) of poses (x, y, heading, speed) at t_k = k·dt,
-k = 0..N, starting from the participant's current state. Three motion models are built
+k = 0..N, starting from the participant's current state. Four motion models are built
 in; a perception/prediction stack supplies its own trajectories through
 :func:`external_prediction`.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
 
-from ..scene import Participant
+from ..scene import Participant, Road
 
 #: Columns of a prediction.
 POSE = ("x", "y", "heading", "speed")
@@ -52,6 +53,42 @@ def constant_turn_rate(participant: Participant, times: np.ndarray) -> np.ndarra
     return np.column_stack([x, y, heading, np.full_like(times, v)])
 
 
+#: A participant within this angle of the road's direction follows its lanes [rad].
+LANE_ALIGNED = math.radians(30.0)
+#: Lateral speeds below this are no lane change [m/s].
+_LATERAL_DEADBAND = 0.1
+
+
+def lane_following(participant: Participant, times: np.ndarray, road: Road) -> np.ndarray:
+    """Constant speed along the road; a lateral motion ends at the next lane centre.
+
+    A participant driving along the road (within :data:`LANE_ALIGNED` of either road
+    direction) keeps its lateral speed only until it reaches the centre of the lane it is
+    moving into, then follows that lane: a lane change ends in the target lane instead of
+    drifting on across the road, as the constant-velocity model has it. Anyone else —
+    crossing, turning, off the road — moves at constant velocity.
+    """
+    relative = math.remainder(participant.heading - road.heading, 2 * math.pi)
+    along, across = participant.speed * math.cos(relative), participant.speed * math.sin(relative)
+    s0, l0 = (float(v) for v in road.to_frame(participant.x, participant.y))
+    centres = [lane.offset for lane in road.lanes]
+    if abs(math.cos(relative)) < math.cos(LANE_ALIGNED) or abs(across) < _LATERAL_DEADBAND \
+            or not centres[0] - road.lanes[0].width / 2 <= l0 <= centres[-1] + road.lanes[-1].width / 2:
+        return constant_velocity(participant, times)
+    ahead = [c for c in centres if (c - l0) * across > 0.0]
+    target = min(ahead, key=lambda c: abs(c - l0)) if ahead else l0
+    arrive = (target - l0) / across
+    lateral = l0 + across * np.minimum(times, arrive)
+    station = s0 + along * times
+    c, sn = math.cos(road.heading), math.sin(road.heading)
+    settled = road.heading if along >= 0.0 else road.heading + math.pi
+    heading = np.where(times < arrive, participant.heading, settled)
+    speed = np.where(times < arrive, participant.speed, abs(along))
+    x = road.origin[0] + c * station - sn * lateral
+    y = road.origin[1] + sn * station + c * lateral
+    return np.column_stack([x, y, heading, speed])
+
+
 def _straight(participant: Participant, times, heading, speed, travelled) -> np.ndarray:
     c, s = np.cos(participant.heading), np.sin(participant.heading)
     return np.column_stack([participant.x + c * travelled, participant.y + s * travelled, heading, speed])
@@ -61,6 +98,7 @@ MODELS = {
     "constant_velocity": constant_velocity,
     "constant_acceleration": constant_acceleration,
     "constant_turn_rate": constant_turn_rate,
+    "lane_following": lane_following,  # needs the road
 }
 
 
@@ -102,15 +140,18 @@ def external_prediction(trajectory, n_points: int, dt: float, where: str, headin
 
 def predict(
     participants: Sequence[Participant], horizon: int, dt: float, model: str = "constant_velocity",
-    supplied: Sequence | None = None,
+    supplied: Sequence | None = None, road: Road | None = None,
 ) -> np.ndarray:
     """Predictions of all participants, shape (n, horizon+1, 4).
 
     ``supplied`` (optional) is aligned with ``participants``; an entry that is ``None``
-    falls back to ``model``. It is checked here, at the API boundary.
+    falls back to ``model``. It is checked here, at the API boundary. ``road`` is needed
+    by ``lane_following`` only.
     """
     if model not in MODELS:
         raise ValueError(f"prediction model must be one of {', '.join(MODELS)}; got {model!r}")
+    if model == "lane_following" and road is None:
+        raise ValueError("prediction model 'lane_following' needs the road, got road=None")
     times = dt * np.arange(horizon + 1)
     if supplied is not None:
         if isinstance(supplied, (str, bytes)) or not hasattr(supplied, "__len__"):
@@ -129,6 +170,8 @@ def predict(
         given = None if supplied is None else supplied[i]
         if given is not None:
             out[i] = external_prediction(given, horizon + 1, dt, f"predictions[{i}]", participant.heading)
+        elif model == "lane_following":
+            out[i] = lane_following(participant, times, road)
         elif model != "constant_velocity":
             out[i] = MODELS[model](participant, times)
     return out

@@ -3,7 +3,8 @@ cruise control (IDM) and a human driver with a perception–reaction delay (the 
 "without warning" condition).
 
 A controller has ``reset()`` and ``act(t, ego, participants, road, desired_speed, braking)
--> Action``. Users plug in their own by providing the same two methods; the benchmark's
+-> Action``; ``Action.responding`` marks the steps where it reacts to a hazard, which the
+metrics score as its warnings (``first_response_time``, ``response_miss``, ...). Users plug in their own by providing the same two methods; the benchmark's
 registry of named controllers is ``react_mpc.bench.sweep.CONTROLLERS``.
 """
 
@@ -29,6 +30,9 @@ class Action:
     control: np.ndarray  # (acceleration [m/s²], steering [rad]) to apply
     plan: Plan | None = None  # the planner's plan, if the controller plans
     note: str = ""  # what the controller is doing, for the log
+    # The controller departs from nominal driving because of a hazard it perceives: its own
+    # warning (REACT: level ≥ 1; AEB: braking; human: braking). Scored like REACT's warnings.
+    responding: bool = False
 
 
 def lane_keeping_steer(ego: EgoState, road: Road, max_steer: float) -> float:
@@ -53,7 +57,8 @@ class ReactController:
 
     def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
         plan = self.planner.step(ego, participants, road, braking=braking, desired_speed=desired_speed)
-        return Action(np.array(plan.controls[0]), plan, plan.mode if not plan.fallback else f"fallback: {plan.status}")
+        return Action(np.array(plan.controls[0]), plan, plan.mode if not plan.fallback else f"fallback: {plan.status}",
+                      responding=plan.level >= 1)
 
 
 class CruiseController:
@@ -144,7 +149,7 @@ class HumanDriver(ACCController):
             if not self._conflict(ego, participants) and ego.speed > 0.5:
                 self.perceived_at = None  # the conflict is over
             else:
-                return Action(np.array([-self.brake, steer]), note="human: braking")
+                return Action(np.array([-self.brake, steer]), note="human: braking", responding=True)
         accel = float(np.clip(self.longitudinal(ego, participants, road, desired_speed),
                               -self.vehicle.max_brake, self.vehicle.max_accel))
         note = "human: reacting" if self.perceived_at is not None else "human: cruise"

@@ -44,6 +44,7 @@ class Log:
     dominant: np.ndarray  # (T,) index of the dominant participant, -1 for the road
     message: np.ndarray  # (T,) REACT's message
     note: np.ndarray  # (T,) the controller's note (mode, fallback)
+    response: np.ndarray  # (T,) bool: the controller reacts to a hazard (Action.responding)
     latency: np.ndarray  # (T,) controller wall time [s]
     plan: np.ndarray  # (T, N+1, 2) planned x, y (NaN when the controller does not plan)
     participants: np.ndarray  # (T, n, 4): x, y, heading, speed
@@ -126,7 +127,7 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
     queue = [np.array([ego.acceleration, ego.steering])] * actuator_delay
     applied = np.array([ego.acceleration, ego.steering])
     rows: dict[str, list] = {k: [] for k in ("time", "ego", "control", "level", "risk", "direction", "dominant",
-                                             "message", "note", "latency", "plan", "participants", "clearance")}
+                                             "message", "note", "response", "latency", "plan", "participants", "clearance")}
     plans = []
     collision, collision_time, impact = -1, float("nan"), float("nan")
     horizon_points = None
@@ -160,6 +161,7 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
         rows["dominant"].append(-1 if assessment.dominant_index is None else assessment.dominant_index)
         rows["message"].append(assessment.message)
         rows["note"].append(action.note)
+        rows["response"].append(bool(action.responding))
         rows["latency"].append(latency)
         rows["plan"].append(None if plan is None else np.array(plan.states[:, :2]))
         rows["participants"].append([[p.x, p.y, p.heading, p.speed] for p in others])
@@ -195,6 +197,7 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
         level=np.array(rows["level"], dtype=int), risk=np.array(rows["risk"]),
         direction=np.array(rows["direction"], dtype=int), dominant=np.array(rows["dominant"], dtype=int),
         message=np.array(rows["message"], dtype=str), note=np.array(rows["note"], dtype=str),
+        response=np.array(rows["response"], dtype=bool),
         latency=np.array(rows["latency"]), plan=plan_array,
         participants=np.array(rows["participants"], dtype=float).reshape(len(rows["time"]), n, 4),
         participant_ids=np.array(ids, dtype=str),

@@ -82,8 +82,20 @@ def test_the_report_equals_what_the_rows_say(tmp_path):
         assert s["collision_rate"] == pytest.approx(collisions / 3)
         assert s["collision_ci"] == pytest.approx(wilson(collisions, 3))
         assert s["false_alarm_rate"] == pytest.approx(np.mean([r["false_alarm"] for r in group]))
+        assert s["response_false_alarm_rate"] == pytest.approx(np.mean([r["response_false_alarm"] for r in group]))
+        if s["hazardous"]:
+            assert s["response_miss_rate"] == pytest.approx(np.mean([r["response_miss"] for r in group]))
         gaps = [r["min_gap"] for r in group if r["min_gap"] is not None]
         assert s["min_gap"] == (pytest.approx(min(gaps)) if gaps else None)
+
+
+def test_a_database_of_an_older_layout_is_refused_by_name(tmp_path):
+    db = tmp_path / "old.sqlite"
+    with sqlite3.connect(db) as old:
+        old.execute("CREATE TABLE runs (controller TEXT, scenario TEXT, variation INTEGER, seed INTEGER, "
+                    "version TEXT, status TEXT, collision INTEGER)")
+    with pytest.raises(ValueError, match="older layout.*response_miss"):
+        sweep(plan_cases(["cruise"], ["free_driving"], 1, seed=0), db, jobs=1, progress=False)
 
 
 def test_wilson_interval_matches_a_known_value():

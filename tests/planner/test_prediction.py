@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from react_mpc.planner.prediction import predict
+from react_mpc.scene import Road
 from tests.helpers import car
 
 
@@ -29,6 +30,28 @@ def test_constant_turn_rate_stays_on_its_circle():
     radius = speed / omega  # centre of the turn at (0, R)
     np.testing.assert_allclose(np.hypot(out[:, 0], out[:, 1] - radius), radius, rtol=1e-12)
     np.testing.assert_allclose(out[:, 2], omega * 0.1 * np.arange(31))
+
+
+def test_lane_following_ends_a_lane_change_in_the_target_lane():
+    road = Road.straight(lanes=3, lane_width=3.75)
+    heading = 0.12  # drifting left out of lane 0 at 20 m/s: 2.4 m/s across
+    out = predict([car(0.0, 0.5, 20.0, heading=heading)], horizon=30, dt=0.1, model="lane_following", road=road)[0]
+    arrive = (3.75 - 0.5) / (20.0 * math.sin(heading))
+    settled = out[np.arange(31) * 0.1 > arrive]
+    np.testing.assert_allclose(settled[:, 1], 3.75)  # lane 1's centre, not on into lane 2
+    np.testing.assert_allclose(settled[:, 2], 0.0)
+    np.testing.assert_allclose(np.diff(out[:, 0]), 20.0 * math.cos(heading) * 0.1)
+    constant = predict([car(0.0, 0.5, 20.0, heading=heading)], horizon=30, dt=0.1)[0]
+    assert constant[-1, 1] > 7.0  # where constant velocity has it: the far lane
+
+
+def test_lane_following_leaves_crossing_traffic_and_lane_keepers_at_constant_velocity():
+    road = Road.straight(lanes=2)
+    for participant in (car(10.0, -8.0, 6.0, heading=math.pi / 2), car(5.0, 3.5, 9.0, heading=math.pi)):
+        np.testing.assert_allclose(predict([participant], 20, 0.1, model="lane_following", road=road),
+                                   predict([participant], 20, 0.1))
+    with pytest.raises(ValueError, match="needs the road"):
+        predict([car(0.0, 0.0, 5.0)], 10, 0.1, model="lane_following")
 
 
 def test_an_external_trajectory_is_completed_with_heading_and_speed():

@@ -77,3 +77,28 @@ def test_the_human_driver_brakes_only_after_its_reaction_time():
     reacting = np.flatnonzero(run.log.note == "human: reacting")
     assert reacting.size and braking.size
     assert run.log.time[braking[0]] - run.log.time[reacting[0]] == pytest.approx(driver.reaction_time, abs=0.11)
+
+
+def test_each_controller_is_scored_on_its_own_response():
+    from react_mpc.bench.sweep import AEBController
+
+    scenario = load_scenario("car_following_braking")
+    t_f = scenario.annotations.t_f
+    react = simulate(scenario, ReactController()).log
+    react_m = metrics(scenario, react)
+    # The planner responds exactly when it acts on a warning of its own.
+    np.testing.assert_array_equal(react.response, react.level >= 1)
+    assert react_m["first_response_time"] == react_m["first_warning_time"]
+
+    for controller, note in ((HumanDriver(), "human: braking"), (AEBController(), "aeb: braking")):
+        log = simulate(scenario, controller).log
+        m = metrics(scenario, log)
+        braking = log.time[log.note == note]
+        assert braking.size, note
+        assert m["first_response_time"] == pytest.approx(braking[0])
+        assert m["response_lead_time"] == pytest.approx(braking[0] - t_f)
+        # REACT, assessing as a monitor, warns before this driver brakes.
+        assert m["first_warning_time"] < m["first_response_time"]
+
+    blind = metrics(scenario, simulate(scenario, CruiseController()).log)
+    assert blind["first_response_time"] is None and blind["response_miss"] and not blind["response_false_alarm"]
