@@ -140,9 +140,9 @@ def _calibration(args) -> int:
         print()
         return 0
     names = list(rows[0]["result"]["episodes"])
-    keys = tuple(grid) if grid else ("reference_fraction", "beta", "ahead_time", "preview_time")
+    keys = tuple(grid) if grid else ("reference_fraction", "beta", "ahead_min", "preview_time")
     print("REACT as a monitor: Δt_wf = t_w − t_f [s] per hazardous scenario, FA = false alarm, miss = no warning")
-    labels = {"reference_fraction": "kappa", "ahead_time": "ahead", "preview_time": "prev"}
+    labels = {"reference_fraction": "kappa", "ahead_min": "ahead", "preview_time": "prev"}
     header = " ".join(f"{labels.get(k, k)[:6]:>6}" for k in keys)
     print(f"{'set':>8} {header} {'FA':>3} {'miss':>4} {'late':>4} "
           f"{'NGSIM':>8}  " + " ".join(f"{n[:9]:>9}" for n in names))

@@ -13,7 +13,7 @@ assesses, it does not drive — on three labelled sets:
   any warning counts as a false alarm.
 
 Each candidate parameter set is ``models/risk.toml [default]`` with some of κ
-(``reference_fraction``), β, Ω's reach ahead and the preview changed; the table ranks them
+(``reference_fraction``), β, Ω's length ahead and the preview changed; the table ranks them
 by false alarms, then misses, then late warnings (Δt_wf ≥ 3 s), then NGSIM chains warned.
 The paper gives none of these four values; its thresholds T1, T2 and k = 0.2 s are kept.
 """
@@ -40,9 +40,9 @@ LATE = 3.0  # a warning later than t_f + this is late [s]
 
 #: The default grid: every combination is one candidate.
 GRID = {
-    "reference_fraction": (0.3, 1.0, 2.0, 3.0),
-    "beta": (16.0, 64.0, 128.0, 256.0),
-    "ahead_time": (1.5, 2.0),
+    "reference_fraction": (1.0, 2.0, 3.0),
+    "beta": (64.0, 128.0, 256.0),
+    "ahead_min": (10.0, 12.0, 15.0),
     "preview_time": (0.0, 3.0),
 }
 

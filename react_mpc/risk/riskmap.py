@@ -1,9 +1,14 @@
 """The ego-centred grid risk map (paper §3.1.2, eq. 7–10 of that section).
 
-The local reachable space Ω is a box around the ego, aligned with its road, that scales
-with the ego's speed: it reaches ``max(ahead_min, v·ahead_time)`` ahead, ``max(behind_min,
-v·behind_time)`` behind and ``half_width`` to each side, so it sees a lead vehicle at
-normal following gaps and rear and lateral threats. Ω is split into ``n_long × n_lat``
+The local reachable space Ω is a box around the ego, aligned with its road: it reaches
+``max(ahead_min, v·ahead_time)`` ahead, ``max(behind_min, v·behind_time)`` behind and
+``half_width`` to each side.
+
+Choice: Ω has a fixed length by default (12 m ahead, 6 m behind; ``ahead_time =
+behind_time = 0``); reach in *time* comes from the preview below. R_t is a mean over Ω,
+and a participant's field has a fixed footprint, so an Ω that grows with speed dilutes
+every threat: at 100 km/h, with Ω reaching 2 s ahead and 1 s behind (84 m), a car
+cutting in 25 km/h slower never raised a warning before the planner had to brake for it. Ω is split into ``n_long × n_lat``
 cells; every cell centre is a place the ego could be, and its risk is the total field
 U_a there (eq. 8). The runtime risk is the cell mean (eq. 9) and each of the eight
 sectors, centred on the eight compass directions of that frame, has its own mean

@@ -118,7 +118,7 @@ def test_full_braking_state_gives_level_zero(two_lane_road):
 
 def test_partial_braking_lowers_the_emergency_threshold(two_lane_road):
     ego = ego_at(50 * KMH)
-    lead = car(54.5, 0.0, 20 * KMH)  # closing at 30 km/h, 50 m gap: a warning, not an emergency
+    lead = car(42.0, 0.0, 20 * KMH)  # closing at 30 km/h, 37.5 m gap (4.5 s): a warning, not an emergency
     free, braking = assess(ego, [lead], two_lane_road), assess(ego, [lead], two_lane_road, braking=0.5)
     assert free.level == 1 and 0.35 <= free.risk < 0.7
     assert braking.thresholds[1] == pytest.approx(0.5 * free.thresholds[1])
@@ -162,6 +162,16 @@ def test_omega_follows_the_road_not_the_egos_yaw():
     assert assess(ego, [overtaker], road).level == 0
     facing_back = assess(EgoState(x=0.0, y=0.0, heading=math.pi - 0.05, speed=10.0), [], road)
     assert facing_back.map.world_x[0, -1] < facing_back.map.world_x[0, 0]  # Ω ahead of an ego driving against s
+
+
+def test_a_closing_lead_is_flagged_at_motorway_speed_too():
+    """Ω of a fixed length (README choice 5): an Ω growing with speed diluted this to nothing."""
+    road = Road.straight(lanes=3, lane_width=3.75)
+    ego = ego_at(100 * KMH)
+    levels = {gap: assess(ego, [car(gap + 4.5, 0.0, 80 * KMH)], road).level for gap in range(10, 62, 2)}
+    assert max(levels.values()) >= 1
+    assert levels[60] == 0  # 10.8 s to collision: nothing yet
+    assert assess(ego, [car(2.0 * 100 * KMH + 4.5, 0.0, 100 * KMH)], road).level == 0  # 2 s headway, same speed
 
 
 def test_risk_is_invariant_to_rotating_the_whole_scene():

@@ -34,11 +34,9 @@ def test_react_planner_avoids_every_collision(name):
 
 RV_REASON = ("warning within 3 s means flagging a car 16 m behind closing at 1.4 m/s; seen from the fifth car "
              "of each NGSIM chain, real traffic does that all the time (README, 'Calibrating REACT')")
-EARLY = [pytest.param(n) for n in ("car_following_braking", "cut_in", "intersection", "highway_chain_braking")]
+EARLY = [pytest.param(n) for n in ("car_following_braking", "cut_in", "intersection", "highway_cut_in",
+                                    "highway_chain_braking")]
 EARLY += [
-    pytest.param("highway_cut_in", marks=pytest.mark.xfail(strict=True, reason=(
-        "the planner predicts the cutter into the ego lane and brakes (4.4 m/s²) before REACT's Ω-mean at "
-        "100 km/h reaches T1; REACT warns the unwarned driver at +1.8 s (the monitor test below)"))),
     pytest.param("rear_approaching", marks=pytest.mark.xfail(strict=True, reason=(
         "REACT never warns: the planner's risk cost already speeds the ego up at level 0, so the car "
         "behind never comes close; " + RV_REASON))),
