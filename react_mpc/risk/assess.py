@@ -13,7 +13,7 @@ from ..params import RiskParameters
 from ..scene import EgoState, Participant, Road
 from .inputs import resolve_scene
 from .riskmap import (SECTORS, RiskMap, build_risk_map, frame_heading, mean_risk, predicted, preview_mean_risks,
-                      preview_times, sector_means, sector_of)
+                      preview_times, sector_means, sector_of, sector_peaks)
 from .warning import level_of, message, recommended_action, thresholds
 
 
@@ -87,7 +87,7 @@ def assess(
     total = grid.total
     raw = mean_risk(total, grid)  # eq. 9
     sectors = sector_means(total, grid)  # eq. 10
-    best = int(np.argmax(sectors))
+    best = int(np.argmax(sector_peaks(total, grid)))  # d*: see sector_peaks for why not argmax(sectors)
     direction = SECTORS[best]
 
     dominant_index = None

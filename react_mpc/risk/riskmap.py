@@ -4,7 +4,7 @@ The local reachable space Ω is a box around the ego, aligned with its road: it 
 ``max(ahead_min, v·ahead_time)`` ahead, ``max(behind_min, v·behind_time)`` behind and
 ``half_width`` to each side.
 
-Choice: Ω has a fixed length by default (12 m ahead, 6 m behind; ``ahead_time =
+Choice: Ω has a fixed length by default (12 m ahead, 15 m behind; ``ahead_time =
 behind_time = 0``); reach in *time* comes from the preview below. R_t is a mean over Ω,
 and a participant's field has a fixed footprint, so an Ω that grows with speed dilutes
 every threat: at 100 km/h, with Ω reaching 2 s ahead and 1 s behind (84 m), a car
@@ -209,6 +209,19 @@ def sector_means(values: np.ndarray, grid: RiskMap) -> np.ndarray:
     A sector with no reachable cell (off the road) has mean 0.
     """
     return values.reshape(values.shape[:-2] + (-1,)) @ grid.sector_weights
+
+
+def sector_peaks(values: np.ndarray, grid: RiskMap) -> np.ndarray:
+    """Largest value of ``values`` (n_lat, n_long) over each sector's reachable cells → (8,); 0 where none.
+
+    d* is the sector with the highest peak, not the highest mean of eq. 10: Ω is 27 m by
+    3.5 m, so the wedge-shaped sectors differ in area tenfold and the mean favours the small
+    ones beside the ego — a car right behind read as "rear-right", the rear wedge's mean
+    being diluted by its far cells.
+    """
+    cells = np.where(grid.reachable, values, -np.inf)
+    peaks = np.array([cells[grid.sector == d].max(initial=-np.inf) for d in range(len(SECTORS))])
+    return np.where(np.isfinite(peaks), peaks, 0.0)
 
 
 def mean_risk(values: np.ndarray, grid: RiskMap) -> float:

@@ -48,15 +48,16 @@ def test_an_oversensitive_set_false_alarms_and_a_deaf_one_misses(episodes):
 
 
 def test_candidates_are_ranked_false_alarms_first():
-    rows = calibration(NGSIM, {"reference_fraction": (1e-3, 2.0)}, scenarios=SCENARIOS)
+    kappa = risk_parameters().reference_fraction
+    rows = calibration(NGSIM, {"reference_fraction": (1e-3, kappa)}, scenarios=SCENARIOS)
     ranked = [(r["name"], r["changes"].get("reference_fraction")) for r in rows]
-    assert ranked.index((None, 2.0)) < ranked.index((None, 1e-3))
+    assert ranked.index((None, kappa)) < ranked.index((None, 1e-3))
     counts = [(r["result"]["false_alarms"], r["result"]["misses"]) for r in rows]
     assert counts == sorted(counts)
     # The candidate equal to the shipped default gives the default's outcome.
     by_set = {r["name"]: r["result"] for r in rows}
-    same = next(r["result"] for r in rows if r["changes"] == {"reference_fraction": 2.0})
-    assert risk_parameters().reference_fraction == 2.0 and same == by_set["default"]
+    same = next(r["result"] for r in rows if r["changes"] == {"reference_fraction": kappa})
+    assert same == by_set["default"]
 
 
 def test_the_command_line_prints_json_and_rejects_a_bad_grid(capsys):

@@ -118,7 +118,7 @@ def test_full_braking_state_gives_level_zero(two_lane_road):
 
 def test_partial_braking_lowers_the_emergency_threshold(two_lane_road):
     ego = ego_at(50 * KMH)
-    lead = car(42.0, 0.0, 20 * KMH)  # closing at 30 km/h, 37.5 m gap (4.5 s): a warning, not an emergency
+    lead = car(41.0, 0.0, 20 * KMH)  # closing at 30 km/h, 36.5 m gap (4.4 s): a warning, not an emergency
     free, braking = assess(ego, [lead], two_lane_road), assess(ego, [lead], two_lane_road, braking=0.5)
     assert free.level == 1 and 0.35 <= free.risk < 0.7
     assert braking.thresholds[1] == pytest.approx(0.5 * free.thresholds[1])

@@ -1,8 +1,8 @@
 """The REACT planner in the paper's scenarios (issue: behaviour that tests must show).
 
 Measured Δt_wf = t_w − t_f are reported in the README next to the paper's Table 4.
-Known shortfalls are strict expected failures with the measured reason, so they turn
-into failures the day they are fixed.
+A known shortfall would be a strict expected failure with the measured reason, so that it
+turns into a failure the day it is fixed; there is none at present.
 """
 
 import numpy as np
@@ -32,15 +32,7 @@ def test_react_planner_avoids_every_collision(name):
     assert not m["collision"], m
 
 
-RV_REASON = ("warning within 3 s means flagging a car 16 m behind closing at 1.4 m/s; seen from the fifth car "
-             "of each NGSIM chain, real traffic does that all the time (README, 'Calibrating REACT')")
-EARLY = [pytest.param(n) for n in ("car_following_braking", "cut_in", "intersection", "highway_cut_in",
-                                    "highway_chain_braking")]
-EARLY += [
-    pytest.param("rear_approaching", marks=pytest.mark.xfail(strict=True, reason=(
-        "REACT never warns: the planner's risk cost already speeds the ego up at level 0, so the car "
-        "behind never comes close; " + RV_REASON))),
-]
+EARLY = list(HAZARDOUS)
 
 
 @pytest.mark.parametrize("name", EARLY)
@@ -52,9 +44,7 @@ def test_react_warns_before_t_f_plus_3_s(name):
     assert not m["false_alarm"]
 
 
-MONITORED = [pytest.param(n) for n in HAZARDOUS if n != "rear_approaching"]
-MONITORED += [pytest.param("rear_approaching", marks=pytest.mark.xfail(strict=True, reason=(
-    "REACT warns the unwarned driver 8 s after t_f: " + RV_REASON)))]
+MONITORED = list(HAZARDOUS)
 
 
 @pytest.mark.parametrize("name", MONITORED)
@@ -75,7 +65,7 @@ def test_no_false_alarm_in_normal_driving(name):
 @pytest.mark.parametrize("name", [
     "car_following_braking",
     "intersection",
-    pytest.param("rear_approaching", marks=pytest.mark.xfail(strict=True, reason="REACT does not warn here (above)")),
+    "rear_approaching",  # the modelled human watches ahead and never brakes for it: t_d = ∞
 ])
 def test_the_human_reacts_later_than_react_warns(name):
     react, m = run(name)
