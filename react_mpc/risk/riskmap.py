@@ -144,8 +144,11 @@ def _field_on(world_x, world_y, ego: EgoState, rows: np.ndarray, road: Road, par
 
 def build_risk_map(ego: EgoState, participants: tuple[Participant, ...], road: Road, params: RiskParameters) -> RiskMap:
     along, across, world_x, world_y = _cells(ego, params, frame_heading(ego, road))
-    per_participant, road_risk, reachable = _field_on(world_x, world_y, ego, participant_rows(participants), road,
-                                                      params)
+    rows = participant_rows(participants)
+    near = _near_omega(ego, rows[None], 0.0, 0.0, road, params)
+    field, road_risk, reachable = _field_on(world_x, world_y, ego, rows[near], road, params)
+    per_participant = np.zeros((len(rows),) + world_x.shape)
+    per_participant[near] = field  # the far ones add nothing measurable (_near_omega)
     grid_along, grid_across = np.meshgrid(along, across)
     sector = sector_of(grid_along, grid_across, 0.0)
     # Sector means become one matrix product: columns are the averaging weights of eq. 10.
@@ -176,11 +179,37 @@ def ego_course(ego: EgoState, road: Road) -> np.ndarray:
 
 def predicted(ego: EgoState, participants: tuple[Participant, ...], road: Road, tau: float):
     """The scene τ seconds ahead: the ego keeps its speed along its road, every participant its velocity."""
+    if tau == 0.0:
+        return ego, tuple(participants)
     dx, dy = ego.speed * tau * ego_course(ego, road)
     ahead = dataclasses.replace(ego, x=ego.x + dx, y=ego.y + dy)
     moved = tuple(dataclasses.replace(p, x=p.x + p.velocity[0] * tau, y=p.y + p.velocity[1] * tau)
                   for p in participants)
     return ahead, moved
+
+
+#: A participant whose elliptical distance r̃² (eq. 3) to every cell of Ω exceeds this adds at
+#: most exp(−60) ≈ 1e-26 of its peak energy to any cell: it is left out of the preview batch.
+_FAR = 60.0
+
+
+def _near_omega(ego: EgoState, rows: np.ndarray, shift_x, shift_y, road: Road, params: RiskParameters) -> np.ndarray:
+    """Mask (P,) of the participants that come within r̃² ≤ :data:`_FAR` of Ω at some preview time.
+
+    r̃² ≥ |p − p_j|² / max(a, b)², and |p − p_j| is at least the distance from the
+    participant to Ω's box, so the test never drops a participant that matters.
+    """
+    heading = frame_heading(ego, road)
+    c, s = math.cos(heading), math.sin(heading)
+    dx = rows[..., 0] - (ego.x + shift_x)
+    dy = rows[..., 1] - (ego.y + shift_y)
+    along, across = c * dx + s * dy, -s * dx + c * dy
+    ahead, behind = reach(ego, params)
+    gap_along = np.maximum(np.maximum(along - ahead, -behind - along), 0.0)
+    gap_across = np.maximum(np.abs(across) - params.half_width, 0.0)
+    axis = np.maximum(params.k_long * rows[..., 3], params.lateral_scale)
+    axis = np.maximum(axis, 0.5 * (np.maximum(rows[..., 6], rows[..., 7]) + max(ego.length, ego.width)))
+    return ((gap_along**2 + gap_across**2) <= _FAR * axis**2).any(axis=0)
 
 
 def preview_mean_risks(ego: EgoState, participants: tuple[Participant, ...], road: Road, params: RiskParameters,
@@ -198,6 +227,7 @@ def preview_mean_risks(ego: EgoState, participants: tuple[Participant, ...], roa
         speed, heading = rows[..., 3], rows[..., 2]
         rows[..., 0] += speed * np.cos(heading) * t[:, :, 0]
         rows[..., 1] += speed * np.sin(heading) * t[:, :, 0]
+        rows = rows[:, _near_omega(ego, rows, vx * t[:, :, 0], vy * t[:, :, 0], road, params)]
     per_participant, road_risk, reachable = _field_on(world_x + vx * t, world_y + vy * t, ego, rows, road, params)
     total = per_participant.sum(axis=-3) + road_risk
     return (total * reachable).sum(axis=(-2, -1)) / reachable.sum(axis=(-2, -1))

@@ -230,3 +230,24 @@ def test_the_preview_sees_a_crossing_car_that_the_current_scene_alone_does_not()
     assert now.level >= 1 and now.lookahead > 0 and now.direction in ("FR", "R", "F")
     no_preview = risk_parameters().replace(preview_time=0.0)
     assert assess(ego, [crossing], Road.straight(lanes=2, origin=(-60.0, 0.0)), parameters=no_preview).level == 0
+
+
+def test_leaving_out_far_participants_changes_nothing_measurable(monkeypatch):
+    from react_mpc import risk_parameters
+    from react_mpc.risk import riskmap
+
+    road = Road.straight(lanes=3, lane_width=3.5)
+    ego = EgoState(x=0.0, y=3.5, heading=0.05, speed=20.0)
+    others = (car(18.0, 3.0, 15.0), car(-9.0, 0.0, 26.0, kind="truck"), car(160.0, 3.5, 10.0),
+              car(-120.0, 7.0, 30.0), car(30.0, 40.0, 12.0, heading=-math.pi / 2))
+    params = risk_parameters()
+    times = riskmap.preview_times(params)
+    rows = riskmap.participant_rows(others)[None]
+    near = riskmap._near_omega(ego, rows, 0.0, 0.0, road, params)
+    assert near.tolist() == [True, True, False, False, False]
+    culled = riskmap.preview_mean_risks(ego, others, road, params, times)
+    map_culled = riskmap.build_risk_map(ego, others, road, params)
+    monkeypatch.setattr(riskmap, "_FAR", math.inf)
+    np.testing.assert_allclose(culled, riskmap.preview_mean_risks(ego, others, road, params, times), rtol=1e-12)
+    exact = riskmap.build_risk_map(ego, others, road, params)
+    np.testing.assert_allclose(map_culled.participant_risk, exact.participant_risk, rtol=1e-12, atol=1e-9)
