@@ -8,11 +8,12 @@ Choice: Ω has a fixed length by default (12 m ahead, 15 m behind; ``ahead_time 
 behind_time = 0``); reach in *time* comes from the preview below. R_t is a mean over Ω,
 and a participant's field has a fixed footprint, so an Ω that grows with speed dilutes
 every threat: at 100 km/h, with Ω reaching 2 s ahead and 1 s behind (84 m), a car
-cutting in 25 km/h slower never raised a warning before the planner had to brake for it. Ω is split into ``n_long × n_lat``
-cells; every cell centre is a place the ego could be, and its risk is the total field
-U_a there (eq. 8). The runtime risk is the cell mean (eq. 9) and each of the eight
-sectors, centred on the eight compass directions of that frame, has its own mean
-(eq. 10).
+cutting in 25 km/h slower never raised a warning before the planner had to brake for it.
+
+Ω is split into ``n_long × n_lat`` cells; every cell centre is a place the ego could be,
+and its risk is the total field U_a there (eq. 8). The runtime risk is the cell mean
+(eq. 9) and each of the eight sectors, centred on the eight compass directions of that
+frame, has its own mean (eq. 10).
 
 Choice: Ω is the *reachable* space, so cells whose centre lies off the road (beyond its
 outermost boundaries) are not part of it and are left out of every mean. Otherwise an
@@ -189,7 +190,8 @@ def predicted(ego: EgoState, participants: tuple[Participant, ...], road: Road, 
 
 
 #: A participant whose elliptical distance r̃² (eq. 3) to every cell of Ω exceeds this adds at
-#: most exp(−60) ≈ 1e-26 of its peak energy to any cell: it is left out of the preview batch.
+#: most exp(−60) ≈ 1e-26 of its peak energy to any cell, so its field is not evaluated (it is 0
+#: in the risk map).
 _FAR = 60.0
 
 
