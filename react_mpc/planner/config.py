@@ -79,6 +79,7 @@ class ControllerParameters:
     ipopt_time_budget: float
     defect_tolerance: float
     escalation_slack: float
+    level_hold: float
     nominal: ModeParameters
     decelerate: ModeParameters
     emergency: ModeParameters
@@ -97,7 +98,7 @@ class ControllerParameters:
                       "defect_tolerance", "terminal", "escalation_slack"):
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
-                      "slack_linear", "slack_quadratic"):
+                      "slack_linear", "slack_quadratic", "level_hold"):
             check.non_negative(f"{name}.{field}", getattr(self, field))
         for mode in MODES:
             if not isinstance(getattr(self, mode), ModeParameters):

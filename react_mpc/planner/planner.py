@@ -78,6 +78,7 @@ class Planner:
     def reset(self) -> None:
         """Start a new episode: forget the warm start and the previous plan."""
         self._previous: Plan | None = None
+        self._held: tuple[int, str, int] = (0, "F", 0)  # level, direction, steps of hold left
         self._guess: tuple[np.ndarray, np.ndarray] | None = None
         self._warm = False
         for _, solver in self._problems.values():
@@ -108,7 +109,7 @@ class Planner:
         predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions,
                             road)
         assessment = assess(ego, others, road, braking=braking, desired_speed=desired, parameters=self.risk)
-        level, direction = self._warning(assessment, ego, others, road)
+        level, direction = self._hold(*self._warning(assessment, ego, others, road))
         self._step_level = level  # the warning level of the step in progress, for its Plan
         lane = current_lane(road, ego.x, ego.y)
         heading_ref = self._heading_reference(road, ego.heading)
@@ -147,6 +148,21 @@ class Planner:
         other = others[result.source]
         bearing = math.atan2(other.y - ego.y, other.x - ego.x) - ego.heading
         return result.level, SECTORS[int(round(math.remainder(bearing, 2 * math.pi) / (math.pi / 4))) % 8]
+
+    def _hold(self, level: int, direction: str) -> tuple[int, str]:
+        """The warning level after a hold of ``level_hold`` seconds (one step per ``dt``).
+
+        A level stays for ``level_hold`` after it was last raised unless a higher one
+        comes. Without it the level near T1 toggled every 0.2–0.3 s — the preview is
+        sampled every 0.5 s and the mode's own braking lowers R_t — and the mode with it.
+        """
+        held, held_direction, left = self._held
+        if level >= held or left <= 0:
+            steps = int(round(self.parameters.level_hold / self.parameters.dt))
+            self._held = (level, direction, steps) if level >= 1 else (0, direction, 0)
+            return level, direction
+        self._held = (held, held_direction, left - 1)
+        return held, held_direction
 
     def _needs_escalation(self, plan: Plan) -> bool:
         return (self.parameters.mode_selection and plan.limits.level < 2 and not plan.fallback

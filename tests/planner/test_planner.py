@@ -143,3 +143,20 @@ def test_the_drf_ablation_plans_with_the_drf_and_its_levels(two_lane_road):
     assert Planner().step(ego, behind, two_lane_road).cost["risk"] > 100 * drf_behind
     plans, egos = run(Planner("drf"), ego, [parked], two_lane_road, 40, desired_speed=13.9)
     assert not any(overlaps(e, parked) for e in egos)
+
+
+def test_a_warning_level_is_held_for_level_hold_then_released(two_lane_road):
+    planner = Planner()
+    hold = round(planner.parameters.level_hold / planner.parameters.dt)
+    ego = ego_at(10.0)
+    warned = planner.step(ego, [car(16.0, 0.0, 0.0)], two_lane_road, desired_speed=10.0)
+    assert warned.assessment.level >= 1 and warned.level == warned.assessment.level
+    levels = [planner.step(ego, [], two_lane_road, desired_speed=10.0) for _ in range(hold + 2)]
+    assert all(p.assessment.level == 0 for p in levels)  # REACT sees nothing any more
+    assert [p.level for p in levels] == [warned.level] * hold + [0, 0]
+    assert levels[0].mode != "nominal" and levels[-1].mode == "nominal"
+    planner.reset()
+    assert planner.step(ego, [], two_lane_road, desired_speed=10.0).level == 0
+    unheld = Planner(controller_parameters().replace(level_hold=0.0))
+    unheld.step(ego, [car(16.0, 0.0, 0.0)], two_lane_road, desired_speed=10.0)
+    assert unheld.step(ego, [], two_lane_road, desired_speed=10.0).level == 0
