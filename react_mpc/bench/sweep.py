@@ -81,7 +81,7 @@ CONTROLLERS = {
     "react": lambda: ReactController(),
     "react-ipopt": lambda: ReactController(backend="ipopt"),
     "react-osqp": lambda: ReactController(parameters=_default_with(qp_solver="osqp")),
-    "react-cv": lambda: ReactController(parameters=_default_with(prediction="constant_velocity")),
+    "react-lane": lambda: ReactController(parameters=_default_with(prediction="lane_following")),
     "no-risk": lambda: ReactController(parameters="no_risk"),
     "drf": lambda: ReactController(parameters="drf"),
     "cruise": CruiseController,
