@@ -102,8 +102,8 @@ def table(summary: list[dict]) -> str:
                      f"{_fmt(s['response_lead_mean'], '+.1f'):>7}{_fmt(s['min_gap'], '.1f'):>7}"
                      f"{_fmt(s['min_ttc'], '.1f'):>7}{_fmt(s['peak_deceleration'], '.1f'):>7}"
                      f"{_fmt(s['latency_median_ms'], '.1f'):>8}")
-    lines.append("FA, miss, lead: REACT's warnings (assessed whoever drives); rFA, rmiss, rlead: the controller's "
-                 "own response (AEB or human braking, REACT level >= 1)")
+    lines.append("FA, miss, lead: the logged warning level (REACT's as a monitor; the planner's own for react*, drf); "
+                 "rFA, rmiss, rlead: the controller's own response (AEB or human braking, planner level >= 1)")
     return "\n".join(lines)
 
 

@@ -54,7 +54,7 @@ class Plan:
     states: np.ndarray
     controls: np.ndarray
     dt: float
-    level: int  # the warning level that selected the mode (REACT's; the DRF's in the DRF ablation)
+    level: int  # the level that selected the mode: REACT's after the planner's hold (assessment.level is REACT's own); the DRF's in the DRF ablation
     mode: str  # constraint mode used ("nominal", "decelerate", "emergency")
     status: str
     detail: str  # solver message, or what the fallback did and why

@@ -155,6 +155,9 @@ class Planner:
         A level stays for ``level_hold`` after it was last raised unless a higher one
         comes. Without it the level near T1 toggled every 0.2–0.3 s — the preview is
         sampled every 0.5 s and the mode's own braking lowers R_t — and the mode with it.
+        Only the level is held: while REACT still warns, d* is its current one (a held
+        front emergency must not hide a threat now coming from behind). Time is counted in
+        planner steps, one per control period ``dt``, as the warm start also assumes.
         """
         held, held_direction, left = self._held
         if level >= held or left <= 0:
@@ -162,7 +165,7 @@ class Planner:
             self._held = (level, direction, steps) if level >= 1 else (0, direction, 0)
             return level, direction
         self._held = (held, held_direction, left - 1)
-        return held, held_direction
+        return held, direction if level >= 1 else held_direction
 
     def _needs_escalation(self, plan: Plan) -> bool:
         return (self.parameters.mode_selection and plan.limits.level < 2 and not plan.fallback

@@ -89,7 +89,7 @@ class RiskMap:
 
 
 def reach(ego: EgoState, params: RiskParameters) -> tuple[float, float]:
-    """(ahead, behind) extent of Ω [m], scaled by the ego's speed."""
+    """(ahead, behind) extent of Ω [m]: ``max(min, v·time)`` each (a fixed length when the times are 0)."""
     return (
         max(params.ahead_min, ego.speed * params.ahead_time),
         max(params.behind_min, ego.speed * params.behind_time),

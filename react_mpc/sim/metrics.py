@@ -15,8 +15,11 @@ Definitions:
 * ``first_response_time``, ``response_lead_time``, ``response_false_alarm``,
   ``response_miss`` — the same for the controller's own reaction (``Action.responding``:
   REACT's level ≥ 1, the AEB's braking, the human's braking — the paper's t_d), without
-  the reaction allowance. These compare controllers; the warning metrics above are
-  REACT's, which the simulator assesses as a monitor whoever drives.
+  the reaction allowance. These compare controllers. The warning metrics above score
+  the logged level: REACT's, assessed by the simulator as a monitor for a controller that
+  does not plan; for the REACT planner the level it acted on (REACT's, held for
+  ``level_hold`` — the same first warning, false alarm and miss, since the hold only
+  extends a warning); for the DRF ablation the DRF's own.
 """
 
 from __future__ import annotations

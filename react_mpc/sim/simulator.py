@@ -67,6 +67,9 @@ class Log:
     @classmethod
     def load(cls, path: str | Path) -> "Log":
         with np.load(path, allow_pickle=False) as data:
+            missing = [f.name for f in dataclasses.fields(cls) if f.name not in data.files]
+            if missing:
+                raise ValueError(f"{path}: not a log of this version (no {', '.join(missing)}); re-run to write it again")
             values = {}
             for f in dataclasses.fields(cls):
                 value = data[f.name]
@@ -161,7 +164,7 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
         rows["dominant"].append(-1 if assessment.dominant_index is None else assessment.dominant_index)
         rows["message"].append(assessment.message)
         rows["note"].append(action.note)
-        rows["response"].append(bool(action.responding))
+        rows["response"].append(bool(getattr(action, "responding", False)))  # a user's action may not say
         rows["latency"].append(latency)
         rows["plan"].append(None if plan is None else np.array(plan.states[:, :2]))
         rows["participants"].append([[p.x, p.y, p.heading, p.speed] for p in others])

@@ -83,3 +83,11 @@ def test_a_supplied_standstill_keeps_the_participants_heading():
     out = predict([parked], horizon=30, dt=0.1, supplied=[np.tile([10.0, 0.0], (31, 1))])[0]
     np.testing.assert_allclose(out[:, 2], math.pi / 2)
     np.testing.assert_allclose(out[:, 3], 0.0)
+
+
+def test_lane_following_starts_from_the_current_state_even_with_no_lane_to_enter():
+    road = Road.straight(lanes=2, lane_width=3.5)  # lane centres 0 and 3.5
+    drifting_out = car(0.0, 3.8, 20.0, heading=0.1)  # past the last centre, moving further left
+    out = predict([drifting_out], horizon=10, dt=0.1, model="lane_following", road=road)[0]
+    np.testing.assert_allclose(out[0], [0.0, 3.8, 0.1, 20.0])
+    np.testing.assert_allclose(out[1:, 1], 3.8)  # it keeps its place on the road from then on
