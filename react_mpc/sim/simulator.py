@@ -24,7 +24,7 @@ from ..risk.riskmap import SECTORS
 from ..scene import EgoState
 from ..vehicle.bicycle import KinematicBicycle
 from .behaviours import World, behaviour_for
-from .geometry import clearance, corners, overlap
+from .geometry import clearance, corners
 from .scenario import Scenario
 
 
@@ -168,9 +168,11 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
         rows["latency"].append(latency)
         rows["plan"].append(None if plan is None else np.array(plan.states[:, :2]))
         rows["participants"].append([[p.x, p.y, p.heading, p.speed] for p in others])
-        rows["clearance"].append([clearance(ego_box, b) for b in boxes])
+        gaps = [clearance(ego_box, b) for b in boxes]
+        rows["clearance"].append(gaps)
         plans.append(plan)
-        hit = next((i for i, b in enumerate(boxes) if overlap(ego_box, b)), None)
+        # clearance is exactly 0 when (and only when) the separating-axis test finds overlap
+        hit = next((i for i, gap in enumerate(gaps) if gap == 0.0), None)
         if hit is not None:
             collision, collision_time = hit, t
             impact = float(np.linalg.norm(ego.velocity - others[hit].velocity))
