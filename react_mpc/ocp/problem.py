@@ -38,6 +38,7 @@ or a bound, so the three modes of the planner share one compiled problem.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import casadi as ca
@@ -99,6 +100,12 @@ def _drf_cost(px, py, psi, v, rows, params: DRFParameters):
     return total
 
 
+def _lateral_function(road_x, road_y, road_heading):
+    """l(x, y): the road-frame lateral coordinate of a world point (left of the road's axis +)."""
+    n_x, n_y = -ca.sin(road_heading), ca.cos(road_heading)  # the road's left normal
+    return lambda px, py: n_x * (px - road_x) + n_y * (py - road_y)
+
+
 class AvoidanceProblem:
     """Symbols, functions and index layout of the OCP for one :class:`ProblemSize`."""
 
@@ -136,16 +143,16 @@ class AvoidanceProblem:
         P = {name: p[sl] for name, sl in self.parameter_slices.items()}
         w = dict(zip(WEIGHTS, (P["weights"][i] for i in range(len(WEIGHTS)))))
         l_ref, psi_ref, v_ref = P["reference"][0], P["reference"][1], P["reference"][2]
-        length, width = P["body"][0], P["body"][1]
         road_x, road_y, road_heading = P["road"][0], P["road"][1], P["road"][2]
-        offsets = [P["offsets"][i] for i in range(B)]
-        lambdas = [P["lambdas"][i] for i in range(B)]
         agents = ca.reshape(P["agents"], N_ROW, S * N)
-        disc_offsets, radius = disc_geometry(length, width, D)
-        n_road = (-ca.sin(road_heading), ca.cos(road_heading))  # the road's left normal
+        lateral = _lateral_function(road_x, road_y, road_heading)
 
-        def lateral(px, py):  # road-frame l of a world point
-            return n_road[0] * (px - road_x) + n_road[1] * (py - road_y)
+        # The field and the collision rows of one stage are written once, as functions of
+        # that stage's symbols, and called for each stage: a call on SX arguments inlines
+        # the same expression graph in C++, so the problem is built in a fraction of the
+        # time the Python-level scalar operations took stage by stage (nothing else changes).
+        stage_field, stage_rows = self._stage_functions(risk, size, drf, P, D)
+        road_args = (P["body"], P["road"], P["offsets"], P["lambdas"])
 
         tracking, comfort, risk_terms, slack = [], [], [], []
         g_stages, ng = [], []
@@ -166,29 +173,12 @@ class AvoidanceProblem:
                          ca.sqrt(w["heading"] * factor) * (psi - psi_ref),
                          ca.sqrt(w["speed"] * factor) * (v - v_ref)]
             comfort += [ca.sqrt(w["accel"]) * x[4], ca.sqrt(w["steer"]) * x[5]]
-            agents_k = [agents[:, (k - 1) * S + j] for j in range(S)]
-            velocity = ca.vertcat(v * ca.cos(psi), v * ca.sin(psi))
-            if size.risk_model == "drf":
-                field = _drf_cost(px, py, psi, v, agents_k, drf)
-            else:
-                field = total_field_expression(ca.vertcat(px, py), velocity, P["body"], agents_k,
-                                               P["road"], offsets, lambdas, risk)
-            risk_terms.append(w["risk"] * field)
+            agents_k = agents[:, (k - 1) * S:k * S]
+            risk_terms.append(w["risk"] * stage_field(x[0:4], agents_k, *road_args))
             lincon = []
             if k < N:
                 s_col, s_road = W[k][2], W[k][3]
-                c, s = ca.cos(psi), ca.sin(psi)
-                for row in agents_k:
-                    cj, sj = ca.cos(row[2]), ca.sin(row[2])
-                    a = math.sqrt(2) / 2 * row[6] + radius  # ellipse through the footprint's corners, grown by ρ
-                    b = math.sqrt(2) / 2 * row[7] + radius
-                    for d in disc_offsets:
-                        dx, dy = px + d * c - row[0], py + d * s - row[1]
-                        along, across = cj * dx + sj * dy, -sj * dx + cj * dy
-                        lincon.append(ca.sqrt((along / a) ** 2 + (across / b) ** 2 + 1e-9) + s_col)
-                for d in disc_offsets:
-                    l_disc = lateral(px + d * c, py + d * s)
-                    lincon += [l_disc + s_road, l_disc - s_road]
+                lincon = ca.vertsplit(stage_rows(x[0:4], s_col, s_road, agents_k, *road_args))
                 slack += [s_col, s_road]
             g_stages.append(ca.vertcat(*rows, *lincon))
             ng.append(len(lincon))
@@ -238,6 +228,42 @@ class AvoidanceProblem:
             [hessian, gradient, ca.densify(ca.horzcat(*risk_gradient)), ca.horzcat(*risk_hessian), g,
              ca.jacobian(g, z), objective],
             ["z", "p"], ["H", "q", "risk_gradient", "risk_hessian", "g", "J", "f"])
+
+    @staticmethod
+    def _stage_functions(risk: RiskParameters, size: ProblemSize, drf: DRFParameters | None, P, discs: int):
+        """(field, rows): the soft cost U of one stage's pose, and its collision and road
+        rows ‖disc − participant‖_E + s^col ≥ 1, l(disc) ± s^road, as CasADi functions."""
+        S, B = size.slots, size.boundaries
+        pose, agents = ca.SX.sym("pose", 4), ca.SX.sym("agents", N_ROW, S)
+        s_col, s_road = ca.SX.sym("s_col"), ca.SX.sym("s_road")
+        body, frame = ca.SX.sym("body", 3), ca.SX.sym("road", 3)
+        offsets, lambdas = ca.SX.sym("offsets", B), ca.SX.sym("lambdas", B)
+        px, py, psi, v = pose[0], pose[1], pose[2], pose[3]
+        rows = [agents[:, j] for j in range(S)]
+        if size.risk_model == "drf":
+            field = _drf_cost(px, py, psi, v, rows, drf)
+        else:
+            velocity = ca.vertcat(v * ca.cos(psi), v * ca.sin(psi))
+            field = total_field_expression(ca.vertcat(px, py), velocity, body, rows, frame,
+                                           [offsets[i] for i in range(B)], [lambdas[i] for i in range(B)], risk)
+        disc_offsets, radius = disc_geometry(body[0], body[1], discs)
+        lateral = _lateral_function(frame[0], frame[1], frame[2])
+        c, s = ca.cos(psi), ca.sin(psi)
+        lincon = []
+        for row in rows:
+            cj, sj = ca.cos(row[2]), ca.sin(row[2])
+            a = math.sqrt(2) / 2 * row[6] + radius  # ellipse through the footprint's corners, grown by ρ
+            b = math.sqrt(2) / 2 * row[7] + radius
+            for d in disc_offsets:
+                dx, dy = px + d * c - row[0], py + d * s - row[1]
+                along, across = cj * dx + sj * dy, -sj * dx + cj * dy
+                lincon.append(ca.sqrt((along / a) ** 2 + (across / b) ** 2 + 1e-9) + s_col)
+        for d in disc_offsets:
+            l_disc = lateral(px + d * c, py + d * s)
+            lincon += [l_disc + s_road, l_disc - s_road]
+        road_inputs = [body, frame, offsets, lambdas]
+        return (ca.Function("stage_field", [pose, agents, *road_inputs], [field]),
+                ca.Function("stage_rows", [pose, s_col, s_road, agents, *road_inputs], [ca.vertcat(*lincon)]))
 
     @staticmethod
     def _stage_row_start(k: int, ng: list[int]) -> int:
@@ -321,3 +347,32 @@ class AvoidanceProblem:
         """Largest |x_{k+1} − F(x_k, u_k)| of a trajectory (the shooting gaps)."""
         predicted = self._rollout_map(states[:-1].T, controls.T)[0].reshape(-1, 4)
         return float(np.max(np.abs(states[1:] - predicted)))
+
+
+# --- building once per process --------------------------------------------------------
+_built = threading.local()  # per thread: NumpyFunction buffers are not shared between threads
+_builds = [0]
+
+
+def build_count() -> int:
+    """How many problems this process has built (the tests check that ``step`` builds none)."""
+    return _builds[0]
+
+
+def cached_problem(vehicle: KinematicBicycle, risk: RiskParameters, size: ProblemSize,
+                   drf: DRFParameters | None = None) -> AvoidanceProblem:
+    """The problem for these parameters and size, built on first request in this thread.
+
+    Everything compiled into a problem is in the key — the vehicle and its time step, the
+    risk parameters, the size and, for the DRF cost, its parameters — and everything else
+    (weights, references, bounds, modes) is a run-time parameter, so planners of different
+    controller sets share problems.
+    """
+    cache = getattr(_built, "problems", None)
+    if cache is None:
+        cache = _built.problems = {}
+    key = (vehicle.parameters, vehicle.dt, risk, size, drf if size.risk_model == "drf" else None)
+    if key not in cache:
+        cache[key] = AvoidanceProblem(vehicle, risk, size, drf)
+        _builds[0] += 1
+    return cache[key]

@@ -9,12 +9,16 @@
 * :class:`IpoptSolver` — the reference: CasADi ``nlpsol`` with IPOPT and the exact
   Hessian on the same NLP (same objective, same constraints, same bounds).
 
-Both take a wall-time budget per call and report, never raise, a failure: the planner
-turns any unsuccessful :class:`SolverResult` into a flagged fallback plan.
+Both bound their work by iteration counts, so the same call gives the same result on
+any machine and under any load. A wall-clock ``deadline`` (an absolute
+``time.perf_counter()`` value) is optional — the user's choice for a real-time target —
+and its outcome is reported, as is every failure: nothing raises, and the planner turns
+any unsuccessful :class:`SolverResult` into a flagged fallback plan.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 
@@ -28,6 +32,7 @@ from .problem import AvoidanceProblem
 
 _OSQP_OK = {int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)}
 _OSQP_TIME = int(osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED)
+_NO_TIME_LIMIT = 1e10  # OSQP's own "no limit" [s]
 
 #: Added to the QP Hessian's diagonal [cost per unit²]: negligible beside the tracking weights (~1).
 _REGULARISATION = 1e-4
@@ -36,10 +41,10 @@ _REGULARISATION = 1e-4
 @dataclass(frozen=True)
 class SolverResult:
     z: np.ndarray  # decision vector (the last iterate, whatever the status)
-    status: str  # "ok", "time_budget", "solver_failed", "non_finite" (the planner adds "defect", "error")
+    status: str  # "ok", "deadline", "solver_failed", "non_finite" (the planner adds "defect", "error")
     detail: str  # the solver's own words
     iterations: int  # SQP iterations (rti) or IPOPT iterations
-    solve_time: float  # wall time [s]
+    solve_time: float  # wall time [s]: measured and reported, never used to decide unless a deadline is set
 
     @property
     def ok(self) -> bool:
@@ -74,7 +79,7 @@ class RTISolver:
     name = "rti"
 
     def __init__(self, problem: AvoidanceProblem, *, qp_solver: str = "hpipm", tolerance: float = 1e-3,
-                 eps: float = 1e-4, max_qp_iterations: int = 4000):
+                 eps: float = 1e-4, max_qp_iterations: int = 4000, hpipm_iterations: int = 50):
         self.problem = problem
         self.tolerance = tolerance
         self._lin = problem.linearisation
@@ -101,7 +106,7 @@ class RTISolver:
         if qp_solver == "osqp":
             self._qp = _OSQP(pattern, J, dict(eps_abs=eps, eps_rel=eps, max_iter=max_qp_iterations))
         elif qp_solver == "hpipm":
-            self._qp = _HPIPM(pattern, J, problem)
+            self._qp = _HPIPM(pattern, J, problem, hpipm_iterations)
         else:
             raise ValueError(f"qp_solver must be 'hpipm' or 'osqp', got {qp_solver!r}")
         self.qp_solver = qp_solver
@@ -121,36 +126,49 @@ class RTISolver:
         q[self._stage_poses] += risk_gradient.reshape(N, 4)
         return Px, q, g, J
 
-    def solve(self, z: np.ndarray, p: np.ndarray, bounds, time_budget: float, iterations: int = 1) -> SolverResult:
-        """Up to ``iterations`` SQP iterations from ``z`` within ``time_budget`` seconds."""
+    def solve(self, z: np.ndarray, p: np.ndarray, bounds, iterations: int = 1,
+              deadline: float | None = None) -> SolverResult:
+        """Up to ``iterations`` SQP iterations from ``z``.
+
+        With a ``deadline`` (absolute ``time.perf_counter()`` time), an iteration after the
+        first is started only if one more, as long as the last, still ends before it —
+        each iterate is a usable plan, so stopping early is not a failure. A solve that
+        ends after the deadline anyway (the first iteration alone was too long, or the
+        machine stalled) has status "deadline"; its iterate is still returned, the best
+        guess for the next step.
+        """
         lbz, ubz, lbg, ubg = bounds
         max_iterations = iterations
         start = time.perf_counter()
         z = np.clip(np.asarray(z, float), lbz, ubz)  # the fixed x_0 and the box hold at the start
-        detail, iterations = "", 0
+        detail, iterations, last = "", 0, 0.0
         for iterations in range(1, max_iterations + 1):
+            began = time.perf_counter()
+            if deadline is not None and iterations > 1 and began + last > deadline:
+                iterations -= 1
+                detail += f"; deadline: stopped after {iterations} of {max_iterations} iterations"
+                break
             Px, q, g, Jx = self._evaluate(z, p)
             if not (np.all(np.isfinite(Px)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Jx))
                     and np.all(np.isfinite(g))):
                 return SolverResult(z, "non_finite", "non-finite linearisation", iterations,
                                     time.perf_counter() - start)
-            remaining = time_budget - (time.perf_counter() - start)
-            if remaining <= 0.0:
-                return SolverResult(z, "time_budget", f"budget {time_budget:g} s spent after "
-                                    f"{iterations - 1} iteration(s)", iterations - 1, time.perf_counter() - start)
-            status, step, detail = self._qp.solve(Px, q, Jx, lbg - g, ubg - g, lbz - z, ubz - z, remaining)
+            limit = None if deadline is None else max(deadline - time.perf_counter(), 1e-6)
+            status, step, detail = self._qp.solve(Px, q, Jx, lbg - g, ubg - g, lbz - z, ubz - z, limit)
             if status != "ok":
                 return SolverResult(z, status, detail, iterations, time.perf_counter() - start)
             if not np.all(np.isfinite(step)):
                 return SolverResult(z, "non_finite", f"{detail}: non-finite step", iterations,
                                     time.perf_counter() - start)
             z = z + step
-            if time.perf_counter() - start > time_budget:  # HPIPM has no time limit of its own
-                return SolverResult(z, "time_budget", f"{detail}; budget {time_budget:g} s exceeded", iterations,
-                                    time.perf_counter() - start)
+            last = time.perf_counter() - began
             if np.max(np.abs(step)) < self.tolerance:
                 break
-        return SolverResult(z, "ok", detail, iterations, time.perf_counter() - start)
+        elapsed = time.perf_counter() - start
+        if deadline is not None and start + elapsed > deadline:
+            return SolverResult(z, "deadline", f"{detail}; deadline missed by {1e3 * (start + elapsed - deadline):.1f} ms",
+                                iterations, elapsed)
+        return SolverResult(z, "ok", detail, iterations, elapsed)
 
     def reset(self) -> None:
         """Forget the QP solver's warm start (a new episode, or after a failure)."""
@@ -169,11 +187,14 @@ class _OSQP:
         self._J_at = _positions(A, coo.row, coo.col)  # J's values arrive in its CSC order
         self._P, self._A = P.copy(), A
         self._Ax = A.data.copy()  # the identity rows keep their ones
+        # adaptive_rho_interval fixed: OSQP can time rho updates by a fraction of its setup
+        # time, which would make the iterates depend on the machine's load.
         self._settings = dict(polishing=False, verbose=False, warm_starting=True, adaptive_rho=True,
-                              check_termination=10, **settings)
+                              adaptive_rho_interval=50, check_termination=10, **settings)
         self._qp: osqp.OSQP | None = None
 
-    def solve(self, Px, q, Jx, lg, ug, lz, uz, time_limit):
+    def solve(self, Px, q, Jx, lg, ug, lz, uz, time_limit: float | None):
+        time_limit = _NO_TIME_LIMIT if time_limit is None else time_limit
         self._Ax[self._J_at] = Jx
         l, u = np.concatenate([lg, lz]), np.concatenate([ug, uz])
         if self._qp is None:
@@ -187,7 +208,7 @@ class _OSQP:
         info = result.info
         detail = f"OSQP: {info.status}, {info.iter} ADMM iterations"
         if info.status_val not in _OSQP_OK:
-            return ("time_budget" if info.status_val == _OSQP_TIME else "solver_failed"), None, detail
+            return ("deadline" if info.status_val == _OSQP_TIME else "solver_failed"), None, detail
         return "ok", np.asarray(result.x), detail
 
     def reset(self) -> None:
@@ -203,9 +224,9 @@ _HPIPM_INF = 1e4
 class _HPIPM:
     """The QP subproblem with HPIPM (interior point, Riccati recursion over the stages)
     through CasADi's ``conic``; the stage structure comes from the problem's layout.
-    HPIPM takes no time limit: the budget is checked between SQP iterations."""
+    HPIPM takes no time limit: a deadline is checked between SQP iterations."""
 
-    def __init__(self, P: sparse.csc_matrix, J: sparse.csc_matrix, problem: AvoidanceProblem):
+    def __init__(self, P: sparse.csc_matrix, J: sparse.csc_matrix, problem: AvoidanceProblem, iterations: int):
         coo = P.tocoo()
         full = sparse.coo_matrix((np.ones(2 * coo.nnz), (np.r_[coo.row, coo.col], np.r_[coo.col, coo.row])),
                                  shape=P.shape).tocsc()
@@ -220,12 +241,12 @@ class _HPIPM:
         N = problem.size.horizon
         options = {"N": N, "nx": [6] * (N + 1), "nu": [4] * N + [0], "ng": list(problem.stage_constraints),
                    "error_on_fail": False, "print_time": False, "inf": _HPIPM_INF,
-                   "hpipm": {"iter_max": 50, "mode": "speed_abs"}}
+                   "hpipm": {"iter_max": iterations, "mode": "speed_abs"}}
         self._solver = ca.conic("react_mpc_qp", "hpipm", {"h": self._h_sp, "a": self._a_sp}, options)
         self._call = NumpyFunction(self._solver)
         self._h = np.zeros(self._n_full)
 
-    def solve(self, Px, q, Jx, lg, ug, lz, uz, time_limit):
+    def solve(self, Px, q, Jx, lg, ug, lz, uz, time_limit: float | None):
         h = self._h
         h[self._upper_at] = Px
         h[self._lower_at[self._off]] = Px[self._off]
@@ -240,45 +261,50 @@ class _HPIPM:
         pass
 
 
+_ipopt_built = threading.local()
+
+
 class IpoptSolver:
-    """CasADi ``nlpsol`` + IPOPT on the same NLP, exact Hessian."""
+    """CasADi ``nlpsol`` + IPOPT on the same NLP, exact Hessian.
+
+    Its work is bounded by ``max_iterations``; with a ``deadline`` configured (seconds per
+    step, fixed for the solver's life), IPOPT's own wall-time limit is set to it once, at
+    construction, and a call that ends after its absolute deadline reports "deadline".
+    """
 
     name = "ipopt"
 
-    def __init__(self, problem: AvoidanceProblem, *, max_iterations: int = 200, tolerance: float = 1e-6):
+    def __init__(self, problem: AvoidanceProblem, *, max_iterations: int = 200, tolerance: float = 1e-6,
+                 deadline: float | None = None):
         self.problem = problem
-        self._options = {
-            "print_time": False,
-            "ipopt": {"print_level": 0, "sb": "yes", "max_iter": max_iterations, "tol": tolerance,
-                      "mu_strategy": "adaptive"},
-        }
-        nlp = {"x": problem.z, "p": problem.p, "f": problem.objective, "g": problem.g}
-        self._nlp = nlp
-        self._solvers: dict[float, ca.Function] = {}
+        ipopt = {"print_level": 0, "sb": "yes", "max_iter": max_iterations, "tol": tolerance, "mu_strategy": "adaptive"}
+        if deadline is not None:
+            ipopt["max_wall_time"] = deadline
+        key = (id(problem), max_iterations, tolerance, deadline)
+        cache = getattr(_ipopt_built, "solvers", None)
+        if cache is None:
+            cache = _ipopt_built.solvers = {}
+        if key not in cache:  # stateless between calls, so planners in one thread share it
+            cache[key] = ca.nlpsol("react_mpc_ipopt", "ipopt", {"x": problem.z, "p": problem.p,
+                                                               "f": problem.objective, "g": problem.g},
+                                   {"print_time": False, "ipopt": ipopt})
+        self._solver = cache[key]
 
-    def _solver(self, time_budget: float) -> ca.Function:
-        # IPOPT's wall-time limit is a creation option; budgets are few, so cache per value.
-        key = round(time_budget, 6)
-        if key not in self._solvers:
-            options = {**self._options, "ipopt": {**self._options["ipopt"], "max_wall_time": max(key, 1e-6)}}
-            self._solvers[key] = ca.nlpsol("react_mpc_ipopt", "ipopt", self._nlp, options)
-        return self._solvers[key]
-
-    def solve(self, z: np.ndarray, p: np.ndarray, bounds, time_budget: float, iterations: int = 0) -> SolverResult:
-        """IPOPT to convergence (``iterations`` is ignored) within ``time_budget`` seconds."""
+    def solve(self, z: np.ndarray, p: np.ndarray, bounds, iterations: int = 0,
+              deadline: float | None = None) -> SolverResult:
+        """IPOPT to convergence (``iterations`` is ignored: IPOPT's own limit applies)."""
         lbz, ubz, lbg, ubg = bounds
-        solver = self._solver(time_budget)
         start = time.perf_counter()
-        out = solver(x0=np.clip(z, lbz, ubz), p=p, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+        out = self._solver(x0=np.clip(z, lbz, ubz), p=p, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
         elapsed = time.perf_counter() - start
-        stats = solver.stats()
+        stats = self._solver.stats()
         z_out = np.asarray(out["x"]).ravel()
         message = str(stats.get("return_status", "unknown"))
         iterations = int(stats.get("iter_count", 0))
         if not np.all(np.isfinite(z_out)):
             return SolverResult(z_out, "non_finite", f"IPOPT: {message}", iterations, elapsed)
-        if message == "Maximum_WallTime_Exceeded":
-            return SolverResult(z_out, "time_budget", f"IPOPT: {message}", iterations, elapsed)
+        if message == "Maximum_WallTime_Exceeded" or (deadline is not None and start + elapsed > deadline):
+            return SolverResult(z_out, "deadline", f"IPOPT: {message}", iterations, elapsed)
         if not stats.get("success", False):
             return SolverResult(z_out, "solver_failed", f"IPOPT: {message}", iterations, elapsed)
         return SolverResult(z_out, "ok", f"IPOPT: {message}", iterations, elapsed)

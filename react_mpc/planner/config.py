@@ -56,6 +56,7 @@ class ControllerParameters:
     prediction: str
     ego_discs: int
     max_participants: int
+    max_lanes: int
     lateral: float
     heading: float
     speed: float
@@ -71,12 +72,12 @@ class ControllerParameters:
     max_iterations: int
     cold_iterations: int
     tolerance: float
-    time_budget: float
+    qp_max_iterations: int
+    deadline: float
     osqp_eps: float
     osqp_max_iter: int
     ipopt_max_iterations: int
     ipopt_tolerance: float
-    ipopt_time_budget: float
     defect_tolerance: float
     escalation_slack: float
     level_hold: float
@@ -91,14 +92,14 @@ class ControllerParameters:
         check.one_of(f"{name}.risk_model", self.risk_model, RISK_MODELS)
         check.one_of(f"{name}.prediction", self.prediction, PREDICTIONS)
         check.one_of(f"{name}.qp_solver", self.qp_solver, QP_SOLVERS)
-        for field in ("horizon", "ego_discs", "max_participants", "max_iterations", "cold_iterations", "osqp_max_iter",
-                      "ipopt_max_iterations"):
+        for field in ("horizon", "ego_discs", "max_participants", "max_lanes", "max_iterations", "cold_iterations",
+                      "qp_max_iterations", "osqp_max_iter", "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))
-        for field in ("dt", "tolerance", "time_budget", "osqp_eps", "ipopt_tolerance", "ipopt_time_budget",
-                      "defect_tolerance", "terminal", "escalation_slack"):
+        for field in ("dt", "tolerance", "osqp_eps", "ipopt_tolerance", "defect_tolerance", "terminal",
+                      "escalation_slack"):
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
-                      "slack_linear", "slack_quadratic", "level_hold"):
+                      "slack_linear", "slack_quadratic", "level_hold", "deadline"):
             check.non_negative(f"{name}.{field}", getattr(self, field))
         for mode in MODES:
             if not isinstance(getattr(self, mode), ModeParameters):

@@ -11,7 +11,7 @@ from ..risk import Assessment
 from .modes import ConstraintMode
 
 #: Plan statuses other than "ok": why the fallback plan was returned.
-FALLBACK_REASONS = ("time_budget", "solver_failed", "non_finite", "defect", "error")
+FALLBACK_REASONS = ("deadline", "solver_failed", "non_finite", "defect", "error")
 
 
 class LazyCost(Mapping):
@@ -48,7 +48,8 @@ class Plan:
     ``states`` (N+1, 4): x, y, heading, speed at t_k = k·dt, row 0 the current state;
     ``controls`` (N, 2): acceleration [m/s²] and steering angle [rad] held over each
     stage — apply ``controls[0]``. ``status`` is "ok" or the reason for a fallback
-    (:data:`FALLBACK_REASONS`); a fallback plan is still finite and safe to apply.
+    (:data:`FALLBACK_REASONS`; "deadline" only when the planner was given a wall-clock
+    deadline); a fallback plan is still finite and safe to apply.
     """
 
     states: np.ndarray
@@ -67,6 +68,7 @@ class Plan:
     limits: ConstraintMode
     assessment: Assessment
     max_collision_slack: float = 0.0  # largest collision-constraint violation the solver accepted
+    ignored: int = 0  # participants beyond max_participants left out of the problem (the farthest over the horizon)
 
     @property
     def fallback(self) -> bool:

@@ -4,6 +4,13 @@ One :meth:`Planner.step` = predict the participants, assess the scene with REACT
 (Algorithm 1), pick the constraint mode from the warning level and d*, and solve the
 OCP of :mod:`react_mpc.ocp.problem` from the shifted previous solution. Any solver
 failure becomes a flagged fallback plan; ``step`` raises only for invalid input.
+
+Deterministic by default: the work of a step is bounded by iteration counts (SQP and QP
+iterations, ``models/controller.toml``), never by the clock, so a simulation, a benchmark
+and a test give the same plans on any machine and under any load. A wall-clock
+``deadline`` is the user's explicit choice for a real-time target (see :class:`Planner`).
+Every problem the planner can need is built when it is constructed (or by
+:meth:`Planner.warm_up`), never inside ``step``.
 """
 
 from __future__ import annotations
@@ -16,13 +23,13 @@ from typing import Sequence
 import numpy as np
 
 from .. import _validate as check
-from ..ocp.problem import COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize
+from ..ocp.problem import COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem
 from ..ocp.solvers import BACKENDS, SolverResult
 from ..params import RiskParameters, VehicleParameters, risk_parameters, vehicle_parameters
 from ..risk import Assessment, assess
 from ..risk.assess import reference_energy
 from ..risk.baselines import baseline_parameters, drf
-from ..risk.field import N_ROW, boundary_weights
+from ..risk.field import N_ROW, boundary_weights, padded_boundaries
 from ..risk.riskmap import SECTORS
 from ..risk.inputs import resolve_scene
 from ..scene import EgoState, Participant, Road
@@ -47,17 +54,39 @@ def _slots_for(n: int, cap: int) -> int:
     return min(slots, cap)
 
 
+def slot_counts(cap: int) -> tuple[int, ...]:
+    """Every slot count :func:`_slots_for` can return for a cap: 1, 2, 4, …, cap."""
+    return tuple(sorted({_slots_for(n, cap) for n in range(cap + 1)}))
+
+
 class Planner:
     """Risk-aware MPC, configured once from parameter sets and stepped in the loop.
 
     ``parameters`` names a set of ``models/controller.toml`` (or is a
     :class:`ControllerParameters`); ``backend`` overrides its solver ("rti" or "ipopt");
     ``vehicle`` and ``risk`` name sets of ``models/vehicles.toml`` and ``models/risk.toml``.
-    The problem for each participant-slot count is compiled on first use and cached.
+
+    ``deadline`` [s] overrides the set's wall-clock deadline per step (0 or None in the set:
+    none). Without one, a step does its configured iterations however long they take, and
+    its plan depends only on its inputs. With one, an SQP iteration is started only if it
+    is expected to end in time; a step whose solve still ends late returns the fallback
+    plan with status ``"deadline"`` (the previous plan shifted, if still collision-free,
+    else braking in lane), and the late solution becomes the next step's warm start, so
+    one miss does not become a chain of cold starts. The assessment and the bookkeeping
+    count against the deadline too.
+
+    ``warm_up`` (default) builds, at construction, the problem for every participant-slot
+    count up to ``max_participants`` and every road up to ``max_lanes`` lanes — about a
+    second per parameter set on a quiet machine, once per process and thread (planners
+    with the same vehicle, time step and risk parameters share them). With
+    ``warm_up=False`` call :meth:`warm_up` before the loop; otherwise a missing problem is
+    built inside ``step``. A scene with more participants than ``max_participants`` plans
+    against the nearest ones (``plan.ignored`` counts the rest).
     """
 
     def __init__(self, parameters: ControllerParameters | str = "default", *, backend: str | None = None,
-                 vehicle: VehicleParameters | str = "sedan", risk: RiskParameters | str = "default"):
+                 vehicle: VehicleParameters | str = "sedan", risk: RiskParameters | str = "default",
+                 deadline: float | None = None, warm_up: bool = True):
         self.parameters = controller_parameters(parameters) if isinstance(parameters, str) else parameters
         if not isinstance(self.parameters, ControllerParameters):
             raise ValueError(f"parameters must be ControllerParameters or a set name, got {parameters!r}")
@@ -71,8 +100,21 @@ class Planner:
         self.baselines = baseline_parameters()  # the DRF of the ablation
         self.model = KinematicBicycle(self.vehicle, self.parameters.dt)
         self.horizon = self.parameters.horizon
+        seconds = self.parameters.deadline if deadline is None else check.non_negative("Planner.deadline", deadline)
+        self.deadline: float | None = seconds if seconds > 0.0 else None
         self._problems: dict[tuple[int, int], tuple[AvoidanceProblem, object]] = {}
         self.reset()
+        if check.boolean("Planner.warm_up", warm_up):
+            self.warm_up()
+
+    def warm_up(self) -> None:
+        """Build every problem and solver ``step`` can need (idempotent)."""
+        boundaries = {self.parameters.max_lanes + 1}
+        if self.risk.road_field == "paper":
+            boundaries.add(2)  # eq. 7's one-lane road cannot be padded (risk/field.py)
+        for slots in slot_counts(self.parameters.max_participants):
+            for count in sorted(boundaries):
+                self._problem(slots, count)
 
     # --- public API ---------------------------------------------------------------------
     def reset(self) -> None:
@@ -81,6 +123,7 @@ class Planner:
         self._held: tuple[int, str, int] = (0, "F", 0)  # level, direction, steps of hold left
         self._guess: tuple[np.ndarray, np.ndarray] | None = None
         self._warm = False
+        self._late: tuple[np.ndarray, np.ndarray] | None = None  # this step's too-late solution
         for _, solver in self._problems.values():
             solver.reset()
 
@@ -102,7 +145,11 @@ class Planner:
         t_k = k·dt (``None`` entries use the configured motion model).
         """
         start = time.perf_counter()
+        deadline = None if self.deadline is None else start + self.deadline
         ego, others, road, _ = resolve_scene(ego, participants, road, self.risk)
+        if len(road.lanes) > self.parameters.max_lanes:
+            raise ValueError(f"road has {len(road.lanes)} lanes; this planner's problems take at most "
+                             f"ControllerParameters.max_lanes = {self.parameters.max_lanes}")
         braking = check.in_range("braking", braking, 0.0, 1.0)
         # A desired speed above the vehicle's top speed is capped by the mode, not refused.
         desired = ego.speed if desired_speed is None else check.non_negative("desired_speed", desired_speed)
@@ -111,13 +158,14 @@ class Planner:
         assessment = assess(ego, others, road, braking=braking, desired_speed=desired, parameters=self.risk)
         level, direction = self._hold(*self._warning(assessment, ego, others, road))
         self._step_level = level  # the warning level of the step in progress, for its Plan
+        self._step_ignored = max(len(others) - self.parameters.max_participants, 0)
         lane = current_lane(road, ego.x, ego.y)
         heading_ref = self._heading_reference(road, ego.heading)
         against = abs(math.remainder(heading_ref - road.heading, 2 * math.pi)) > math.pi / 2
         mode = select_mode(level, direction, ego.speed, desired, lane, road, self.parameters, self.vehicle, against)
         x0 = np.array([ego.x, ego.y, ego.heading, ego.speed])
         try:
-            plan = self._optimise(ego, others, predicted, road, mode, assessment, x0, heading_ref, start)
+            plan = self._optimise(ego, others, predicted, road, mode, assessment, x0, heading_ref, start, deadline)
             if self._needs_escalation(plan):
                 # The mode REACT's level chose cannot keep the plan collision-free (the
                 # collision slacks are in use): plan again with the emergency bounds, from
@@ -125,15 +173,23 @@ class Planner:
                 emergency = select_mode(2, direction, ego.speed, desired, lane, road, self.parameters,
                                         self.vehicle, against)
                 escalated = self._optimise(ego, others, predicted, road, emergency, assessment, x0, heading_ref,
-                                           start, guess=(plan.states, plan.controls), spent=plan.solve_time)
+                                           start, deadline, guess=(plan.states, plan.controls))
                 if not escalated.fallback:  # else keep this step's own (slack-using) plan
                     plan = dataclasses.replace(escalated, detail=f"escalated from {mode.name}: {escalated.detail}")
         except Exception as error:  # the loop must go on: any internal failure becomes a fallback
             plan = self._fallback(SolverResult(np.zeros(0), "error", f"{type(error).__name__}: {error}", 0, 0.0),
                                   None, None, x0, road, mode, assessment, heading_ref, start)
         self._previous = plan
-        self._guess = (plan.states, plan.controls)  # a fallback plan is a better guess than coasting,
-        self._warm = not plan.fallback  # but after one the solver iterates as from a cold start
+        late = self._late
+        if plan.status == "deadline" and late is not None:
+            # The solution that came too late is the best guess there is: the next step
+            # continues from it with its warm iterations, instead of a cold start that
+            # would miss the deadline again.
+            self._guess, self._warm = late, True
+        else:
+            self._guess = (plan.states, plan.controls)  # a fallback plan is a better guess than coasting,
+            self._warm = not plan.fallback  # but after a failure the solver iterates as from a cold start
+        self._late = None
         return plan
 
     # --- internals ----------------------------------------------------------------------
@@ -179,17 +235,24 @@ class Planner:
             difference = math.remainder(difference + math.pi, 2 * math.pi)
         return heading + difference
 
+    def _boundaries(self, road: Road) -> int:
+        """The boundary count of the problem for ``road`` (see :func:`padded_boundaries`)."""
+        if self.risk.road_field == "paper" and len(road.lanes) == 1:
+            return 2
+        return self.parameters.max_lanes + 1
+
     def _problem(self, slots: int, boundaries: int):
         key = (slots, boundaries)
         if key not in self._problems:
             size = ProblemSize(self.horizon, slots, boundaries, self.parameters.ego_discs, self.parameters.risk_model)
-            problem = AvoidanceProblem(self.model, self.risk, size, self.baselines.drf)
+            problem = cached_problem(self.model, self.risk, size, self.baselines.drf)
             p = self.parameters
             if self.backend == "rti":
                 solver = BACKENDS["rti"](problem, qp_solver=p.qp_solver, tolerance=p.tolerance, eps=p.osqp_eps,
-                                         max_qp_iterations=p.osqp_max_iter)
+                                         max_qp_iterations=p.osqp_max_iter, hpipm_iterations=p.qp_max_iterations)
             else:
-                solver = BACKENDS["ipopt"](problem, max_iterations=p.ipopt_max_iterations, tolerance=p.ipopt_tolerance)
+                solver = BACKENDS["ipopt"](problem, max_iterations=p.ipopt_max_iterations, tolerance=p.ipopt_tolerance,
+                                           deadline=self.deadline)
             self._problems[key] = (problem, solver)
         return self._problems[key]
 
@@ -255,6 +318,8 @@ class Planner:
                 agents[4:8, slot, :] = np.array([other.severity, other.mass, other.length, other.width])[:, None]
                 active[:, slot] = True
         offsets, markings = zip(*road.boundaries())
+        offsets, lambdas = padded_boundaries(offsets, boundary_weights(markings, self.risk),
+                                             problem.size.boundaries, self.risk)
         frame = (road.origin[0], road.origin[1], road.heading)
         weights = dict(lateral=mode.lateral_weight, heading=c.heading, speed=c.speed, accel=c.accel,
                        steer=c.steer, accel_rate=c.accel_rate, steer_rate=c.steer_rate,
@@ -265,7 +330,7 @@ class Planner:
             reference=[road.lanes[mode.lane].offset, heading_ref, mode.target_speed],
             weights=[weights[name] for name in WEIGHTS], slack=[c.slack_linear, c.slack_quadratic],
             body=[ego.length, ego.width, ego.mass], road=frame, offsets=offsets,
-            lambdas=boundary_weights(markings, self.risk), agents=agents.reshape(N_ROW, slots * N, order="F"),
+            lambdas=lambdas, agents=agents.reshape(N_ROW, slots * N, order="F"),
         )
         return p, active
 
@@ -287,13 +352,13 @@ class Planner:
         return problem.bounds(x0, applied, lower, upper, v.max_speed, mode.lateral_band[0], mode.lateral_band[1],
                               active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width))
 
-    def _optimise(self, ego, others, predicted, road, mode, assessment, x0, heading_ref, start,
-                  guess: tuple[np.ndarray, np.ndarray] | None = None, spent: float = 0.0) -> Plan:
+    def _optimise(self, ego, others, predicted, road, mode, assessment, x0, heading_ref, start, deadline,
+                  guess: tuple[np.ndarray, np.ndarray] | None = None) -> Plan:
         """Solve with ``mode``; ``guess`` (this step's states and controls) replaces the
-        shifted previous solution as the starting point; ``spent`` is the solver time this
-        step has already used."""
+        shifted previous solution as the starting point; ``deadline`` is the step's
+        absolute wall-clock deadline, or None."""
         slots = _slots_for(len(others), self.parameters.max_participants)
-        problem, solver = self._problem(slots, len(road.lanes) + 1)
+        problem, solver = self._problem(slots, self._boundaries(road))
         applied = np.array([ego.acceleration, ego.steering])
         p, active = self._parameters(problem, ego, predicted, others, road, mode, x0, heading_ref, slots)
         guess_states, guess_controls = self._initial_guess(x0, applied) if guess is None else guess
@@ -301,21 +366,23 @@ class Planner:
             guess_states, guess_controls = self._safer_guess(problem, p, guess_states, guess_controls, applied,
                                                              x0, road, mode, heading_ref)
         bounds = self._bounds(problem, ego, mode, guess_states, x0, applied, active)
-        budget = self.parameters.time_budget if self.backend == "rti" else self.parameters.ipopt_time_budget
-        budget -= spent  # one solver budget per step, escalation included
         iterations = self.parameters.max_iterations if (self._warm or guess is not None) else \
             self.parameters.cold_iterations
         try:
-            result = solver.solve(problem.assemble(guess_states, guess_controls, applied), p, bounds, budget,
-                                  iterations)
+            result = solver.solve(problem.assemble(guess_states, guess_controls, applied), p, bounds, iterations,
+                                  deadline)
         except Exception as error:  # a crashing solver: fall back with the problem at hand
             result = SolverResult(np.zeros(problem.nz), "error", f"{type(error).__name__}: {error}", 0, 0.0)
         context = (problem, p, bounds, applied)
         if result.ok and not np.all(np.isfinite(result.z)):
             result = SolverResult(result.z, "non_finite", f"non-finite solution after {result.detail}",
                                   result.iterations, result.solve_time)
+        if result.status == "deadline" and np.all(np.isfinite(result.z)):
+            late = np.clip(result.z, bounds[0], bounds[1])
+            self._late = (problem.states(late), problem.controls(late))
         if not result.ok:
-            return self._fallback(result, context, solver, x0, road, mode, assessment, heading_ref, start)
+            return self._fallback(result, context, solver, x0, road, mode, assessment, heading_ref, start,
+                                  keep_warm=result.status == "deadline")
         lbz, ubz = bounds[0], bounds[1]
         z = np.clip(result.z, lbz, ubz)  # solver tolerances may overshoot a bound by ~eps
         states, controls = problem.states(z), problem.controls(z)
@@ -349,7 +416,8 @@ class Planner:
         return Plan(states=states, controls=controls, dt=self.parameters.dt, level=self._step_level, mode=mode.name,
                     status=result.status, detail=result.detail, backend=self.backend, iterations=result.iterations,
                     solve_time=result.solve_time, step_time=time.perf_counter() - start,
-                    cost=cost, defect=defect, limits=mode, assessment=assessment, max_collision_slack=max_slack)
+                    cost=cost, defect=defect, limits=mode, assessment=assessment, max_collision_slack=max_slack,
+                    ignored=self._step_ignored)
 
     def _collision_free(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states, controls, applied) -> bool:
         g = problem.constraint_values(problem.assemble(states, controls, applied), p)
@@ -357,9 +425,10 @@ class Planner:
         return bool(np.all(np.isfinite(g)) and np.all(g[rows] >= bounds[2][rows] - 1e-6))
 
     def _fallback(self, result: SolverResult, context, solver, x0, road, mode: ConstraintMode,
-                  assessment: Assessment, heading_ref: float, start: float) -> Plan:
-        """A safe plan in place of a failed solve; the solver starts afresh next step."""
-        if solver is not None:
+                  assessment: Assessment, heading_ref: float, start: float, keep_warm: bool = False) -> Plan:
+        """A safe plan in place of a failed solve; after a failure (not a late but sound
+        solve, ``keep_warm``) the solver starts afresh next step."""
+        if solver is not None and not keep_warm:
             solver.reset()
         problem, p, bounds, applied = context if context is not None else (None, None, None, None)
         previous = self._previous

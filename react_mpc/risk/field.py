@@ -114,6 +114,29 @@ def boundary_weights(markings: tuple[str, ...], params: RiskParameters) -> tuple
     return tuple(weights)
 
 
+def padded_boundaries(offsets, weights, count: int, params: RiskParameters) -> tuple[tuple, tuple]:
+    """The boundaries (``offsets``, ``weights``) extended to ``count`` entries without
+    changing :func:`road_field` anywhere, so one compiled problem serves every road up
+    to ``count − 1`` lanes.
+
+    ``band``: extra inner markings of weight 0 (a bump of height 0). ``paper``: copies of
+    the first inner marking with its own weight, which add only empty lanes [o₁, o₁).
+    A one-lane road has no inner marking, and eq. 7's single lane is open on both sides,
+    so in the ``paper`` field it cannot be padded: it is returned as it is (the caller
+    keeps a problem with two boundaries for it).
+    """
+    offsets, weights = tuple(offsets), tuple(weights)
+    extra = count - len(offsets)
+    if extra < 0:
+        raise ValueError(f"a road with {len(offsets)} boundaries does not fit {count}")
+    if extra == 0 or (params.road_field == "paper" and len(offsets) < 3):
+        return offsets, weights
+    if params.road_field == "paper":
+        return (offsets[:2] + (offsets[1],) * extra + offsets[2:],
+                weights[:2] + (weights[1],) * extra + weights[2:])
+    return (offsets[:1] + (offsets[0],) * extra + offsets[1:], weights[:1] + (0.0,) * extra + weights[1:])
+
+
 def road_field(lateral, ego_speed, ego_mass, ego_width, offsets, weights, params: RiskParameters, ops: Ops):
     """Road-constrained spring field U_E,a at road-frame lateral positions [J] (eq. 6–7).
 

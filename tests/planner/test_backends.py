@@ -21,8 +21,8 @@ def test_rti_and_ipopt_agree_on_simple_problems(two_lane_road, scene):
 
 def test_hpipm_and_osqp_subproblems_give_the_same_plan(two_lane_road):
     ego = ego_at(12.0, y=0.3)
-    # OSQP is slow on this problem (README); the budget here is about agreement, not speed.
-    plans = [Planner(controller_parameters().replace(qp_solver=qp, time_budget=10.0, osqp_max_iter=100000))
+    # OSQP is slow on this problem (README); the iteration cap here is about agreement, not speed.
+    plans = [Planner(controller_parameters().replace(qp_solver=qp, osqp_max_iter=100000))
              .step(ego, [], two_lane_road, desired_speed=14.0) for qp in ("hpipm", "osqp")]
     assert all(p.status == "ok" for p in plans)
     assert np.abs(plans[0].controls[0] - plans[1].controls[0]).max() < 0.05  # OSQP stops at eps = 1e-4
@@ -33,14 +33,14 @@ def test_real_time_plans_are_dynamically_consistent_every_step(two_lane_road):
     assert max(p.defect for p in plans) < 0.05
 
 
-def test_an_impossible_budget_gives_a_flagged_finite_fallback_and_the_planner_recovers(two_lane_road):
-    planner = Planner(controller_parameters().replace(time_budget=1e-9))
+def test_an_impossible_deadline_gives_a_flagged_finite_fallback_and_the_planner_recovers(two_lane_road):
+    planner = Planner(deadline=1e-9)
     ego = ego_at(13.9)
     plan = planner.step(ego, [car(30.0, 0.0, 0.0)], two_lane_road, desired_speed=13.9)
-    assert plan.fallback and plan.status == "time_budget" and "full braking" in plan.detail
+    assert plan.fallback and plan.status == "deadline" and "full braking" in plan.detail
     assert np.all(np.isfinite(plan.states)) and np.all(np.isfinite(plan.controls))
     assert plan.controls[0][0] == -planner.vehicle.max_brake
-    planner.parameters = controller_parameters()  # the budget is read at every step
+    planner.deadline = None  # read at every step
     assert planner.step(ego, [car(30.0, 0.0, 0.0)], two_lane_road, desired_speed=13.9).status == "ok"
 
 
@@ -52,7 +52,7 @@ def test_a_broken_solver_never_breaks_the_loop(two_lane_road, monkeypatch, failu
     assert healthy.status == "ok"
     _, solver = next(iter(planner._problems.values()))
 
-    def broken(z, p, bounds, budget, iterations):
+    def broken(z, p, bounds, iterations, deadline):
         if failure == "raises":
             raise RuntimeError("injected")
         return SolverResult(np.full_like(z, np.nan), "ok", "injected", 1, 1e-3)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from react_mpc import EgoState, Participant, Road, risk_parameters
-from react_mpc.risk.field import CASADI, NUMPY, boundary_weights, participant_field, road_field
+from react_mpc.risk.field import CASADI, NUMPY, boundary_weights, padded_boundaries, participant_field, road_field
 from react_mpc.risk.force import field_and_force
 from react_mpc.risk.riskmap import build_risk_map, participant_rows
 
@@ -142,6 +142,27 @@ def test_road_field_is_zero_inside_the_lane_and_a_spring_outside(lateral):
     assert value == pytest.approx(reference_road(lateral, 10.0), rel=1e-4, abs=1e-3)
     if abs(lateral) <= 0.85 or abs(lateral - 3.5) <= 0.85:
         assert value == 0.0
+
+
+@pytest.mark.parametrize("parameters", ["default", "paper"])
+@pytest.mark.parametrize("lanes", [1, 2, 3, 5])
+def test_padded_boundaries_leave_the_road_field_unchanged_everywhere(parameters, lanes):
+    # One compiled planner problem serves every road up to max_lanes: its extra
+    # boundaries must add nothing, on the road and off it.
+    params = risk_parameters(parameters)
+    offsets, markings = zip(*Road.straight(lanes=lanes, lane_width=3.5, origin=(0.0, -1.75)).boundaries())
+    weights = boundary_weights(markings, params)
+    lateral = np.linspace(offsets[0] - 4.0, offsets[-1] + 4.0, 997)
+    padded = padded_boundaries(offsets, weights, 7, params)
+    if parameters == "paper" and lanes == 1:
+        assert padded == (offsets, weights)  # eq. 7's open single lane cannot be padded
+        return
+    assert len(padded[0]) == len(padded[1]) == 7
+    expected = road_field(lateral, 12.0, 1500.0, 1.8, offsets, weights, params, NUMPY)
+    np.testing.assert_array_equal(road_field(lateral, 12.0, 1500.0, 1.8, *padded, params, NUMPY), expected)
+    assert np.all(expected >= 0.0) and expected.max() > 0.0
+    with pytest.raises(ValueError, match="does not fit"):
+        padded_boundaries(offsets, weights, len(offsets) - 1, params)
 
 
 def test_road_field_solid_line_is_stiffer_than_dashed_and_the_paper_form_peaks_at_the_centre():

@@ -1,4 +1,7 @@
 import dataclasses
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -18,6 +21,23 @@ def test_same_scenario_twice_gives_identical_logs():
     assert a.level.max() >= 1  # a run with something happening
     for name, value in _comparable(a).items():
         np.testing.assert_equal(value, _comparable(b)[name], err_msg=name)  # NaN equals NaN here
+
+
+def test_a_hazardous_run_is_identical_while_every_core_is_busy():
+    """The planner's work is bounded by iterations, not by the clock: the same scenario
+    gives the same log on a loaded machine."""
+    scenario = load_scenario("highway_cut_in")
+    quiet = simulate(scenario, ReactController()).log
+    burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2 * (os.cpu_count() or 1))]
+    try:
+        loaded = simulate(scenario, ReactController()).log
+    finally:
+        for burner in burners:
+            burner.kill()
+            burner.wait()
+    assert quiet.level.max() == 2  # the run goes through an emergency
+    for name, value in _comparable(quiet).items():
+        np.testing.assert_equal(value, _comparable(loaded)[name], err_msg=name)
 
 
 def test_a_log_survives_saving_and_loading(tmp_path):
