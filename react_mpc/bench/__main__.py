@@ -9,7 +9,7 @@ import platform
 import sys
 from pathlib import Path
 
-from .latency import assessment_latency, planner_latency
+from .latency import PARTS, assessment_latency, deadline_study, planner_latency
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -19,7 +19,11 @@ def main(argv: list[str] | None = None) -> int:
     latency.add_argument("--json", action="store_true", help="print a machine-readable result")
     latency.add_argument("--repeats", type=int, default=2000, help="timed assessments per case (default 2000)")
     latency.add_argument("--plan-repeats", type=int, default=200,
-                         help="timed planner steps per case for the real-time backend, a tenth for IPOPT (default 200)")
+                         help="timed planner steps per case for rti+hpipm, a tenth for OSQP and IPOPT (default 200)")
+    latency.add_argument("--deadline", type=float, default=0.05,
+                         help="the deadline study's wall-clock deadline per step [s] (default 0.05; 0 skips the study)")
+    latency.add_argument("--load", type=int, default=2,
+                         help="busy processes competing with the deadline study (default 2)")
     calib = sub.add_parser("calibration", help="REACT's free parameters against labelled hazards and real traffic")
     calib.add_argument("--ngsim", type=Path, required=True, help="folder of NGSIM I-80 chain CSV files")
     calib.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
@@ -53,14 +57,25 @@ def main(argv: list[str] | None = None) -> int:
         return _sweep(args, parser)
     if args.command == "report":
         return _report(args)
-    if args.repeats < 1:
-        parser.error(f"--repeats must be >= 1, got {args.repeats}")
+    for flag, value in (("--repeats", args.repeats), ("--plan-repeats", args.plan_repeats)):
+        if value < 1:
+            parser.error(f"{flag} must be >= 1, got {value}")
+    if args.deadline < 0 or args.load < 0:
+        parser.error(f"--deadline and --load must be >= 0, got {args.deadline} and {args.load}")
 
+    def progress(what: str) -> None:
+        print(f"[latency] {what} ...", file=sys.stderr, flush=True)
+
+    progress("assessment")
     rows = assessment_latency(repeats=args.repeats)
-    plans = planner_latency(repeats=args.plan_repeats)
+    plans = planner_latency(repeats=args.plan_repeats, progress=progress)
+    study = None
+    if args.deadline > 0:
+        progress(f"deadline study: {1e3 * args.deadline:g} ms deadline, {args.load} busy process(es)")
+        study = deadline_study(args.deadline, args.load)
     if args.json:
         machine = {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count()}
-        json.dump({"machine": machine, "results": rows + plans}, sys.stdout, indent=2)
+        json.dump({"machine": machine, "results": rows + plans, "deadline_study": study}, sys.stdout, indent=2)
         print()
         return 0
     print(f"{'case':<10}{'agents':>7}{'cells':>7}{'median ms':>11}{'p99 ms':>9}{'max ms':>9}{'µs/(agent·cell)':>17}")
@@ -68,11 +83,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{row['name']:<10}{row['participants']:>7}{row['cells']:>7}{row['median_ms']:>11.3f}"
               f"{row['p99_ms']:>9.3f}{row['max_ms']:>9.3f}{row['us_per_participant_cell']:>17.4f}")
     print()
-    print(f"{'planner step':<18}{'agents':>7}{'median ms':>11}{'p99 ms':>9}{'max ms':>9}{'IPOPT/this':>12}"
-          f"{'fallbacks':>11}{'levels':>8}")
+    shares = "".join(f"{part[:6]:>8}" for part in PARTS)
+    print(f"{'planner step':<14}{'agents':>7}{'median ms':>10}{'p99 ms':>8}{'max ms':>8}{'IPOPT/this':>11}"
+          f"{'fallback':>9}{'levels':>7}{'start s':>8}   share of the step:{shares}")
     for row in plans:
-        print(f"{row['name'][5:]:<18}{row['participants']:>7}{row['median_ms']:>11.2f}{row['p99_ms']:>9.2f}"
-              f"{row['max_ms']:>9.2f}{row['ipopt_over_this']:>12.1f}{row['fallbacks']:>11}{row['levels']:>8}")
+        print(f"{row['name'][5:]:<14}{row['participants']:>7}{row['median_ms']:>10.2f}{row['p99_ms']:>8.2f}"
+              f"{row['max_ms']:>8.2f}{row['ipopt_over_this']:>11.1f}{row['fallbacks']:>9}{row['levels']:>7}"
+              f"{row['startup_s']:>8.2f}{'':>21}" + "".join(f"{row['shares'][p]:>8.0%}" for p in PARTS))
+    if study is not None:
+        print()
+        print(f"deadline study ({study['scenario']}, {study['deadline_ms']:g} ms deadline, {study['load_processes']} "
+              f"busy processes on {study['cpus']} cores): {study['steps']} steps, {study['deadline_misses']} missed, "
+              f"longest run of fallbacks {study['longest_fallback_run']}, step median {study['step_ms']['median_ms']:.1f}"
+              f" ms, max {study['step_ms']['max_ms']:.1f} ms, collision: {'yes' if study['collision'] else 'no'}")
     return 0
 
 

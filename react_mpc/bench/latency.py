@@ -1,8 +1,18 @@
-"""Latency of one full REACT assessment (grid + sectors + level) for 1, 8 and 32 participants."""
+"""Latency of one REACT assessment and of one planner step per backend, where a step's
+time goes, what a planner costs to start, and how a real-time deadline behaves under load.
+
+Timing is what this module measures, so it is the one place that reads the clock for a
+figure; nothing it measures feeds back into a plan (the deadline study is the user's
+explicit real-time mode).
+"""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -69,12 +79,21 @@ def traffic_scene(n: int, rng: np.random.Generator) -> tuple[EgoState, list[Part
     return ego, others, road
 
 
+#: Where a planner step's time goes (``Plan.timing``), in the order reported.
+PARTS = ("prediction", "assessment", "linearisation", "qp", "other")
+
+
 def planner_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0,
-                    backends=(("rti", "hpipm"), ("rti", "osqp"), ("ipopt", None))) -> list[dict]:
+                    backends=(("rti", "hpipm"), ("rti", "osqp"), ("ipopt", None)),
+                    progress: Callable[[str], None] | None = None) -> list[dict]:
     """One full planner step (prediction, assessment, solve) per backend on the same scenes.
 
     The planner is stepped repeatedly on one scene, so the real-time backend runs warm
-    (one SQP iteration from the shifted solution), as it does in the loop.
+    (one SQP iteration from the shifted solution), as it does in the loop. OSQP and IPOPT
+    are timed on a tenth of the repeats (at least 10). Each row also gives the median
+    share of the step spent in each of :data:`PARTS` and the construction time of the
+    planner (its warm-up; problems already built by an earlier row of the same process
+    are shared, so only the first row of a backend pays for them: ``startup_s``).
     """
     from ..planner import Planner, controller_parameters
 
@@ -83,20 +102,54 @@ def planner_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0,
         ego, others, road = traffic_scene(n, np.random.default_rng(seed + n))
         medians = {}
         for backend, qp in backends:
+            name = backend if qp is None else f"{backend}+{qp}"
+            if progress is not None:
+                progress(f"planner {name}, {n} participant(s)")
             params = controller_parameters() if qp is None else controller_parameters().replace(qp_solver=qp)
+            started = time.perf_counter()
             planner = Planner(params, backend=backend)
-            count = repeats if backend == "rti" else max(10, repeats // 10)
+            startup = time.perf_counter() - started
+            count = repeats if (backend, qp) == ("rti", "hpipm") else max(10, repeats // 10)
             plans = []
 
             def step():
                 plans.append(planner.step(ego, others, road, desired_speed=15.0))
 
             stats = summary(time_call(step, count))
-            name = backend if qp is None else f"{backend}+{qp}"
+            timed = plans[-count:]
             medians[name] = stats["median_ms"]
-            stats.update(participants=n, fallbacks=sum(p.fallback for p in plans[-count:]),
-                         levels="".join(sorted({str(p.level) for p in plans})))
+            shares = {part: float(np.median([p.timing[part] / p.step_time for p in timed])) for part in PARTS}
+            stats.update(participants=n, startup_s=startup, fallbacks=sum(p.fallback for p in timed),
+                         levels="".join(sorted({str(p.level) for p in plans})), shares=shares)
             rows.append({"name": f"plan {name}", **stats})
         for row in rows[-len(backends):]:
             row["ipopt_over_this"] = medians.get("ipopt", float("nan")) / row["median_ms"]
     return rows
+
+
+def deadline_study(deadline: float = 0.05, load: int = 2, scenario: str = "highway_cut_in") -> dict:
+    """The closed loop of ``scenario`` with the planner's wall-clock ``deadline`` [s], while
+    ``load`` busy processes compete for the cores: how many steps fell back, and the
+    longest run of consecutive fallbacks (a miss must not chain)."""
+    from ..planner import Planner
+    from ..sim import ReactController, load_scenario, simulate
+
+    loaded = load_scenario(scenario)
+    controller = ReactController(planner=Planner(vehicle=loaded.ego.vehicle, deadline=deadline))
+    burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(load)]
+    try:
+        run = simulate(loaded, controller)
+    finally:
+        for burner in burners:
+            burner.kill()
+            burner.wait()
+    statuses = [plan.status for plan in run.plans if plan is not None]
+    longest = current = 0
+    for status in statuses:
+        current = current + 1 if status != "ok" else 0
+        longest = max(longest, current)
+    return {"scenario": scenario, "deadline_ms": 1e3 * deadline, "load_processes": load, "cpus": os.cpu_count(),
+            "steps": len(statuses), "deadline_misses": statuses.count("deadline"),
+            "fallbacks": sum(s != "ok" for s in statuses), "longest_fallback_run": longest,
+            "collision": bool(run.log.collision >= 0),
+            "step_ms": summary(np.array([p.step_time for p in run.plans if p is not None]))}

@@ -45,6 +45,8 @@ class SolverResult:
     detail: str  # the solver's own words
     iterations: int  # SQP iterations (rti) or IPOPT iterations
     solve_time: float  # wall time [s]: measured and reported, never used to decide unless a deadline is set
+    linearisation_time: float = 0.0  # of which evaluating the QP's data (rti) [s]
+    qp_time: float = 0.0  # of which in the QP solver (rti), or the whole IPOPT call [s]
 
     @property
     def ok(self) -> bool:
@@ -141,7 +143,11 @@ class RTISolver:
         max_iterations = iterations
         start = time.perf_counter()
         z = np.clip(np.asarray(z, float), lbz, ubz)  # the fixed x_0 and the box hold at the start
-        detail, iterations, last = "", 0, 0.0
+        detail, iterations, last, spent = "", 0, 0.0, [0.0, 0.0]
+
+        def result(z, status, detail, iterations):
+            return SolverResult(z, status, detail, iterations, time.perf_counter() - start, *spent)
+
         for iterations in range(1, max_iterations + 1):
             began = time.perf_counter()
             if deadline is not None and iterations > 1 and began + last > deadline:
@@ -149,26 +155,26 @@ class RTISolver:
                 detail += f"; deadline: stopped after {iterations} of {max_iterations} iterations"
                 break
             Px, q, g, Jx = self._evaluate(z, p)
+            linearised = time.perf_counter()
+            spent[0] += linearised - began
             if not (np.all(np.isfinite(Px)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Jx))
                     and np.all(np.isfinite(g))):
-                return SolverResult(z, "non_finite", "non-finite linearisation", iterations,
-                                    time.perf_counter() - start)
+                return result(z, "non_finite", "non-finite linearisation", iterations)
             limit = None if deadline is None else max(deadline - time.perf_counter(), 1e-6)
             status, step, detail = self._qp.solve(Px, q, Jx, lbg - g, ubg - g, lbz - z, ubz - z, limit)
+            spent[1] += time.perf_counter() - linearised
             if status != "ok":
-                return SolverResult(z, status, detail, iterations, time.perf_counter() - start)
+                return result(z, status, detail, iterations)
             if not np.all(np.isfinite(step)):
-                return SolverResult(z, "non_finite", f"{detail}: non-finite step", iterations,
-                                    time.perf_counter() - start)
+                return result(z, "non_finite", f"{detail}: non-finite step", iterations)
             z = z + step
             last = time.perf_counter() - began
             if np.max(np.abs(step)) < self.tolerance:
                 break
-        elapsed = time.perf_counter() - start
-        if deadline is not None and start + elapsed > deadline:
-            return SolverResult(z, "deadline", f"{detail}; deadline missed by {1e3 * (start + elapsed - deadline):.1f} ms",
-                                iterations, elapsed)
-        return SolverResult(z, "ok", detail, iterations, elapsed)
+        end = time.perf_counter()
+        if deadline is not None and end > deadline:
+            return result(z, "deadline", f"{detail}; deadline missed by {1e3 * (end - deadline):.1f} ms", iterations)
+        return result(z, "ok", detail, iterations)
 
     def reset(self) -> None:
         """Forget the QP solver's warm start (a new episode, or after a failure)."""
@@ -302,12 +308,14 @@ class IpoptSolver:
         message = str(stats.get("return_status", "unknown"))
         iterations = int(stats.get("iter_count", 0))
         if not np.all(np.isfinite(z_out)):
-            return SolverResult(z_out, "non_finite", f"IPOPT: {message}", iterations, elapsed)
-        if message == "Maximum_WallTime_Exceeded" or (deadline is not None and start + elapsed > deadline):
-            return SolverResult(z_out, "deadline", f"IPOPT: {message}", iterations, elapsed)
-        if not stats.get("success", False):
-            return SolverResult(z_out, "solver_failed", f"IPOPT: {message}", iterations, elapsed)
-        return SolverResult(z_out, "ok", f"IPOPT: {message}", iterations, elapsed)
+            status = "non_finite"
+        elif message == "Maximum_WallTime_Exceeded" or (deadline is not None and start + elapsed > deadline):
+            status = "deadline"
+        elif not stats.get("success", False):
+            status = "solver_failed"
+        else:
+            status = "ok"
+        return SolverResult(z_out, status, f"IPOPT: {message}", iterations, elapsed, 0.0, elapsed)
 
     def reset(self) -> None:
         pass

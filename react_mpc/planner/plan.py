@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Callable, Iterator, Mapping
 
 import numpy as np
@@ -69,6 +70,8 @@ class Plan:
     assessment: Assessment
     max_collision_slack: float = 0.0  # largest collision-constraint violation the solver accepted
     ignored: int = 0  # participants beyond max_participants left out of the problem (the farthest over the horizon)
+    timing: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))  # where step_time went [s]: prediction (with the input
+    # checks), assessment, linearisation (QP data), qp (the QP solver; IPOPT: its whole call), other
 
     @property
     def fallback(self) -> bool:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from types import MappingProxyType
 from typing import Sequence
 
 import numpy as np
@@ -155,7 +156,10 @@ class Planner:
         desired = ego.speed if desired_speed is None else check.non_negative("desired_speed", desired_speed)
         predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions,
                             road)
+        predicted_at = time.perf_counter()
         assessment = assess(ego, others, road, braking=braking, desired_speed=desired, parameters=self.risk)
+        assessed_at = time.perf_counter()
+        self._solver_times = [0.0, 0.0]  # linearisation, QP: summed over this step's solves
         level, direction = self._hold(*self._warning(assessment, ego, others, road))
         self._step_level = level  # the warning level of the step in progress, for its Plan
         self._step_ignored = max(len(others) - self.parameters.max_participants, 0)
@@ -190,7 +194,12 @@ class Planner:
             self._guess = (plan.states, plan.controls)  # a fallback plan is a better guess than coasting,
             self._warm = not plan.fallback  # but after a failure the solver iterates as from a cold start
         self._late = None
-        return plan
+        step_time = time.perf_counter() - start
+        linearisation, qp = self._solver_times
+        timing = {"prediction": predicted_at - start, "assessment": assessed_at - predicted_at,
+                  "linearisation": linearisation, "qp": qp}
+        timing["other"] = max(step_time - sum(timing.values()), 0.0)
+        return dataclasses.replace(plan, step_time=step_time, timing=MappingProxyType(timing))
 
     # --- internals ----------------------------------------------------------------------
     def _warning(self, assessment: Assessment, ego: EgoState, others, road: Road) -> tuple[int, str]:
@@ -373,10 +382,11 @@ class Planner:
                                   deadline)
         except Exception as error:  # a crashing solver: fall back with the problem at hand
             result = SolverResult(np.zeros(problem.nz), "error", f"{type(error).__name__}: {error}", 0, 0.0)
+        self._solver_times[0] += result.linearisation_time
+        self._solver_times[1] += result.qp_time
         context = (problem, p, bounds, applied)
         if result.ok and not np.all(np.isfinite(result.z)):
-            result = SolverResult(result.z, "non_finite", f"non-finite solution after {result.detail}",
-                                  result.iterations, result.solve_time)
+            result = dataclasses.replace(result, status="non_finite", detail=f"non-finite solution after {result.detail}")
         if result.status == "deadline" and np.all(np.isfinite(result.z)):
             late = np.clip(result.z, bounds[0], bounds[1])
             self._late = (problem.states(late), problem.controls(late))
@@ -388,8 +398,8 @@ class Planner:
         states, controls = problem.states(z), problem.controls(z)
         defect = problem.dynamics_defect(states, controls)
         if defect > self.parameters.defect_tolerance:
-            failed = SolverResult(result.z, "defect", f"dynamics residual {defect:.3g} after {result.detail}",
-                                  result.iterations, result.solve_time)
+            failed = dataclasses.replace(result, status="defect",
+                                         detail=f"dynamics residual {defect:.3g} after {result.detail}")
             return self._fallback(failed, context, solver, x0, road, mode, assessment, heading_ref, start)
         return self._plan(states, controls, mode, assessment, result, problem, p, start, applied, slacks=z,
                           defect=defect)
@@ -447,4 +457,4 @@ class Planner:
 
 
 def _with(result: SolverResult, detail: str) -> SolverResult:
-    return SolverResult(result.z, result.status, detail, result.iterations, result.solve_time)
+    return dataclasses.replace(result, detail=detail)

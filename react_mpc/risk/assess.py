@@ -12,8 +12,8 @@ from .. import _validate as check
 from ..params import RiskParameters
 from ..scene import EgoState, Participant, Road
 from .inputs import resolve_scene
-from .riskmap import (SECTORS, RiskMap, build_risk_map, frame_heading, mean_risk, predicted, preview_mean_risks,
-                      preview_times, sector_means, sector_of, sector_peaks)
+from .riskmap import (SECTORS, RiskMap, frame_heading, mean_risk, preview, preview_times, sector_means, sector_of,
+                      sector_peaks)
 from .warning import level_of, message, recommended_action, thresholds
 
 
@@ -76,14 +76,14 @@ def assess(
         delta_v = 3.6 * (check.non_negative("desired_speed", desired_speed) - ego.speed)
 
     times = preview_times(params)
-    risks = normalise(preview_mean_risks(ego, others, road, params, times), ego, params)
+    batch = preview(ego, others, road, params, times)
+    risks = normalise(batch.mean_risks(), ego, params)
     t1, t2 = thresholds(params, braking, delta_v)
     levels = [level_of(float(r), t1, t2, braking) for r in risks]
     level = max(levels)
     governing = levels.index(level)  # the earliest scene that reaches the level: now, when nothing does
     lookahead = float(times[governing])
-    scene_ego, scene_others = predicted(ego, others, road, lookahead)
-    grid = build_risk_map(scene_ego, scene_others, road, params)
+    grid = batch.risk_map(governing)  # the scene predicted(ego, others, road, lookahead), already assessed
     total = grid.total
     raw = mean_risk(total, grid)  # eq. 9
     sectors = sector_means(total, grid)  # eq. 10

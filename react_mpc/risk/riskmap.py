@@ -44,6 +44,7 @@ these scenes that reaches the highest level. The
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -108,14 +109,26 @@ def frame_heading(ego: EgoState, road: Road) -> float:
     return road.heading if math.cos(ego.heading - road.heading) >= 0.0 else road.heading + math.pi
 
 
-def _cells(ego: EgoState, params: RiskParameters, heading: float):
-    """Cell centres of Ω in its frame (``heading``): (along, across) axes, and in the world."""
-    ahead, behind = reach(ego, params)
+@functools.lru_cache(maxsize=64)
+def _geometry(params: RiskParameters, ahead: float, behind: float):
+    """Ω's cells in its own frame, which depend on the parameters and Ω's extent only:
+    the (along, across) axes, their grids, each cell's sector and the (cells, 8) sector
+    membership — computed once, not at every assessment."""
     step_long = (ahead + behind) / params.n_long
     step_lat = 2.0 * params.half_width / params.n_lat
     along = -behind + step_long * (np.arange(params.n_long) + 0.5)
     across = -params.half_width + step_lat * (np.arange(params.n_lat) + 0.5)
     grid_along, grid_across = np.meshgrid(along, across)
+    sector = sector_of(grid_along, grid_across, 0.0)
+    members = sector.ravel()[:, None] == np.arange(len(SECTORS))
+    for array in (along, across, grid_along, grid_across, sector, members):
+        array.flags.writeable = False
+    return along, across, grid_along, grid_across, sector, members
+
+
+def _cells(ego: EgoState, params: RiskParameters, heading: float):
+    """Cell centres of Ω in its frame (``heading``): (along, across) axes, and in the world."""
+    along, across, grid_along, grid_across, _, _ = _geometry(params, *reach(ego, params))
     c, s = math.cos(heading), math.sin(heading)
     return along, across, ego.x + c * grid_along - s * grid_across, ego.y + s * grid_along + c * grid_across
 
@@ -143,22 +156,75 @@ def _field_on(world_x, world_y, ego: EgoState, rows: np.ndarray, road: Road, par
     return per_participant, np.broadcast_to(road_risk, world_x.shape), reachable
 
 
+@dataclass(frozen=True)
+class PreviewBatch:
+    """The scenes now and predicted τ ahead, assessed in one numpy batch (see :func:`preview`).
+
+    ``field`` holds the fields of the participants in ``near`` only: the others add
+    nothing measurable to any cell (:func:`_near_omega`).
+    """
+
+    ego: EgoState
+    times: np.ndarray  # (T,) [s]
+    heading: float  # Ω's frame
+    world_x: np.ndarray  # (T, n_lat, n_long)
+    world_y: np.ndarray
+    near: np.ndarray  # (P,) bool
+    field: np.ndarray  # (T, P_near, n_lat, n_long) [J]
+    road_risk: np.ndarray  # (T, n_lat, n_long) [J]
+    reachable: np.ndarray  # (T, n_lat, n_long) bool
+    params: RiskParameters
+
+    def mean_risks(self) -> np.ndarray:
+        """Raw runtime risk (eq. 9) of each scene [J]."""
+        total = self.field.sum(axis=-3) + self.road_risk
+        return (total * self.reachable).sum(axis=(-2, -1)) / self.reachable.sum(axis=(-2, -1))
+
+    def risk_map(self, index: int) -> RiskMap:
+        """The :class:`RiskMap` of scene ``index`` (the participants of the batch, all of them)."""
+        along, across, _, _, sector, members = _geometry(self.params, *reach(self.ego, self.params))
+        per_participant = np.zeros((len(self.near),) + sector.shape)
+        per_participant[self.near] = self.field[index]
+        reachable = self.reachable[index]
+        # Sector means become one matrix product: columns are the averaging weights of eq. 10.
+        weights = members & reachable.ravel()[:, None]
+        weights = weights / np.maximum(weights.sum(axis=0), 1)
+        arrays = (along, across, self.world_x[index], self.world_y[index], per_participant,
+                  np.array(self.road_risk[index]), sector, reachable, weights)
+        for array in arrays:
+            if array.flags.writeable:
+                array.flags.writeable = False  # the map is part of an immutable Assessment
+        return RiskMap(*arrays)
+
+
+def preview(ego: EgoState, participants: tuple[Participant, ...], road: Road, params: RiskParameters,
+            times: np.ndarray) -> PreviewBatch:
+    """Every scene of the preview — now (τ = 0) and predicted at each τ of ``times`` — in one batch.
+
+    Scene τ is :func:`predicted`'s: the ego keeps its speed along its road, every
+    participant its velocity; the ego's speed, hence Ω's shape, is the same at every τ.
+    """
+    heading = frame_heading(ego, road)
+    _, _, world_x, world_y = _cells(ego, params, heading)
+    vx, vy = ego.speed * ego_course(ego, road)
+    t = np.asarray(times, float)
+    rows = np.broadcast_to(participant_rows(participants), (len(t), len(participants), N_ROW)).copy()
+    near = np.zeros(len(participants), bool)
+    if len(participants):
+        speed, course = rows[..., 3], rows[..., 2]
+        rows[..., 0] += speed * np.cos(course) * t[:, None]
+        rows[..., 1] += speed * np.sin(course) * t[:, None]
+        near = _near_omega(ego, rows, vx * t[:, None], vy * t[:, None], road, params)
+        rows = rows[:, near]
+    world_x = world_x + vx * t[:, None, None]
+    world_y = world_y + vy * t[:, None, None]
+    field, road_risk, reachable = _field_on(world_x, world_y, ego, rows, road, params)
+    return PreviewBatch(ego, t, heading, world_x, world_y, near, field, road_risk, reachable, params)
+
+
 def build_risk_map(ego: EgoState, participants: tuple[Participant, ...], road: Road, params: RiskParameters) -> RiskMap:
-    along, across, world_x, world_y = _cells(ego, params, frame_heading(ego, road))
-    rows = participant_rows(participants)
-    near = _near_omega(ego, rows[None], 0.0, 0.0, road, params)
-    field, road_risk, reachable = _field_on(world_x, world_y, ego, rows[near], road, params)
-    per_participant = np.zeros((len(rows),) + world_x.shape)
-    per_participant[near] = field  # the far ones add nothing measurable (_near_omega)
-    grid_along, grid_across = np.meshgrid(along, across)
-    sector = sector_of(grid_along, grid_across, 0.0)
-    # Sector means become one matrix product: columns are the averaging weights of eq. 10.
-    weights = (sector.ravel()[:, None] == np.arange(8)) & reachable.ravel()[:, None]
-    weights = weights / np.maximum(weights.sum(axis=0), 1)
-    arrays = (along, across, world_x, world_y, per_participant, np.array(road_risk), sector, reachable, weights)
-    for array in arrays:
-        array.flags.writeable = False  # the map is part of an immutable Assessment
-    return RiskMap(*arrays)
+    """The risk map of the scene as it is now."""
+    return preview(ego, participants, road, params, np.zeros(1)).risk_map(0)
 
 
 def preview_times(params: RiskParameters) -> np.ndarray:
@@ -219,20 +285,9 @@ def preview_mean_risks(ego: EgoState, participants: tuple[Participant, ...], roa
     """Raw runtime risk (eq. 9) of the scene predicted at each preview time τ, in one batch [J].
 
     Equals ``mean_risk(build_risk_map(*predicted(ego, participants, road, τ), road, params).total, ...)``
-    for every τ; the ego's speed, hence Ω's shape, is the same at every τ.
+    for every τ.
     """
-    _, _, world_x, world_y = _cells(ego, params, frame_heading(ego, road))
-    vx, vy = ego.speed * ego_course(ego, road)
-    t = np.asarray(times, float)[:, None, None]
-    rows = np.broadcast_to(participant_rows(participants), (len(times), len(participants), N_ROW)).copy()
-    if len(participants):
-        speed, heading = rows[..., 3], rows[..., 2]
-        rows[..., 0] += speed * np.cos(heading) * t[:, :, 0]
-        rows[..., 1] += speed * np.sin(heading) * t[:, :, 0]
-        rows = rows[:, _near_omega(ego, rows, vx * t[:, :, 0], vy * t[:, :, 0], road, params)]
-    per_participant, road_risk, reachable = _field_on(world_x + vx * t, world_y + vy * t, ego, rows, road, params)
-    total = per_participant.sum(axis=-3) + road_risk
-    return (total * reachable).sum(axis=(-2, -1)) / reachable.sum(axis=(-2, -1))
+    return preview(ego, participants, road, params, times).mean_risks()
 
 
 def sector_means(values: np.ndarray, grid: RiskMap) -> np.ndarray:
@@ -251,8 +306,8 @@ def sector_peaks(values: np.ndarray, grid: RiskMap) -> np.ndarray:
     ones beside the ego — a car right behind read as "rear-right", the rear wedge's mean
     being diluted by its far cells.
     """
-    cells = np.where(grid.reachable, values, -np.inf)
-    peaks = np.array([cells[grid.sector == d].max(initial=-np.inf) for d in range(len(SECTORS))])
+    members = grid.sector_weights > 0.0  # (cells, 8): the reachable cells of each sector
+    peaks = np.where(members, np.ravel(values)[:, None], -np.inf).max(axis=0)
     return np.where(np.isfinite(peaks), peaks, 0.0)
 
 
