@@ -36,26 +36,31 @@ class EgoState:
     """The ego vehicle's state (centre of gravity), with its body and mass.
 
     ``length``, ``width`` and ``mass`` default to the ``vehicle`` set in
-    ``models/vehicles.toml``.
+    ``models/vehicles.toml``. ``acceleration`` and ``steering`` are the actuator state in
+    force now; left ``None``, a planner continues from its own last command (from zero
+    after ``reset()``), and the risk model reads them as zero.
     """
 
     x: float
     y: float
     heading: float
     speed: float
-    acceleration: float = 0.0
-    steering: float = 0.0  # front-wheel steering angle [rad]
+    acceleration: float | None = None  # [m/s²]
+    steering: float | None = None  # front-wheel steering angle [rad]
     vehicle: str = "sedan"
     length: float | None = None
     width: float | None = None
     mass: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("x", "y", "heading", "acceleration"):
+        for name in ("x", "y", "heading"):
             object.__setattr__(self, name, check.finite(f"EgoState.{name}", getattr(self, name)))
+        if self.acceleration is not None:
+            object.__setattr__(self, "acceleration", check.finite("EgoState.acceleration", self.acceleration))
         object.__setattr__(self, "speed", check.in_range("EgoState.speed", self.speed, 0.0, MAX_SPEED))
         bound = math.pi / 2 - 1e-3  # a steering angle of ±90° has no turning circle
-        object.__setattr__(self, "steering", check.in_range("EgoState.steering", self.steering, -bound, bound))
+        if self.steering is not None:
+            object.__setattr__(self, "steering", check.in_range("EgoState.steering", self.steering, -bound, bound))
         if not isinstance(self.vehicle, str):
             raise ValueError(f"EgoState.vehicle must be the name of a vehicle set, got {self.vehicle!r}")
         _fill_body(self, "EgoState", vehicle_parameters(self.vehicle))

@@ -125,6 +125,7 @@ class Planner:
         self._guess: tuple[np.ndarray, np.ndarray] | None = None
         self._warm = False
         self._late: tuple[np.ndarray, np.ndarray] | None = None  # this step's too-late solution
+        self._commanded = np.zeros(2)  # the first control of the last plan: the actuators' state if not given
         for _, solver in self._problems.values():
             solver.reset()
 
@@ -194,6 +195,7 @@ class Planner:
             self._guess = (plan.states, plan.controls)  # a fallback plan is a better guess than coasting,
             self._warm = not plan.fallback  # but after a failure the solver iterates as from a cold start
         self._late = None
+        self._commanded = np.array(plan.controls[0], float)
         step_time = time.perf_counter() - start
         linearisation, qp = self._solver_times
         timing = {"prediction": predicted_at - start, "assessment": assessed_at - predicted_at,
@@ -231,6 +233,14 @@ class Planner:
             return level, direction
         self._held = (held, held_direction, left - 1)
         return held, direction if level >= 1 else held_direction
+
+    def _applied(self, ego: EgoState) -> np.ndarray:
+        """The acceleration and steering in force now: the caller's, or else what this
+        planner last commanded. Taking an omitted actuator state as zero would let the
+        jerk limit keep the first control above −1.5 m/s² step after step: a planner
+        embedded without it could never brake hard."""
+        return np.array([self._commanded[0] if ego.acceleration is None else ego.acceleration,
+                         self._commanded[1] if ego.steering is None else ego.steering])
 
     def _needs_escalation(self, plan: Plan) -> bool:
         return (self.parameters.mode_selection and plan.limits.level < 2 and not plan.fallback
@@ -368,7 +378,7 @@ class Planner:
         absolute wall-clock deadline, or None."""
         slots = _slots_for(len(others), self.parameters.max_participants)
         problem, solver = self._problem(slots, self._boundaries(road))
-        applied = np.array([ego.acceleration, ego.steering])
+        applied = self._applied(ego)
         p, active = self._parameters(problem, ego, predicted, others, road, mode, x0, heading_ref, slots)
         guess_states, guess_controls = self._initial_guess(x0, applied) if guess is None else guess
         if guess is None and not self._warm:

@@ -275,10 +275,11 @@ def _path_coordinates(ego: EgoState, x: np.ndarray, y: np.ndarray) -> tuple[np.n
     (kinematic car, wheelbase L), straight for δ = 0."""
     dx, dy = x - ego.x, y - ego.y
     c, s = math.cos(ego.heading), math.sin(ego.heading)
-    if abs(ego.steering) < 1e-9:
+    steering = ego.steering or 0.0  # not given: straight ahead
+    if abs(steering) < 1e-9:
         return c * dx + s * dy, np.abs(-s * dx + c * dy), np.zeros(np.shape(x), dtype=bool)
-    radius = vehicle_parameters(ego.vehicle).wheelbase / math.tan(abs(ego.steering))
-    turn = math.copysign(1.0, ego.steering)  # +1 left, -1 right
+    radius = vehicle_parameters(ego.vehicle).wheelbase / math.tan(abs(steering))
+    turn = math.copysign(1.0, steering)  # +1 left, -1 right
     cx, cy = -turn * radius * s, turn * radius * c  # centre relative to the ego
     r = np.hypot(dx - cx, dy - cy)
     start = math.atan2(-cy, -cx)
@@ -304,7 +305,7 @@ def drf_field(ego: EgoState, x, y, params: DRFParameters) -> np.ndarray:
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     s, n, inside = _path_coordinates(ego, x, y)
     k = np.where(inside, params.k_inner, params.k_outer)
-    return drf_height(s, n, params.width_slope + k * abs(ego.steering), ego.speed * params.look_ahead, params, NUMPY)
+    return drf_height(s, n, params.width_slope + k * abs(ego.steering or 0.0), ego.speed * params.look_ahead, params, NUMPY)
 
 
 def _footprint_samples(p: Participant, cell: float) -> tuple[np.ndarray, np.ndarray, float]:

@@ -127,8 +127,8 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
     agents = [behaviour_for(spec) for spec in scenario.participants]
     others = [spec.initial for spec in scenario.participants]
     ids = [p.id for p in others]
-    queue = [np.array([ego.acceleration, ego.steering])] * actuator_delay
-    applied = np.array([ego.acceleration, ego.steering])
+    applied = np.array([ego.acceleration or 0.0, ego.steering or 0.0])  # not given in the scenario: at rest
+    queue = [applied] * actuator_delay
     rows: dict[str, list] = {k: [] for k in ("time", "ego", "control", "level", "risk", "direction", "dominant",
                                              "message", "note", "response", "latency", "plan", "participants", "clearance")}
     plans = []
