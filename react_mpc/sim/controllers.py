@@ -115,6 +115,7 @@ class HumanDriver(ACCController):
     """
 
     name = "human"
+    driver_pedal = True  # its braking is a driver's pedal: REACT's S_brake (eq. 11, Table 2)
 
     def __init__(self, vehicle: str = "sedan"):
         super().__init__(vehicle)

@@ -137,10 +137,13 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
     steps = scenario.steps
     for k in range(steps):
         t = k * dt
-        # S_brake of eq. 11 from the applied deceleration, kept below 1: Table 2 silences
-        # REACT for a driver braking fully, which for an automated ego braking at its
-        # limit would switch its own emergency mode off (and on again next step).
-        braking = float(np.clip(-applied[0] / vehicle.max_brake, 0.0, 0.99))
+        # S_brake of eq. 11 is the *driver's* brake pedal (Table 2: a driver braking fully
+        # needs no warning). Only a controller that models a driver (``driver_pedal``) has
+        # one; an automated ego's own braking is not a pedal, and fed back it lowered T2'
+        # towards 0, so the planner's braking raised its own emergency. Kept below 1 so a
+        # modelled driver braking fully is still monitored.
+        pedal = getattr(controller, "driver_pedal", False)
+        braking = float(np.clip(-applied[0] / vehicle.max_brake, 0.0, 0.99)) if pedal else 0.0
         start = time.perf_counter()
         action = controller.act(t, ego, others, road, scenario.desired_speed, braking)
         latency = time.perf_counter() - start

@@ -35,7 +35,7 @@ def test_a_hazardous_run_is_identical_while_every_core_is_busy():
         for burner in burners:
             burner.kill()
             burner.wait()
-    assert quiet.level.max() == 2  # the run goes through an emergency
+    assert quiet.level.max() >= 1 and quiet.control[:, 0].min() < -2.0  # the run warns and brakes
     for name, value in _comparable(quiet).items():
         np.testing.assert_equal(value, _comparable(loaded)[name], err_msg=name)
 
