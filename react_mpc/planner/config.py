@@ -80,6 +80,7 @@ class ControllerParameters:
     ipopt_tolerance: float
     defect_tolerance: float
     escalation_slack: float
+    road_tolerance: float
     level_hold: float
     nominal: ModeParameters
     decelerate: ModeParameters
@@ -96,7 +97,7 @@ class ControllerParameters:
                       "qp_max_iterations", "osqp_max_iter", "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))
         for field in ("dt", "tolerance", "osqp_eps", "ipopt_tolerance", "defect_tolerance", "terminal",
-                      "escalation_slack"):
+                      "escalation_slack", "road_tolerance"):
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
                       "slack_linear", "slack_quadratic", "level_hold", "deadline"):

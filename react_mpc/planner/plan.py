@@ -12,7 +12,7 @@ from ..risk import Assessment
 from .modes import ConstraintMode
 
 #: Plan statuses other than "ok": why the fallback plan was returned.
-FALLBACK_REASONS = ("deadline", "solver_failed", "non_finite", "defect", "error")
+FALLBACK_REASONS = ("deadline", "solver_failed", "non_finite", "defect", "constraint_violation", "error")
 
 
 class LazyCost(Mapping):
@@ -50,7 +50,10 @@ class Plan:
     ``controls`` (N, 2): acceleration [m/s²] and steering angle [rad] held over each
     stage — apply ``controls[0]``. ``status`` is "ok" or the reason for a fallback
     (:data:`FALLBACK_REASONS`; "deadline" only when the planner was given a wall-clock
-    deadline); a fallback plan is still finite and safe to apply.
+    deadline), or "unsafe": no plan that keeps the constraints was found, and this is the
+    optimiser's, with the least violation. Every plan is finite and applicable; ``safe``
+    says whether it was verified collision-free against the predictions (no slack) and
+    within the road band along the whole horizon — "ok" implies it.
     """
 
     states: np.ndarray
@@ -73,9 +76,12 @@ class Plan:
     timing: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))  # where step_time went [s]: prediction (with the input
     # checks), assessment, linearisation (QP data), qp (the QP solver; IPOPT: its whole call), other
 
+    safe: bool = False  # verified: no collision with a predicted participant, within the road band, at every stage
+
     @property
     def fallback(self) -> bool:
-        return self.status != "ok"
+        """The plan is a fallback, not the optimiser's (see ``status``)."""
+        return self.status in FALLBACK_REASONS
 
     @property
     def first_control(self) -> np.ndarray:

@@ -181,6 +181,8 @@ class Planner:
                                            start, deadline, guess=(plan.states, plan.controls))
                 if not escalated.fallback:  # else keep this step's own (slack-using) plan
                     plan = dataclasses.replace(escalated, detail=f"escalated from {mode.name}: {escalated.detail}")
+            if plan.status == "ok" and not plan.safe:
+                plan = self._replace_unsafe(plan)
         except Exception as error:  # the loop must go on: any internal failure becomes a fallback
             plan = self._fallback(SolverResult(np.zeros(0), "error", f"{type(error).__name__}: {error}", 0, 0.0),
                                   None, None, x0, road, mode, assessment, heading_ref, start)
@@ -385,7 +387,9 @@ class Planner:
             guess_states, guess_controls = self._safer_guess(problem, p, guess_states, guess_controls, applied,
                                                              x0, road, mode, heading_ref)
         bounds = self._bounds(problem, ego, mode, guess_states, x0, applied, active)
-        iterations = self.parameters.max_iterations if (self._warm or guess is not None) else \
+        # A cold start, and an escalation (the same step under far wider bounds), get the
+        # cold iterations; a warm step continues from the shifted solution.
+        iterations = self.parameters.max_iterations if (self._warm and guess is None) else \
             self.parameters.cold_iterations
         try:
             result = solver.solve(problem.assemble(guess_states, guess_controls, applied), p, bounds, iterations,
@@ -395,6 +399,7 @@ class Planner:
         self._solver_times[0] += result.linearisation_time
         self._solver_times[1] += result.qp_time
         context = (problem, p, bounds, applied)
+        self._context = (problem, p, bounds, applied, x0, road, mode, heading_ref, start)
         if result.ok and not np.all(np.isfinite(result.z)):
             result = dataclasses.replace(result, status="non_finite", detail=f"non-finite solution after {result.detail}")
         if result.status == "deadline" and np.all(np.isfinite(result.z)):
@@ -433,16 +438,60 @@ class Planner:
         states.flags.writeable = controls.flags.writeable = False
         max_slack = 0.0 if (slacks is None or problem is None) else float(
             np.max(slacks[problem.ix_slack_collision], initial=0.0))
+        _, _, bounds, *_ = self._context if problem is not None else (None,) * 3
+        safe = problem is not None and self._verified(problem, p, bounds, states, controls, applied)
         return Plan(states=states, controls=controls, dt=self.parameters.dt, level=self._step_level, mode=mode.name,
                     status=result.status, detail=result.detail, backend=self.backend, iterations=result.iterations,
                     solve_time=result.solve_time, step_time=time.perf_counter() - start,
                     cost=cost, defect=defect, limits=mode, assessment=assessment, max_collision_slack=max_slack,
-                    ignored=self._step_ignored)
+                    ignored=self._step_ignored, safe=safe)
 
     def _collision_free(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states, controls, applied) -> bool:
         g = problem.constraint_values(problem.assemble(states, controls, applied), p)
         rows = problem.collision_rows
         return bool(np.all(np.isfinite(g)) and np.all(g[rows] >= bounds[2][rows] - 1e-6))
+
+    def _verified(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states, controls, applied) -> bool:
+        """Does the trajectory keep its collision rows (with no slack, within
+        ``escalation_slack`` of the ellipse) and its road rows (within ``road_tolerance``
+        of the band) against this step's predictions? The solver's own "ok" is not
+        taken on trust: one real-time iteration satisfies the constraints only to first
+        order, and the slacks may be in use."""
+        g = problem.constraint_values(problem.assemble(states, controls, applied), p)
+        lbg, ubg = bounds[2], bounds[3]
+        collision, road = problem.collision_rows, np.r_[problem.road_lo_rows, problem.road_hi_rows]
+        tolerance = self.parameters.road_tolerance
+        return bool(np.all(np.isfinite(g))
+                    and np.all(g[collision] >= lbg[collision] - self.parameters.escalation_slack)
+                    and np.all(g[road] >= lbg[road] - tolerance) and np.all(g[road] <= ubg[road] + tolerance))
+
+    def _replace_unsafe(self, plan: Plan) -> Plan:
+        """The optimiser's plan failed verification: a verified fallback replaces it
+        (status "constraint_violation"); if there is none, the optimiser's plan — the least
+        violation under the exact penalty — is returned with status "unsafe"."""
+        problem, p, bounds, applied, x0, road, mode, heading_ref, start = self._context
+        failed = SolverResult(np.zeros(0), "constraint_violation",
+                              f"plan violates its constraints (collision slack {plan.max_collision_slack:.2f})",
+                              plan.iterations, plan.solve_time)
+        for states, controls, what in self._fallback_candidates(x0, road, mode, heading_ref):
+            if self._verified(problem, p, bounds, states, controls, applied):
+                return self._plan(states, controls, mode, plan.assessment, _with(failed, f"{what} ({failed.detail})"),
+                                  problem, p, start, applied)
+        return dataclasses.replace(plan, status="unsafe", detail=f"no collision-free plan found: {plan.detail}")
+
+    def _fallback_candidates(self, x0, road, mode, heading_ref):
+        """The previous plan shifted one stage and re-simulated (if it was the optimiser's),
+        then full braking in the mode's lane."""
+        previous = self._previous
+        if previous is not None and not previous.fallback:
+            controls = shifted_controls(np.asarray(previous.controls))
+            states = self.model.rollout(x0, controls)
+            controls[:, 0] = np.diff(states[:, 3]) / self.model.dt  # braking ends at standstill
+            yield states, controls, "shifted previous plan"
+        lane = road.lanes[mode.lane]
+        states, controls = lane_plan(self.model, x0, self.horizon, -self.vehicle.max_brake,
+                                     (road.origin[0], road.origin[1], road.heading), lane.offset, heading_ref)
+        yield states, controls, f"full braking in lane {mode.lane}"
 
     def _fallback(self, result: SolverResult, context, solver, x0, road, mode: ConstraintMode,
                   assessment: Assessment, heading_ref: float, start: float, keep_warm: bool = False) -> Plan:
@@ -451,19 +500,15 @@ class Planner:
         if solver is not None and not keep_warm:
             solver.reset()
         problem, p, bounds, applied = context if context is not None else (None, None, None, None)
-        previous = self._previous
-        if problem is not None and previous is not None and not previous.fallback:
-            controls = shifted_controls(np.asarray(previous.controls))
-            states = self.model.rollout(x0, controls)
-            controls[:, 0] = np.diff(states[:, 3]) / self.model.dt  # braking ends at standstill
+        candidates = list(self._fallback_candidates(x0, road, mode, heading_ref))
+        if problem is not None and len(candidates) == 2:
+            states, controls, what = candidates[0]
             if self._collision_free(problem, p, bounds, states, controls, applied):
-                what = f"shifted previous plan ({result.detail})"
-                return self._plan(states, controls, mode, assessment, _with(result, what), problem, p, start, applied)
-        lane = road.lanes[mode.lane]
-        states, controls = lane_plan(self.model, x0, self.horizon, -self.vehicle.max_brake,
-                                     (road.origin[0], road.origin[1], road.heading), lane.offset, heading_ref)
-        what = f"full braking in lane {mode.lane} ({result.detail})"
-        return self._plan(states, controls, mode, assessment, _with(result, what), problem, p, start, applied)
+                return self._plan(states, controls, mode, assessment, _with(result, f"{what} ({result.detail})"),
+                                  problem, p, start, applied)
+        states, controls, what = candidates[-1]
+        return self._plan(states, controls, mode, assessment, _with(result, f"{what} ({result.detail})"), problem, p,
+                          start, applied)
 
 
 def _with(result: SolverResult, detail: str) -> SolverResult:

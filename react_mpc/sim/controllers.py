@@ -57,7 +57,9 @@ class ReactController:
 
     def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
         plan = self.planner.step(ego, participants, road, braking=braking, desired_speed=desired_speed)
-        return Action(np.array(plan.controls[0]), plan, plan.mode if not plan.fallback else f"fallback: {plan.status}",
+        note = plan.mode if plan.status == "ok" else f"fallback: {plan.status}" if plan.fallback else \
+            f"{plan.status}: {plan.mode}"  # "unsafe": the optimiser's plan, with the least violation
+        return Action(np.array(plan.controls[0]), plan, note,
                       responding=plan.level >= 1)
 
 

@@ -118,7 +118,8 @@ def test_a_plan_that_needs_collision_slack_is_escalated_to_the_emergency_bounds(
     obstacle = car(30.0, 0.0, 0.0)  # 50 km/h: comfortable 2.5 m/s² braking needs 39 m
     planner = Planner(risk=silent)
     plans, egos = run(planner, ego_at(13.9), [obstacle], two_lane_road, 40, desired_speed=13.9)
-    assert plans[0].level == 0 and plans[0].mode == "emergency" and "escalated from nominal" in plans[0].detail
+    assert plans[0].level == 0 and plans[0].mode == "emergency" and plans[0].safe
+    assert "escalated from nominal" in plans[0].detail or plans[0].status == "constraint_violation"
     assert not any(overlaps(e, obstacle) for e in egos)
     assert min(p.controls[0][0] for p in plans) < -planner.parameters.nominal.max_brake
 
@@ -160,3 +161,19 @@ def test_a_warning_level_is_held_for_level_hold_then_released(two_lane_road):
     unheld = Planner(controller_parameters().replace(level_hold=0.0))
     unheld.step(ego, [car(16.0, 0.0, 0.0)], two_lane_road, desired_speed=10.0)
     assert unheld.step(ego, [], two_lane_road, desired_speed=10.0).level == 0
+
+
+@pytest.mark.parametrize("lanes", [1, 2])
+def test_a_plan_reported_ok_never_overlaps_a_predicted_participant(lanes):
+    # A parked car 6 m ahead of an ego at 50 km/h cannot be avoided by braking (12 m needed);
+    # the planner must not call a plan through it "ok".
+    road = Road.straight(lanes=lanes)
+    parked = car(10.5, 0.0, 0.0)
+    plans, egos = run(Planner(), ego_at(13.9), [parked], road, 12, desired_speed=13.9)
+    assert any(p.status != "ok" for p in plans)  # the scene is not solvable collision-free
+    for plan in plans:
+        through = [overlaps(EgoState(x=s[0], y=s[1], heading=s[2], speed=s[3]), parked) for s in plan.states[1:]]
+        if plan.status == "ok":
+            assert plan.safe and not any(through), plan.detail
+        assert plan.safe == (plan.status == "ok") or plan.fallback
+        assert np.all(np.isfinite(plan.controls))
