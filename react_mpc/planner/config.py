@@ -82,6 +82,10 @@ class ControllerParameters:
     escalation_slack: float
     road_tolerance: float
     level_hold: float
+    receding_speed: float
+    standstill_speed: float
+    hold_distance: float
+    target_ramp: float
     nominal: ModeParameters
     decelerate: ModeParameters
     emergency: ModeParameters
@@ -100,7 +104,8 @@ class ControllerParameters:
                       "escalation_slack", "road_tolerance"):
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
-                      "slack_linear", "slack_quadratic", "level_hold", "deadline"):
+                      "slack_linear", "slack_quadratic", "level_hold", "deadline", "receding_speed",
+                      "standstill_speed", "hold_distance", "target_ramp"):
             check.non_negative(f"{name}.{field}", getattr(self, field))
         for mode in MODES:
             if not isinstance(getattr(self, mode), ModeParameters):

@@ -65,13 +65,20 @@ def select_mode(
     controller: ControllerParameters,
     vehicle: VehicleParameters,
     against: bool = False,
+    *,
+    target: float | None = None,
+    max_accel: float | None = None,
+    name: str | None = None,
 ) -> ConstraintMode:
     """The constraint mode for a warning ``level`` and dominant direction ``direction``.
 
     ``against``: the ego drives against the road's s axis, so its left is the road's right.
+    ``target`` [m/s], ``max_accel`` [m/s²] (a tighter bound) and ``name`` override the
+    level's own — the supervisor's latched targets (``planner/supervisor.py``).
     """
     if not controller.mode_selection:
         level = 0
+    target_override, accel_override = target, max_accel
     mode = controller.mode(level)
     rear_threat = level > 0 and direction in REAR and mode.rear_accel > 0.0
     max_accel = min(mode.rear_accel if rear_threat else mode.max_accel, vehicle.max_accel)
@@ -81,6 +88,10 @@ def select_mode(
         target = mode.speed_factor * min(desired_speed, speed)
     if rear_threat:
         target = speed + mode.rear_speed_gain
+    if target_override is not None:
+        target = target_override
+    if accel_override is not None:
+        max_accel = min(max_accel, accel_override)
     target = min(target, vehicle.max_speed)
 
     lanes = road.lanes
@@ -97,7 +108,7 @@ def select_mode(
                 low = lanes[lane - 1].offset - lanes[lane - 1].width / 2
                 opened.append(side)
     return ConstraintMode(
-        name=mode.name,
+        name=name or mode.name,
         level=level,
         min_accel=-min(mode.max_brake, vehicle.max_brake),
         max_accel=max_accel,

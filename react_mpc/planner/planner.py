@@ -24,7 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from .. import _validate as check
-from ..ocp.problem import COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem
+from ..ocp.problem import COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem, disc_geometry
 from ..ocp.solvers import BACKENDS, SolverResult
 from ..params import RiskParameters, VehicleParameters, risk_parameters, vehicle_parameters
 from ..risk import Assessment, assess
@@ -38,6 +38,7 @@ from ..vehicle.bicycle import KinematicBicycle
 from .config import ControllerParameters, controller_parameters
 from .fallback import lane_plan, shifted_controls
 from .modes import ConstraintMode, current_lane, select_mode
+from .supervisor import Supervisor
 from .plan import LazyCost, Plan
 from .prediction import predict
 
@@ -100,6 +101,7 @@ class Planner:
             raise ValueError(f"risk must be RiskParameters or a set name, got {risk!r}")
         self.baselines = baseline_parameters()  # the DRF of the ablation
         self.model = KinematicBicycle(self.vehicle, self.parameters.dt)
+        self.supervisor = Supervisor(self.parameters)
         self.horizon = self.parameters.horizon
         seconds = self.parameters.deadline if deadline is None else check.non_negative("Planner.deadline", deadline)
         self.deadline: float | None = seconds if seconds > 0.0 else None
@@ -121,7 +123,7 @@ class Planner:
     def reset(self) -> None:
         """Start a new episode: forget the warm start and the previous plan."""
         self._previous: Plan | None = None
-        self._held: tuple[int, str, int] = (0, "F", 0)  # level, direction, steps of hold left
+        self.supervisor.reset()
         self._guess: tuple[np.ndarray, np.ndarray] | None = None
         self._warm = False
         self._late: tuple[np.ndarray, np.ndarray] | None = None  # this step's too-late solution
@@ -161,13 +163,16 @@ class Planner:
         assessment = assess(ego, others, road, braking=braking, desired_speed=desired, parameters=self.risk)
         assessed_at = time.perf_counter()
         self._solver_times = [0.0, 0.0]  # linearisation, QP: summed over this step's solves
-        level, direction = self._hold(*self._warning(assessment, ego, others, road))
-        self._step_level = level  # the warning level of the step in progress, for its Plan
+        decision = self.supervisor.decide(*self._warning(assessment, ego, others, road), ego, others, road, desired)
+        direction = decision.direction
+        self._step_level = decision.warning  # the warning level of the step in progress, for its Plan
         self._step_ignored = max(len(others) - self.parameters.max_participants, 0)
         lane = current_lane(road, ego.x, ego.y)
         heading_ref = self._heading_reference(road, ego.heading)
         against = abs(math.remainder(heading_ref - road.heading, 2 * math.pi)) > math.pi / 2
-        mode = select_mode(level, direction, ego.speed, desired, lane, road, self.parameters, self.vehicle, against)
+        mode = select_mode(decision.level, direction, ego.speed, desired, lane, road, self.parameters, self.vehicle,
+                           against, target=decision.target_speed, max_accel=decision.max_accel,
+                           name=decision.state)
         x0 = np.array([ego.x, ego.y, ego.heading, ego.speed])
         try:
             plan = self._optimise(ego, others, predicted, road, mode, assessment, x0, heading_ref, start, deadline)
@@ -175,8 +180,11 @@ class Planner:
                 # The mode REACT's level chose cannot keep the plan collision-free (the
                 # collision slacks are in use): plan again with the emergency bounds, from
                 # this solution, in the same step.
+                # The emergency of d*: full braking (to the threat's speed when the
+                # supervisor is already in its emergency), or forward for a threat behind.
+                target = decision.target_speed if decision.state == "emergency" else None
                 emergency = select_mode(2, direction, ego.speed, desired, lane, road, self.parameters,
-                                        self.vehicle, against)
+                                        self.vehicle, against, target=target)
                 escalated = self._optimise(ego, others, predicted, road, emergency, assessment, x0, heading_ref,
                                            start, deadline, guess=(plan.states, plan.controls))
                 if not escalated.fallback:  # else keep this step's own (slack-using) plan
@@ -206,35 +214,18 @@ class Planner:
         return dataclasses.replace(plan, step_time=step_time, timing=MappingProxyType(timing))
 
     # --- internals ----------------------------------------------------------------------
-    def _warning(self, assessment: Assessment, ego: EgoState, others, road: Road) -> tuple[int, str]:
-        """The level and direction that select the mode: REACT's, or the DRF ablation's
-        (its level, and the sector of the participant it rates riskiest)."""
+    def _warning(self, assessment: Assessment, ego: EgoState, others, road: Road):
+        """The level, direction and threat (participant, or None for the road) that select
+        the mode: REACT's, or the DRF ablation's (its level, and the participant it rates
+        riskiest with its sector)."""
         if self.parameters.risk_model == "react":
-            return assessment.level, assessment.direction
+            return assessment.level, assessment.direction, assessment.dominant
         result = drf(ego, others, road, parameters=self.baselines)
         if result.source is None:
-            return result.level, "F"
+            return result.level, "F", None
         other = others[result.source]
         bearing = math.atan2(other.y - ego.y, other.x - ego.x) - ego.heading
-        return result.level, SECTORS[int(round(math.remainder(bearing, 2 * math.pi) / (math.pi / 4))) % 8]
-
-    def _hold(self, level: int, direction: str) -> tuple[int, str]:
-        """The warning level after a hold of ``level_hold`` seconds (one step per ``dt``).
-
-        A level stays for ``level_hold`` after it was last raised unless a higher one
-        comes. Without it the level near T1 toggled every 0.2–0.3 s — the preview is
-        sampled every 0.5 s and the mode's own braking lowers R_t — and the mode with it.
-        Only the level is held: while REACT still warns, d* is its current one (a held
-        front emergency must not hide a threat now coming from behind). Time is counted in
-        planner steps, one per control period ``dt``, as the warm start also assumes.
-        """
-        held, held_direction, left = self._held
-        if level >= held or left <= 0:
-            steps = int(round(self.parameters.level_hold / self.parameters.dt))
-            self._held = (level, direction, steps) if level >= 1 else (0, direction, 0)
-            return level, direction
-        self._held = (held, held_direction, left - 1)
-        return held, direction if level >= 1 else held_direction
+        return result.level, SECTORS[int(round(math.remainder(bearing, 2 * math.pi) / (math.pi / 4))) % 8], other
 
     def _applied(self, ego: EgoState) -> np.ndarray:
         """The acceleration and steering in force now: the caller's, or else what this
@@ -400,6 +391,9 @@ class Planner:
         self._solver_times[1] += result.qp_time
         context = (problem, p, bounds, applied)
         self._context = (problem, p, bounds, applied, x0, road, mode, heading_ref, start)
+        _, radius = disc_geometry(ego.length, ego.width, problem.size.discs)
+        edges = road.boundaries()
+        self._road_edges = (edges[0][0] + radius, edges[-1][0] - radius)  # disc centres' road band
         if result.ok and not np.all(np.isfinite(result.z)):
             result = dataclasses.replace(result, status="non_finite", detail=f"non-finite solution after {result.detail}")
         if result.status == "deadline" and np.all(np.isfinite(result.z)):
@@ -453,17 +447,19 @@ class Planner:
 
     def _verified(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states, controls, applied) -> bool:
         """Does the trajectory keep its collision rows (with no slack, within
-        ``escalation_slack`` of the ellipse) and its road rows (within ``road_tolerance``
-        of the band) against this step's predictions? The solver's own "ok" is not
+        ``escalation_slack`` of the ellipse) against this step's predictions, and its body
+        on the road (within ``road_tolerance``)? The solver's own "ok" is not
         taken on trust: one real-time iteration satisfies the constraints only to first
         order, and the slacks may be in use."""
         g = problem.constraint_values(problem.assemble(states, controls, applied), p)
-        lbg, ubg = bounds[2], bounds[3]
-        collision, road = problem.collision_rows, np.r_[problem.road_lo_rows, problem.road_hi_rows]
+        collision = problem.collision_rows
         tolerance = self.parameters.road_tolerance
+        # The road, not the mode's lane band: a lane change in progress is not a violation.
+        low, high = self._road_edges
         return bool(np.all(np.isfinite(g))
-                    and np.all(g[collision] >= lbg[collision] - self.parameters.escalation_slack)
-                    and np.all(g[road] >= lbg[road] - tolerance) and np.all(g[road] <= ubg[road] + tolerance))
+                    and np.all(g[collision] >= bounds[2][collision] - self.parameters.escalation_slack)
+                    and np.all(g[problem.road_lo_rows] >= low - tolerance)
+                    and np.all(g[problem.road_hi_rows] <= high + tolerance))
 
     def _replace_unsafe(self, plan: Plan) -> Plan:
         """The optimiser's plan failed verification: a verified fallback replaces it

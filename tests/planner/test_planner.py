@@ -80,7 +80,7 @@ def test_braking_lead_raises_the_level_and_the_plan_decelerates_earlier_than_pla
 def test_fast_car_from_behind_makes_the_emergency_plan_accelerate(two_lane_road):
     ego = ego_at(4.2)  # 15 km/h; the car behind closes at 2.8 m/s from 9 m: escapable forward
     plan = Planner().step(ego, [car(-9.0, 0.0, 7.0)], two_lane_road, desired_speed=4.2)
-    assert plan.level == 2 and plan.direction == "B" and plan.mode == "emergency"
+    assert plan.level == 2 and plan.direction == "B" and plan.mode == "rear"
     assert plan.controls[:, 0].max() > 1.0
     assert plan.states[-1, 3] > ego.speed + 2.0
     assert plan.cost["slack"] < 1e-2  # and the escape is collision-free (slack ~ solver tolerance)

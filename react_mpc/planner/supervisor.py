@@ -1,0 +1,182 @@
+"""The mode supervisor: REACT's warning, step by step, turned into a driving decision.
+
+REACT is stateless: every step it grades the scene afresh. Fed straight into the
+constraint modes, that made the planner drive like no passenger would accept — braking
+in front of a car closing from behind, braking to a stop for a cut-in car already
+pulling away, creeping up to a stopped car, and switching modes a dozen times in a
+hazard. The supervisor is the small state machine between the warning and the mode::
+
+                  level ≥ 1, threat ahead or beside             level 2
+     ┌─────────┐ ───────────────────────────────▶ ┌────────────┐ ──────▶ ┌───────────┐
+     │ NOMINAL │                                   │ DECELERATE │         │ EMERGENCY │
+     └─────────┘ ◀─────────────────────────────── └────────────┘ ◀────── └───────────┘
+       │  ▲  ▲     REACT lower for `level_hold`,      (EMERGENCY → NOMINAL the same way)
+       │  │  │     or the threat recedes (level ≤ 1)
+       │  │  │
+       │  │  └──── level ≥ 1, threat behind ──▶ REAR: keep or gain speed, never brake for it
+       │  │        (back when REACT is lower for `level_hold`)
+       │  └─────── stopped behind a stopped participant ──▶ HOLD: stay stopped
+       │           (back when it moves or leaves the lane)
+       └ the nominal target speed comes down to the desired one at `target_ramp`, not at once
+
+Rules, each a failure seen in closed loop:
+
+* **Targets are latched** when a state is entered: DECELERATE aims at ``speed_factor`` ×
+  min(desired, speed at entry) — recomputed from the current speed it ratcheted down to a
+  stop. EMERGENCY aims at the threat's own speed along the ego's course (0 for a stopped
+  one), never above the speed at entry: a car ahead at 15 m/s is not a reason to stop.
+* **A threat behind is never answered by braking** (d* in B, RL, RR): REAR keeps at least
+  the speed at entry within the comfortable limits (level 1) or gains speed up to the
+  emergency limits (level 2, ``rear_speed_gain``).
+* **Hysteresis**: a state is entered at once when REACT raises the level, and left only
+  after REACT has been lower for ``level_hold`` — unless the threat recedes (its range
+  opens faster than ``receding_speed``): a level-1 warning about a threat that is
+  pulling away is resolved at once (REACT's field is symmetric in time and still rates a
+  cut-in car that is faster than the ego). A level-2 warning is always obeyed.
+* **Standstill**: stopped (below ``standstill_speed``) behind a stopped participant in
+  the lane within ``hold_distance``, the ego holds (no acceleration) until it moves or
+  leaves — REACT's field is zero between two stopped vehicles, so nothing else stops a
+  creep.
+
+The supervisor knows nothing of the optimiser: it maps (level, d*, threat, scene) to a
+:class:`Decision`, and :func:`react_mpc.planner.modes.select_mode` turns that into bounds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+from ..scene import EgoState, Participant, Road
+from .config import ControllerParameters
+
+#: The supervisor's states, in the order of the diagram.
+STATES = ("nominal", "decelerate", "emergency", "rear", "hold")
+REAR = ("B", "RL", "RR")
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the planner does this step."""
+
+    state: str  # one of STATES
+    warning: int  # the warning level after the hysteresis (what the plan reports)
+    level: int  # the level whose mode the bounds come from (0, 1, 2)
+    direction: str  # d* the mode is shaped by
+    target_speed: float  # v_ref [m/s]
+    max_accel: float | None = None  # a tighter acceleration bound than the mode's [m/s²], or None
+
+
+def closing_speed(ego: EgoState, other: Participant) -> float:
+    """Rate at which the range to ``other`` shrinks [m/s] (negative: it opens)."""
+    dx, dy = other.x - ego.x, other.y - ego.y
+    distance = math.hypot(dx, dy) or 1e-9
+    rel = other.velocity - ego.velocity
+    return -(dx * rel[0] + dy * rel[1]) / distance
+
+
+def along_speed(ego: EgoState, other: Participant) -> float:
+    """``other``'s speed along the ego's heading [m/s]."""
+    return float(other.velocity[0] * math.cos(ego.heading) + other.velocity[1] * math.sin(ego.heading))
+
+
+def stopped_ahead(ego: EgoState, others: Sequence[Participant], road: Road, params: ControllerParameters) -> bool:
+    """Is a stopped participant ahead of the ego in its lane, within ``hold_distance``?"""
+    lane = road.lane_index(ego.x, ego.y)
+    c, s = math.cos(ego.heading), math.sin(ego.heading)
+    for other in others:
+        ahead = c * (other.x - ego.x) + s * (other.y - ego.y)
+        if (0.0 < ahead <= params.hold_distance and other.speed < params.standstill_speed
+                and road.lane_index(other.x, other.y) == lane):
+            return True
+    return False
+
+
+class Supervisor:
+    """The state machine of the module docstring; one per planner, ``reset`` per episode."""
+
+    def __init__(self, params: ControllerParameters):
+        self.params = params
+        self.reset()
+
+    def reset(self) -> None:
+        self.state = "nominal"
+        self._level, self._direction = 0, "F"
+        self._lower_for = 0  # steps REACT has been below the held level
+        self._latched = 0.0  # the target latched on entry [m/s]
+        self._entered_level = 0
+        self._nominal_target: float | None = None
+
+    @property
+    def _hold_steps(self) -> int:
+        return int(round(self.params.level_hold / self.params.dt))
+
+    def decide(self, level: int, direction: str, threat: Participant | None, ego: EgoState,
+               others: Sequence[Participant], road: Road, desired: float) -> Decision:
+        """The decision for REACT's ``level`` and ``direction`` this step; ``threat`` is the
+        participant behind d* (None: the road)."""
+        p = self.params
+        if not p.mode_selection:
+            return self._nominal(ego, desired, level)
+        receding = threat is not None and closing_speed(ego, threat) < -p.receding_speed
+        if receding and level == 1:
+            level = 0  # a warning about a threat that is already pulling away is resolved
+        level, direction = self._held_level(level, direction, receding)
+        if level == 0:
+            if ego.speed < p.standstill_speed and stopped_ahead(ego, others, road, p):
+                self.state = "hold"
+                self._nominal_target = None
+                return Decision("hold", 0, 0, direction, 0.0, max_accel=0.0)
+            return self._nominal(ego, desired, 0)
+        rear = direction in REAR
+        state = "rear" if rear else ("emergency" if level == 2 else "decelerate")
+        if state != self.state or (state == "rear" and level != self._entered_level):
+            self._enter(state, level, ego, desired)
+        self._nominal_target = None
+        if state == "rear":
+            target = self._latched
+            if level == 2:
+                target = max(target, ego.speed)  # gaining speed: the latched gain is the floor
+            return Decision("rear", level, level if level == 2 else 0, direction, target)
+        if state == "emergency":
+            target = 0.0 if threat is None else min(max(along_speed(ego, threat), 0.0), self._latched)
+            return Decision("emergency", 2, 2, direction, target)
+        return Decision("decelerate", 1, 1, direction, self._latched)
+
+    # --- internals ----------------------------------------------------------------------
+    def _held_level(self, level: int, direction: str, receding: bool) -> tuple[int, str]:
+        """REACT's level with hysteresis: a higher level is taken at once, a lower one after
+        ``level_hold`` — or at once when the threat recedes and the held level is ≤ 1."""
+        if level >= self._level:
+            self._level, self._direction, self._lower_for = level, direction, 0
+            return level, direction
+        self._lower_for += 1
+        if self._lower_for > self._hold_steps or (receding and self._level <= 1):
+            self._level, self._direction, self._lower_for = level, direction, 0
+            return level, direction
+        # Held: the level stays, d* is REACT's current one while it still warns.
+        return self._level, direction if level >= 1 else self._direction
+
+    def _enter(self, state: str, level: int, ego: EgoState, desired: float) -> None:
+        p = self.params
+        self.state, self._entered_level = state, level
+        if state == "decelerate":
+            self._latched = p.decelerate.speed_factor * min(desired, ego.speed)
+        elif state == "emergency":
+            self._latched = ego.speed
+        else:  # rear: keep the speed (level 1) or gain some (level 2), never less than desired
+            gain = p.emergency.rear_speed_gain if level == 2 else 0.0
+            self._latched = max(ego.speed + gain, min(desired, ego.speed))
+
+    def _nominal(self, ego: EgoState, desired: float, warning: int) -> Decision:
+        """Nominal: the desired speed, approached from above at ``target_ramp`` (after a
+        rear escape the ego comes back down gently instead of braking at the comfort
+        limit into the car behind)."""
+        if self.state != "nominal":
+            self._nominal_target = max(ego.speed, desired)
+        self.state = "nominal"
+        previous = desired if self._nominal_target is None else self._nominal_target
+        target = max(desired, previous - self.params.target_ramp * self.params.dt)
+        self._nominal_target = target
+        return Decision("nominal", warning, 0, self._direction, target)
