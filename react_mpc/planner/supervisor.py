@@ -106,6 +106,7 @@ class Supervisor:
         self._lower_for = 0  # steps REACT has been below the held level
         self._latched = 0.0  # the target latched on entry [m/s]
         self._entered_level = 0
+        self._receding = False
         self._nominal_target: float | None = None
 
     @property
@@ -119,7 +120,15 @@ class Supervisor:
         p = self.params
         if not p.mode_selection:
             return self._nominal(ego, desired, level)
-        receding = threat is not None and closing_speed(ego, threat) < -p.receding_speed
+        # Receding with hysteresis: it starts when the range opens faster than
+        # receding_speed and ends only when it closes faster than that (a cut-in car
+        # settling in front hovers around zero).
+        closing = 0.0 if threat is None else closing_speed(ego, threat)
+        if threat is None or closing > p.receding_speed:
+            self._receding = False
+        elif closing < -p.receding_speed:
+            self._receding = True
+        receding = self._receding
         if receding and level == 1:
             level = 0  # a warning about a threat that is already pulling away is resolved
         level, direction = self._held_level(level, direction, receding)

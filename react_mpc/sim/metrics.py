@@ -20,6 +20,22 @@ Definitions:
   does not plan; for the REACT planner the level it acted on (REACT's, held for
   ``level_hold`` — the same first warning, false alarm and miss, since the hold only
   extends a warning); for the DRF ablation the DRF's own.
+
+Driving quality (what a passenger feels; :func:`driving_quality`):
+
+* ``level_changes`` (and per minute), ``mode_switches_per_min`` — changes of the logged
+  level and of the controller's note (the planner's mode).
+* ``accel_sign_changes`` — changes of the applied acceleration's sign, ignoring
+  |a| < 0.1 m/s²; ``quick_reversals`` — those within 1 s of the previous one.
+* ``rms_jerk``, ``peak_jerk`` [m/s³]; ``time_at_jerk_limit`` [s] at ≥ 99 % of the vehicle's.
+* ``time_hard_braking`` [s] below −3 m/s² (beyond comfort).
+* ``needless_stop_time`` [s] stopped (< 0.5 m/s) with nobody within the distance to stop
+  from the desired speed at 3 m/s² plus 10 m (body to body).
+* ``creep`` [m] driven below 1 m/s after a first stop, while a stopped participant is
+  ahead in the lane within 25 m (inching up to a stopped car).
+* ``rear_braking_time`` [s] braking below −0.5 m/s² while the level is ≥ 1 with d*
+  behind and nobody ahead in the lane within the stopping distance.
+* ``progress`` — distance driven ÷ the distance at the desired speed.
 """
 
 from __future__ import annotations
@@ -28,8 +44,15 @@ import math
 
 import numpy as np
 
+from ..params import vehicle_parameters
+from ..risk.riskmap import SECTORS
 from .scenario import Scenario
 from .simulator import Log
+
+_DEADBAND = 0.1  # |a| below this has no sign [m/s²]
+_COMFORT_DECEL = 3.0  # [m/s²]
+_STOPPED = 0.5  # [m/s]
+_REAR = tuple(SECTORS.index(d) for d in ("B", "RL", "RR"))
 
 
 def _ttc(log: Log) -> float:
@@ -53,6 +76,70 @@ def _alarms(flags: np.ndarray, times: np.ndarray, notes, t_pnr: float, allowance
     return {"first": first, "lead": None if first is None else first - notes.t_f,
             "false_alarm": bool(np.any(flags[times < notes.t_f - 1e-9])),
             "miss": first_after is None or first_after > t_pnr - allowance}
+
+
+def _ahead_in_lane(log: Log, road, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gaps [m] (bumper to bumper) to, and speeds of, the participants ahead of the ego in
+    its lane at step k."""
+    x, y, heading, _ = log.ego[k]
+    others = log.participants[k]
+    if others.shape[0] == 0:
+        return np.zeros(0), np.zeros(0)
+    along = np.cos(heading) * (others[:, 0] - x) + np.sin(heading) * (others[:, 1] - y)
+    lane = road.lane_index(x, y)
+    same = np.array([road.lane_index(px, py) == lane for px, py in others[:, :2]])
+    keep = (along > 0.0) & same
+    gaps = along - 0.5 * (log.ego_size[0] + log.participant_sizes[:, 0])
+    return gaps[keep], others[keep, 3]
+
+
+def driving_quality(scenario: Scenario, log: Log) -> dict:
+    """The driving-quality metrics of the module docstring."""
+    dt, road = log.dt, scenario.road.road
+    minutes = max(len(log.time) * dt / 60.0, 1e-9)
+    accel = log.control[:, 0]
+    valid = np.isfinite(accel)
+    a, t = accel[valid], log.time[valid]
+    signs = np.sign(np.where(np.abs(a) < _DEADBAND, 0.0, a))
+    moving = np.flatnonzero(signs)
+    flips = moving[1:][signs[moving[1:]] != signs[moving[:-1]]]
+    flip_times = t[flips]
+    jerk = np.diff(a) / dt if a.size > 1 else np.zeros(0)
+    limit = vehicle_parameters(scenario.ego.vehicle).max_jerk
+    speed = log.ego[:, 3]
+    desired = scenario.desired_speed
+    envelope = desired**2 / (2 * _COMFORT_DECEL) + 10.0
+    needless = rear_braking = 0  # steps
+    creep = 0.0
+    stopped_once = False
+    for k in range(len(log.time)):
+        distances, speeds = _ahead_in_lane(log, road, k)
+        nearest = float(log.clearance[k].min()) if log.clearance.shape[1] else np.inf
+        if speed[k] < _STOPPED and desired > _STOPPED and nearest > envelope:
+            needless += 1
+        if speed[k] < 0.05 and np.any((distances < 25.0) & (speeds < _STOPPED)):
+            stopped_once = True
+        elif stopped_once and speed[k] < 1.0 and np.any((distances < 25.0) & (speeds < _STOPPED)):
+            creep += speed[k] * dt
+        stopping = speed[k] ** 2 / (2 * _COMFORT_DECEL) + 10.0
+        if (valid[k] and accel[k] < -0.5 and log.level[k] >= 1 and log.direction[k] in _REAR
+                and not np.any(distances < stopping)):
+            rear_braking += 1
+    travelled = float(np.sum(np.hypot(*np.diff(log.ego[:, :2], axis=0).T)))
+    return {
+        "level_changes": int(np.count_nonzero(np.diff(log.level))),
+        "level_changes_per_min": float(np.count_nonzero(np.diff(log.level))) / minutes,
+        "mode_switches_per_min": float(sum(a != b for a, b in zip(log.note[1:], log.note[:-1]))) / minutes,
+        "accel_sign_changes": int(flips.size),
+        "quick_reversals": int(np.count_nonzero(np.diff(flip_times) < 1.0 - 1e-9)) if flips.size > 1 else 0,
+        "rms_jerk": float(np.sqrt(np.mean(jerk**2))) if jerk.size else 0.0,
+        "time_at_jerk_limit": float(np.count_nonzero(np.abs(jerk) >= 0.99 * limit) * dt),
+        "time_hard_braking": float(np.count_nonzero(a < -_COMFORT_DECEL) * dt),
+        "needless_stop_time": needless * dt,
+        "creep": float(creep),
+        "rear_braking_time": rear_braking * dt,
+        "progress": travelled / max(desired * len(log.time) * dt, 1e-9) if desired > 0 else 1.0,
+    }
 
 
 def metrics(scenario: Scenario, log: Log) -> dict:
@@ -95,4 +182,5 @@ def metrics(scenario: Scenario, log: Log) -> dict:
         "latency_ms": {"median": float(np.median(latency_ms)), "p99": float(np.percentile(latency_ms, 99)),
                        "max": float(latency_ms.max())},
         "duration": float(times[-1] + log.dt) if times.size else 0.0,
+        **driving_quality(scenario, log),
     }

@@ -73,3 +73,33 @@ def test_the_human_reacts_later_than_react_warns(name):
     braking = np.flatnonzero(human.log.note == "human: braking")
     t_d = human.log.time[braking[0]] if braking.size else np.inf
     assert m["first_warning_time"] is not None and m["first_warning_time"] < t_d
+
+
+# --- driving quality: what a passenger would accept -------------------------------------
+# Bounds, each justified by what a good driver does (all of them failed on the planner
+# before the mode supervisor, in at least one scenario: 18 level changes in RV, 8 in CF
+# and 7 in CI; 3 quick reversals in CF; 3.4 m of creep behind the stopped lead in CF;
+# 1.2 s of braking in front of the car behind in RV; 0.8 s stopped after the crossing car
+# had passed in IC).
+
+@pytest.mark.parametrize("name", HAZARDOUS + NORMAL)
+def test_a_hazard_changes_the_level_at_most_four_times_and_normal_driving_never(name):
+    # Up and down once for each of a warning and an emergency: more is flicker.
+    _, m = run(name)
+    assert m["level_changes"] <= (4 if name in HAZARDOUS else 0), m["level_changes"]
+
+
+@pytest.mark.parametrize("name", HAZARDOUS + NORMAL)
+def test_the_acceleration_does_not_reverse_within_a_second_more_than_once(name):
+    # One quick reversal is a new threat (the cut-in car leaving, the parked van beside it
+    # taking its place); a second is a controller that hunts. Normal driving: none.
+    _, m = run(name)
+    assert m["quick_reversals"] <= (1 if name in HAZARDOUS else 0), m["quick_reversals"]
+
+
+@pytest.mark.parametrize("name", HAZARDOUS + NORMAL)
+def test_no_needless_stop_no_creep_and_no_braking_for_a_threat_behind(name):
+    _, m = run(name)
+    assert m["needless_stop_time"] <= 0.5 + 1e-9  # moving off within 0.5 s of the way clearing
+    assert m["creep"] < 0.1  # stopped behind a stopped car, the ego stays stopped
+    assert m["rear_braking_time"] == 0.0  # a car closing from behind is never braked for
