@@ -258,6 +258,10 @@ def main(argv: list[str] | None = None) -> int:
               f" first warning {t_w} (Δt_wf {lead}); min gap {gap}; peak deceleration"
               f" {m['peak_deceleration']:.1f} m/s²; false alarm {m['false_alarm']}; miss {m['miss']};"
               f" step latency median {m['latency_ms']['median']:.1f} ms, p99 {m['latency_ms']['p99']:.1f} ms")
+        print(f"[{name}] driving: {m['level_changes']} level changes, {m['quick_reversals']} quick reversals of the"
+              f" acceleration, RMS jerk {m['rms_jerk']:.1f} m/s³, {m['time_hard_braking']:.1f} s below -3 m/s²,"
+              f" needless stop {m['needless_stop_time']:.1f} s, creep {m['creep']:.2f} m, braking for a threat"
+              f" behind {m['rear_braking_time']:.1f} s, progress {m['progress']:.0%}")
     print(f"\nwritten to {args.out}/: " + ", ".join(p.name for p in figures) + ", "
           + ", ".join(f"{scenario.name}-{n}.npz" for n in runs))
     return 0

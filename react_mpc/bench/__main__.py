@@ -125,7 +125,7 @@ def _sweep(args, parser) -> int:
 
 
 def _report(args) -> int:
-    from .report import export_csv, plot, report, table
+    from .report import export_csv, plot, quality_table, report, table
 
     if not args.db.is_file():
         raise SystemExit(f"--db: no such results database {args.db}")
@@ -140,6 +140,8 @@ def _report(args) -> int:
         print()
         return 0
     print(table(summary))
+    print()
+    print(quality_table(summary))
     if summary:
         print("plots: " + ", ".join(str(p) for p in plot(summary, args.out)))
     return 0

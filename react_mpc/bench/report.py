@@ -68,8 +68,23 @@ def summarise(rows: list[dict]) -> list[dict]:
             "peak_jerk": max((r["peak_jerk"] for r in ok), default=None),
             "latency_median_ms": float(np.median([r["latency_median_ms"] for r in ok])) if ok else None,
             "latency_p99_ms": float(np.max([r["latency_p99_ms"] for r in ok])) if ok else None,
+            # driving quality: means per run, and the share of runs with any needless stop,
+            # creep or braking for a threat behind
+            **{f"{key}_mean": _mean(r[key] for r in ok)
+               for key in ("level_changes", "quick_reversals", "rms_jerk", "time_hard_braking", "progress")},
+            **{f"{key}_rate": (sum(bool(r[key] and r[key] > _EPS.get(key, 0.0)) for r in ok) / n if n else math.nan)
+               for key in ("needless_stop_time", "creep", "rear_braking_time")},
         })
     return out
+
+
+#: Below these a driving-quality figure counts as none (a planner step, a tenth of a metre).
+_EPS = {"needless_stop_time": 0.5 + 1e-9, "creep": 0.1}
+
+
+def _mean(values) -> float | None:
+    finite = _finite(values)
+    return float(np.mean(finite)) if finite else None
 
 
 def report(database: Path) -> list[dict]:
@@ -104,6 +119,22 @@ def table(summary: list[dict]) -> str:
                      f"{_fmt(s['latency_median_ms'], '.1f'):>8}")
     lines.append("FA, miss, lead: the logged warning level (REACT's as a monitor; the planner's own for react*, drf); "
                  "rFA, rmiss, rlead: the controller's own response (AEB or human braking, planner level >= 1)")
+    return "\n".join(lines)
+
+
+def quality_table(summary: list[dict]) -> str:
+    """Driving quality per controller and family (means per run; rates: share of runs)."""
+    head = (f"{'controller':<13}{'scenario':<23}{'level chg':>10}{'reversals':>10}{'RMS jerk':>9}{'hard brk s':>11}"
+            f"{'progress':>9}{'stop':>6}{'creep':>6}{'rear brk':>9}")
+    lines = [head, "-" * len(head)]
+    for s in summary:
+        lines.append(f"{s['controller']:<13}{s['scenario']:<23}{_fmt(s['level_changes_mean'], '.1f'):>10}"
+                     f"{_fmt(s['quick_reversals_mean'], '.2f'):>10}{_fmt(s['rms_jerk_mean'], '.2f'):>9}"
+                     f"{_fmt(s['time_hard_braking_mean'], '.2f'):>11}{_fmt(s['progress_mean'], '.2f'):>9}"
+                     f"{_fmt(s['needless_stop_time_rate']):>6}{_fmt(s['creep_rate']):>6}"
+                     f"{_fmt(s['rear_braking_time_rate']):>9}")
+    lines.append("reversals: acceleration sign changes within 1 s of the previous; stop, creep, rear brk: share of runs "
+                 "with a needless stop (> 0.5 s), creep behind a stopped car (> 0.1 m), braking for a threat behind")
     return "\n".join(lines)
 
 

@@ -31,7 +31,10 @@ from .families import load_family, variation
 
 COLUMNS = ("collision", "impact_speed", "min_gap", "min_ttc", "first_warning_time", "lead_time", "false_alarm",
            "miss", "first_response_time", "response_lead_time", "response_false_alarm", "response_miss",
-           "peak_deceleration", "peak_jerk", "latency_median_ms", "latency_p99_ms", "fallback_steps")
+           "peak_deceleration", "peak_jerk", "latency_median_ms", "latency_p99_ms", "fallback_steps",
+           # driving quality (react_mpc.sim.metrics.driving_quality)
+           "level_changes", "quick_reversals", "rms_jerk", "time_hard_braking", "needless_stop_time", "creep",
+           "rear_braking_time", "progress")
 
 
 class AEBController(CruiseController):
@@ -165,7 +168,9 @@ CREATE TABLE IF NOT EXISTS runs (
     collision INTEGER, impact_speed REAL, min_gap REAL, min_ttc REAL, first_warning_time REAL, lead_time REAL,
     false_alarm INTEGER, miss INTEGER, first_response_time REAL, response_lead_time REAL,
     response_false_alarm INTEGER, response_miss INTEGER, peak_deceleration REAL, peak_jerk REAL, latency_median_ms REAL,
-    latency_p99_ms REAL, fallback_steps INTEGER, wall_time REAL, metrics TEXT,
+    latency_p99_ms REAL, fallback_steps INTEGER, level_changes INTEGER, quick_reversals INTEGER, rms_jerk REAL,
+    time_hard_braking REAL, needless_stop_time REAL, creep REAL, rear_braking_time REAL, progress REAL,
+    wall_time REAL, metrics TEXT,
     PRIMARY KEY (controller, scenario, variation, seed, version)
 )
 """

@@ -87,6 +87,10 @@ def test_the_report_equals_what_the_rows_say(tmp_path):
             assert s["response_miss_rate"] == pytest.approx(np.mean([r["response_miss"] for r in group]))
         gaps = [r["min_gap"] for r in group if r["min_gap"] is not None]
         assert s["min_gap"] == (pytest.approx(min(gaps)) if gaps else None)
+        # driving quality is stored per run and summarised per family
+        assert s["level_changes_mean"] == pytest.approx(np.mean([r["level_changes"] for r in group]))
+        assert s["progress_mean"] == pytest.approx(np.mean([r["progress"] for r in group]))
+        assert s["creep_rate"] == pytest.approx(np.mean([r["creep"] > 0.1 for r in group]))
 
 
 def test_a_database_of_an_older_layout_is_refused_by_name(tmp_path):
