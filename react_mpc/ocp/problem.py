@@ -14,7 +14,7 @@ are simple bounds on x_{k+1}[4:6].
 
     min_z  ½‖r(z, p)‖² + w_risk·Σ_k U_a(x_k)/E_ref + c(p)ᵀz
     s.t.   dynamics (RK4 of ``vehicle/bicycle.py``),
-           ‖ego disc i − participant j‖_E_j + s^col_k ≥ 1       collision, k = 1..N−1
+           ‖ego disc i − participant j‖_E_j + s^col_k ≥ 1       collision, k = 1..N−1 (E_j: collision_axes)
            lo + ρ ≤ l(disc i at stage k) ± s^road_k ≤ hi − ρ       road edges / lane band
            simple bounds (x_0 fixed, 0 ≤ v ≤ v_max, input box, rate box, s ≥ 0)
 
@@ -66,6 +66,23 @@ class ProblemSize:
     boundaries: int  # lane boundaries of the road (lanes + 1)
     discs: int  # discs covering the ego body
     risk_model: str = "react"  # the soft cost: "react" (eq. 8) or "drf" (the DRF ablation)
+
+
+#: The collision ellipse's growth per metre of disc radius (see :func:`collision_axes`).
+ELLIPSE_GROWTH = 1.35
+
+
+def collision_axes(length, width, radius):
+    """Semi-axes of the ellipse a disc centre must stay outside: through the footprint's
+    corners, grown by ``ELLIPSE_GROWTH`` × the disc radius ρ.
+
+    Grown by ρ alone (the earlier choice) a disc on the ellipse could still reach 6 cm into
+    a car's footprint and 8 % past the ellipse for a bus. The ellipse must contain the
+    footprint's Minkowski sum with the disc — a rectangle with quarter circles of radius ρ
+    at its corners — and over footprints 0.3–15 m × 0.3–3 m and ρ 0.3–2 m the largest
+    growth that needs is 1.344 ρ (``tests/planner/test_collision_constraint.py``)."""
+    return (math.sqrt(2) / 2 * length + ELLIPSE_GROWTH * radius,
+            math.sqrt(2) / 2 * width + ELLIPSE_GROWTH * radius)
 
 
 def disc_geometry(length, width, discs: int):
@@ -252,8 +269,7 @@ class AvoidanceProblem:
         lincon = []
         for row in rows:
             cj, sj = ca.cos(row[2]), ca.sin(row[2])
-            a = math.sqrt(2) / 2 * row[6] + radius  # ellipse through the footprint's corners, grown by ρ
-            b = math.sqrt(2) / 2 * row[7] + radius
+            a, b = collision_axes(row[6], row[7], radius)
             for d in disc_offsets:
                 dx, dy = px + d * c - row[0], py + d * s - row[1]
                 along, across = cj * dx + sj * dy, -sj * dx + cj * dy

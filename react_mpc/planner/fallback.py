@@ -27,21 +27,28 @@ def shifted_controls(controls: np.ndarray) -> np.ndarray:
 
 def lane_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, acceleration: float,
               road_frame: tuple[float, float, float], lateral_reference: float,
-              heading_reference: float) -> tuple[np.ndarray, np.ndarray]:
-    """States (N+1, 4) and controls (N, 2) of a constant acceleration (negative: braking)
-    that holds the lane centre. The recorded accelerations are the ones that take effect:
-    braking ends at standstill, acceleration at the vehicle's top speed."""
+              heading_reference: float, applied: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """States (N+1, 4) and controls (N, 2) that reach a constant acceleration (negative:
+    braking) and hold the lane centre. From the inputs in force ``applied`` (a, δ) the
+    acceleration and the steering move at most at the vehicle's jerk and steering-rate
+    limits — the limits the OCP respects — so a fallback is a plan the actuators can
+    follow. The recorded accelerations are the ones that take effect: braking ends at
+    standstill, acceleration at the vehicle's top speed."""
     x_road, y_road, road_heading = road_frame
-    max_steer = model.parameters.max_steer
+    vehicle = model.parameters
+    jerk, steer_rate = vehicle.max_jerk * model.dt, vehicle.max_steer_rate * model.dt
+    previous = np.zeros(2) if applied is None else np.asarray(applied, float)
     states = [np.asarray(x0, float)]
     controls = []
     for _ in range(horizon):
         x, y, psi, v = states[-1]
         lateral = -math.sin(road_heading) * (x - x_road) + math.cos(road_heading) * (y - y_road)
-        steer = lane_keeping_steer(psi - heading_reference, lateral - lateral_reference, v, max_steer)
-        accel = max(acceleration, -v / model.dt) if acceleration < 0 else min(
-            acceleration, (model.parameters.max_speed - v) / model.dt)
+        steer = lane_keeping_steer(psi - heading_reference, lateral - lateral_reference, v, vehicle.max_steer)
+        steer = float(np.clip(steer, previous[1] - steer_rate, previous[1] + steer_rate))
+        accel = float(np.clip(acceleration, previous[0] - jerk, previous[0] + jerk))
+        accel = max(accel, -v / model.dt) if accel < 0 else min(accel, (vehicle.max_speed - v) / model.dt)
         control = np.array([accel, steer])
         controls.append(control)
+        previous = control
         states.append(model.step(states[-1], control))
     return np.array(states), np.array(controls)

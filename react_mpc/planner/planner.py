@@ -302,7 +302,7 @@ class Planner:
         for acceleration in (-self.vehicle.max_brake, mode.max_accel):
             if acceleration == 0.0:
                 continue
-            candidate = lane_plan(self.model, x0, self.horizon, acceleration, frame, lane.offset, heading_ref)
+            candidate = lane_plan(self.model, x0, self.horizon, acceleration, frame, lane.offset, heading_ref, applied)
             value = clearance(candidate)
             if value > best_clearance:
                 best, best_clearance = candidate, value
@@ -469,13 +469,13 @@ class Planner:
         failed = SolverResult(np.zeros(0), "constraint_violation",
                               f"plan violates its constraints (collision slack {plan.max_collision_slack:.2f})",
                               plan.iterations, plan.solve_time)
-        for states, controls, what in self._fallback_candidates(x0, road, mode, heading_ref):
+        for states, controls, what in self._fallback_candidates(x0, road, mode, heading_ref, applied):
             if self._verified(problem, p, bounds, states, controls, applied):
                 return self._plan(states, controls, mode, plan.assessment, _with(failed, f"{what} ({failed.detail})"),
                                   problem, p, start, applied)
         return dataclasses.replace(plan, status="unsafe", detail=f"no collision-free plan found: {plan.detail}")
 
-    def _fallback_candidates(self, x0, road, mode, heading_ref):
+    def _fallback_candidates(self, x0, road, mode, heading_ref, applied):
         """The previous plan shifted one stage and re-simulated (if it was the optimiser's),
         then full braking in the mode's lane."""
         previous = self._previous
@@ -486,7 +486,8 @@ class Planner:
             yield states, controls, "shifted previous plan"
         lane = road.lanes[mode.lane]
         states, controls = lane_plan(self.model, x0, self.horizon, -self.vehicle.max_brake,
-                                     (road.origin[0], road.origin[1], road.heading), lane.offset, heading_ref)
+                                     (road.origin[0], road.origin[1], road.heading), lane.offset, heading_ref,
+                                     self._commanded if applied is None else applied)
         yield states, controls, f"full braking in lane {mode.lane}"
 
     def _fallback(self, result: SolverResult, context, solver, x0, road, mode: ConstraintMode,
@@ -496,7 +497,7 @@ class Planner:
         if solver is not None and not keep_warm:
             solver.reset()
         problem, p, bounds, applied = context if context is not None else (None, None, None, None)
-        candidates = list(self._fallback_candidates(x0, road, mode, heading_ref))
+        candidates = list(self._fallback_candidates(x0, road, mode, heading_ref, applied))
         if problem is not None and len(candidates) == 2:
             states, controls, what = candidates[0]
             if self._collision_free(problem, p, bounds, states, controls, applied):

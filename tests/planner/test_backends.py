@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from react_mpc import Planner, controller_parameters
+from react_mpc import EgoState, Planner, controller_parameters
 from react_mpc.ocp.solvers import SolverResult
 from tests.helpers import car, ego_at
 from tests.planner_loop import run
@@ -39,7 +39,10 @@ def test_an_impossible_deadline_gives_a_flagged_finite_fallback_and_the_planner_
     plan = planner.step(ego, [car(30.0, 0.0, 0.0)], two_lane_road, desired_speed=13.9)
     assert plan.fallback and plan.status == "deadline" and "full braking" in plan.detail
     assert np.all(np.isfinite(plan.states)) and np.all(np.isfinite(plan.controls))
-    assert plan.controls[0][0] == -planner.vehicle.max_brake
+    # full braking, reached at the jerk limit from the brakes released (the actuators' own rate)
+    v = planner.vehicle
+    assert plan.controls[0][0] == pytest.approx(-v.max_jerk * planner.parameters.dt)
+    assert plan.controls[:, 0].min() == -v.max_brake
     planner.deadline = None  # read at every step
     assert planner.step(ego, [car(30.0, 0.0, 0.0)], two_lane_road, desired_speed=13.9).status == "ok"
 
@@ -85,6 +88,20 @@ def test_bad_planner_configuration_is_named():
         Planner(backend="acados")
     with pytest.raises(ValueError, match="unknown parameter set 'lorry'"):
         Planner(vehicle="lorry")
+
+
+def test_the_braking_fallback_keeps_the_jerk_and_steering_rate_limits(two_lane_road):
+    planner = Planner(deadline=1e-9)  # every step falls back
+    ego = EgoState(x=0.0, y=0.8, heading=0.1, speed=13.9, acceleration=1.0, steering=0.05)
+    plan = planner.step(ego, [car(30.0, 0.0, 0.0)], two_lane_road, desired_speed=13.9)
+    assert plan.fallback and "full braking" in plan.detail
+    v, dt = planner.vehicle, planner.parameters.dt
+    inputs = np.vstack([[ego.acceleration, ego.steering], plan.controls])
+    # At standstill the braking stops taking effect (the speed, not the jerk, ends it).
+    moving = (plan.states[1:, 3] > 1e-9) & (plan.states[:-1, 3] > 1e-9)
+    assert np.all(np.abs(np.diff(inputs[:, 0]))[moving] <= v.max_jerk * dt + 1e-9)
+    assert np.all(np.abs(np.diff(inputs[:, 1])) <= v.max_steer_rate * dt + 1e-9)
+    assert plan.controls[:, 0].min() == -v.max_brake
 
 
 def test_random_dense_scenes_always_yield_finite_plans(two_lane_road):
