@@ -327,6 +327,7 @@ class AvoidanceProblem:
         active: np.ndarray,
         rate_limits: tuple[float, float],
         ego_body: tuple[float, float],
+        speed_bounds: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lbz, ubz, lbg, ubg) for one step.
 
@@ -334,14 +335,15 @@ class AvoidanceProblem:
         ``control_lower``/``upper`` (N, 2) box the inputs of each stage; the band
         [``lateral_lower``, ``lateral_upper``] (road frame) holds the ego body;
         ``active`` (N, slots) switches collision rows on; ``rate_limits`` (jerk,
-        steering rate) are per second.
+        steering rate) are per second; ``speed_bounds`` (N,) each replace 0 ≤ v ≤
+        ``max_speed`` at stages 1..N.
         """
         N, D = self.size.horizon, self.size.discs
         lbz, ubz = np.full(self.nz, -np.inf), np.full(self.nz, np.inf)
         lbz[self.ix_states[0, :4]] = ubz[self.ix_states[0, :4]] = x0
         lbz[self.ix_states[0, 4:6]] = ubz[self.ix_states[0, 4:6]] = applied
-        lbz[self.ix_states[1:, 3]] = 0.0
-        ubz[self.ix_states[1:, 3]] = max_speed
+        lbz[self.ix_states[1:, 3]], ubz[self.ix_states[1:, 3]] = (0.0, max_speed) if speed_bounds is None else \
+            speed_bounds
         lbz[self.ix_applied], ubz[self.ix_applied] = control_lower, control_upper
         lbz[self.ix_rates], ubz[self.ix_rates] = -np.asarray(rate_limits), np.asarray(rate_limits)
         lbz[self.ix_inputs[:, 2:]] = 0.0

@@ -362,7 +362,35 @@ class Planner:
         lower = np.minimum(np.maximum(lower, lowest), highest)
         upper = np.maximum(np.minimum(upper, highest), lowest)
         return problem.bounds(x0, applied, lower, upper, v.max_speed, mode.lateral_band[0], mode.lateral_band[1],
-                              active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width))
+                              active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width),
+                              self._speed_bounds(x0[3], applied[0]))
+
+    def _speed_bounds(self, speed: float, acceleration: float) -> tuple[np.ndarray, np.ndarray]:
+        """0 ≤ v ≤ v_max at stages 1..N, widened where the jerk limit makes them unreachable.
+
+        Stopped with the brakes applied (v = 0, a = −5 m/s²), or at top speed while
+        accelerating, the acceleration can only move back at the jerk limit, so the model's
+        speed passes 0 (or v_max) before it can stop: a hard bound there made the QP
+        infeasible and the planner fall back. The bound follows the extreme speed the
+        model reaches when the acceleration moves to 0 as fast as it can; the plan is then
+        re-simulated with the plant's standstill (:meth:`_physical`).
+        """
+        v = self.vehicle
+        dt, N = self.parameters.dt, self.horizon
+        ramp = v.max_jerk * dt * np.arange(1, N + 1)
+        lowest = speed + dt * np.cumsum(np.minimum(acceleration + ramp, 0.0))
+        highest = speed + dt * np.cumsum(np.maximum(acceleration - ramp, 0.0))
+        return np.minimum(lowest, 0.0), np.maximum(highest, v.max_speed)
+
+    def _physical(self, x0: np.ndarray, states: np.ndarray, controls: np.ndarray):
+        """The plan as the vehicle drives it: a planned speed below zero (allowed by
+        :meth:`_speed_bounds`) becomes a stop — the braking that takes effect ends there."""
+        if states[:, 3].min() >= 0.0:
+            return states, controls
+        controls = np.array(controls)
+        states = self.model.rollout(x0, controls)
+        controls[:, 0] = np.diff(states[:, 3]) / self.model.dt
+        return states, controls
 
     def _optimise(self, ego, others, predicted, road, mode, assessment, x0, heading_ref, start, deadline,
                   guess: tuple[np.ndarray, np.ndarray] | None = None) -> Plan:
@@ -404,7 +432,7 @@ class Planner:
                                   keep_warm=result.status == "deadline")
         lbz, ubz = bounds[0], bounds[1]
         z = np.clip(result.z, lbz, ubz)  # solver tolerances may overshoot a bound by ~eps
-        states, controls = problem.states(z), problem.controls(z)
+        states, controls = self._physical(x0, problem.states(z), problem.controls(z))
         defect = problem.dynamics_defect(states, controls)
         if defect > self.parameters.defect_tolerance:
             failed = dataclasses.replace(result, status="defect",

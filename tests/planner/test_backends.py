@@ -113,3 +113,20 @@ def test_random_dense_scenes_always_yield_finite_plans(two_lane_road):
         plan = planner.step(ego_at(float(rng.uniform(0, 20))), scene, two_lane_road)
         assert np.all(np.isfinite(plan.states)) and np.all(np.isfinite(plan.controls))
         assert all(np.isfinite(v) for v in plan.cost.values())
+
+
+@pytest.mark.parametrize("state", [dict(speed=0.0, acceleration=-5.0), dict(speed=0.5, acceleration=-8.0),
+                                   dict(speed=0.0, acceleration=-8.0), dict(speed=0.2, acceleration=-8.0, steering=0.5),
+                                   dict(speed=40.0, acceleration=3.0), dict(speed=13.9, acceleration=-8.0)],
+                         ids=["stopped-braking", "stopping-full", "stopped-full", "stopping-steered", "top-speed",
+                              "full-braking"])
+@pytest.mark.parametrize("ahead", [False, True], ids=["free", "slower-car-ahead"])
+def test_the_problem_is_feasible_from_every_state_the_plant_reaches(two_lane_road, state, ahead):
+    # Stopped with the brakes still applied, or at top speed still accelerating, the jerk
+    # limit makes v >= 0 (v <= v_max) unreachable at the first stages: a hard bound there
+    # made the QP infeasible. The plan never reverses and keeps the speed limit.
+    others = [car(25.0, 0.0, max(state["speed"] - 2.0, 0.0))] if ahead else []  # avoidable: 2 m/s slower
+    plan = Planner().step(EgoState(x=0.0, y=0.0, heading=0.0, **state), others, two_lane_road, desired_speed=10.0)
+    assert plan.status == "ok" and plan.safe, plan.detail
+    assert plan.states[:, 3].min() >= 0.0
+    assert plan.states[-1, 3] <= Planner().vehicle.max_speed + 1e-9
