@@ -47,6 +47,22 @@ from .prediction import predict
 _PARKED = 1e3
 
 
+def lateral_steer_limit(speed, lateral_accel: float, vehicle: VehicleParameters):
+    """The largest |δ| whose lateral acceleration v·ψ̇ = v² sin β / l_r, β = atan(l_r/L · tan δ),
+    stays within ``lateral_accel`` at ``speed`` (the kinematic bicycle of vehicle/bicycle.py),
+    capped by the vehicle's steering limit."""
+    speed = np.maximum(np.asarray(speed, float), 1e-3)
+    sin_beta = np.minimum(lateral_accel * vehicle.lr / speed**2, 1.0)
+    delta = np.arctan(vehicle.wheelbase / vehicle.lr * np.tan(np.arcsin(sin_beta)))
+    return np.minimum(delta, vehicle.max_steer)
+
+
+def lateral_acceleration(speed, steering, vehicle: VehicleParameters):
+    """v² sin β / l_r of the kinematic bicycle [m/s²] (signed: left positive)."""
+    beta = np.arctan(vehicle.lr / vehicle.wheelbase * np.tan(np.asarray(steering, float)))
+    return np.asarray(speed, float) ** 2 * np.sin(beta) / vehicle.lr
+
+
 def _slots_for(n: int, cap: int) -> int:
     """Compiled slot count: the next power of two ≥ n (≥ 1), so few problem sizes exist,
     but never more than ``cap``."""
@@ -350,20 +366,29 @@ class Planner:
                 x0: np.ndarray, applied: np.ndarray, active: np.ndarray):
         v = self.vehicle
         N, dt = self.horizon, self.parameters.dt
-        speeds = np.maximum(guess_states[1:, 3], 1e-3)
-        steer = np.minimum(v.max_steer, np.arctan(mode.max_lateral_accel * v.wheelbase / speeds**2))
-        lower = np.column_stack([np.full(N, mode.min_accel), -steer])
-        upper = np.column_stack([np.full(N, mode.max_accel), steer])
+        lower = np.full(N, mode.min_accel)
+        upper = np.full(N, mode.max_accel)
         # The inputs move from the ones in force at the actuators' rates; where a new mode's
         # box is out of reach for the first stages, those stages get as close as they can.
         rate = np.array([v.max_jerk, v.max_steer_rate])
         reach = dt * np.arange(1, N + 1)[:, None] * rate
         lowest, highest = applied - reach, applied + reach
-        lower = np.minimum(np.maximum(lower, lowest), highest)
-        upper = np.maximum(np.minimum(upper, highest), lowest)
+        speed_bounds = self._speed_bounds(x0[3], applied[0])
+        self._speed_limit = speed_bounds[1]  # v_max, or above it while the jerk limit keeps accelerating
+        lower = np.minimum(np.maximum(lower, lowest[:, 0]), highest[:, 0])
+        upper = np.maximum(np.minimum(upper, highest[:, 0]), lowest[:, 0])
+        steer = lateral_steer_limit(self._speed_ceiling(x0[3], upper, speed_bounds[1]), mode.max_lateral_accel, v)
+        lower = np.column_stack([lower, np.minimum(np.maximum(-steer, lowest[:, 1]), highest[:, 1])])
+        upper = np.column_stack([upper, np.maximum(np.minimum(steer, highest[:, 1]), lowest[:, 1])])
         return problem.bounds(x0, applied, lower, upper, v.max_speed, mode.lateral_band[0], mode.lateral_band[1],
-                              active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width),
-                              self._speed_bounds(x0[3], applied[0]))
+                              active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width), speed_bounds)
+
+    def _speed_ceiling(self, speed: float, max_accel: np.ndarray, speed_limit: np.ndarray) -> np.ndarray:
+        """The highest speed any admissible plan can have by the end of each stage (N,):
+        the steering bound of a stage is taken at it, so the lateral-acceleration limit
+        holds at the plan's own speeds, whatever they turn out to be (the guess's speeds,
+        used before, let ok plans reach 9–34 m/s² where 7 was the limit)."""
+        return np.minimum(speed + self.parameters.dt * np.cumsum(np.maximum(max_accel, 0.0)), speed_limit)
 
     def _speed_bounds(self, speed: float, acceleration: float) -> tuple[np.ndarray, np.ndarray]:
         """0 ≤ v ≤ v_max at stages 1..N, widened where the jerk limit makes them unreachable.
@@ -475,8 +500,9 @@ class Planner:
 
     def _verified(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states, controls, applied) -> bool:
         """Does the trajectory keep its collision rows (with no slack, within
-        ``escalation_slack`` of the ellipse) against this step's predictions, and its body
-        on the road (within ``road_tolerance``)? The solver's own "ok" is not
+        ``escalation_slack`` of the ellipse) against this step's predictions, its body on
+        the road (within ``road_tolerance``), and the vehicle's limits — acceleration,
+        steering, speed and lateral acceleration at the plan's own speeds — at every stage? The solver's own "ok" is not
         taken on trust: one real-time iteration satisfies the constraints only to first
         order, and the slacks may be in use."""
         g = problem.constraint_values(problem.assemble(states, controls, applied), p)
@@ -484,7 +510,15 @@ class Planner:
         tolerance = self.parameters.road_tolerance
         # The road, not the mode's lane band: a lane change in progress is not a violation.
         low, high = self._road_edges
-        return bool(np.all(np.isfinite(g))
+        v = self.vehicle
+        # The vehicle's own limits at every stage (the mode's comfort box may be out of
+        # reach of the rate limits for the first stages after a mode change).
+        lateral = lateral_acceleration(np.maximum(states[:-1, 3], states[1:, 3]), controls[:, 1], v)
+        within = (np.all(np.abs(lateral) <= v.max_lateral_accel * 1.01)
+                  and np.all(controls[:, 0] >= -v.max_brake - 1e-6) and np.all(controls[:, 0] <= v.max_accel + 1e-6)
+                  and np.all(np.abs(controls[:, 1]) <= v.max_steer + 1e-9)
+                  and np.all(states[:, 3] >= -1e-9) and np.all(states[1:, 3] <= self._speed_limit + 1e-6))
+        return bool(np.all(np.isfinite(g)) and within
                     and np.all(g[collision] >= bounds[2][collision] - self.parameters.escalation_slack)
                     and np.all(g[problem.road_lo_rows] >= low - tolerance)
                     and np.all(g[problem.road_hi_rows] <= high + tolerance))
