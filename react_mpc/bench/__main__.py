@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     run = sub.add_parser("sweep", help="controllers × scenario families × variations into a results database")
     run.add_argument("--controllers", default="react,aeb,human",
                      help="comma-separated: registered names (react, react-ipopt, react-osqp, react-lane, no-risk, "
-                          "drf, cruise, acc, aeb, human) or module:attribute (default react,aeb,human)")
+                          "drf, cruise, acc, aeb, human, human-mirror) or module:attribute (default react,aeb,human)")
     run.add_argument("--families", default="all", help="comma-separated scenario names, or 'all' (default)")
     run.add_argument("--variations", type=int, default=None, help="per family (default: each family's own)")
     run.add_argument("--seed", type=int, default=0)

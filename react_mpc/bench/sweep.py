@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import __version__
 from ..risk.baselines import ttc
-from ..sim import ACCController, CruiseController, HumanDriver, ReactController, metrics, simulate
+from ..sim import ACCController, CruiseController, HumanDriver, MirrorDriver, ReactController, metrics, simulate
 from ..sim.controllers import Action, lane_keeping_steer
 from .families import load_family, variation
 
@@ -91,6 +91,7 @@ CONTROLLERS = {
     "acc": ACCController,
     "aeb": AEBController,
     "human": HumanDriver,
+    "human-mirror": MirrorDriver,  # the human who also checks the mirror: the fair rear-threat baseline
 }
 
 

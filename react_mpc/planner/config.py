@@ -86,6 +86,9 @@ class ControllerParameters:
     standstill_speed: float
     hold_distance: float
     target_ramp: float
+    follow_decel: float
+    emergency_decel: float
+    standstill_gap: float
     nominal: ModeParameters
     decelerate: ModeParameters
     emergency: ModeParameters
@@ -105,7 +108,8 @@ class ControllerParameters:
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
                       "slack_linear", "slack_quadratic", "level_hold", "deadline", "receding_speed",
-                      "standstill_speed", "hold_distance", "target_ramp"):
+                      "standstill_speed", "hold_distance", "target_ramp", "follow_decel", "emergency_decel",
+                      "standstill_gap"):
             check.non_negative(f"{name}.{field}", getattr(self, field))
         for mode in MODES:
             if not isinstance(getattr(self, mode), ModeParameters):

@@ -33,6 +33,10 @@ Rules, each a failure seen in closed loop:
   opens faster than ``receding_speed``): a level-1 warning about a threat that is
   pulling away is resolved at once (REACT's field is symmetric in time and still rates a
   cut-in car that is faster than the ego). A level-2 warning is always obeyed.
+* **Following**: the nominal target never exceeds the speed from which a lead in the lane
+  is followed braking gently (``follow_decel``) to ``standstill_gap``; the emergency
+  target for a threat ahead in the lane is that speed at ``emergency_decel`` — full
+  braking stays allowed, the target no longer demands it 70 m from a stopped car.
 * **Standstill**: stopped (below ``standstill_speed``) behind a stopped participant in
   the lane within ``hold_distance``, the ego holds (no acceleration) until it moves or
   leaves — REACT's field is zero between two stopped vehicles, so nothing else stops a
@@ -81,6 +85,34 @@ def along_speed(ego: EgoState, other: Participant) -> float:
     return float(other.velocity[0] * math.cos(ego.heading) + other.velocity[1] * math.sin(ego.heading))
 
 
+def lead_in_lane(ego: EgoState, others: Sequence[Participant], road: Road) -> tuple[float, float, float] | None:
+    """(gap [m] bumper to bumper, speed along the ego's heading, acceleration) of the
+    nearest participant ahead of the ego in its lane, or None."""
+    lane = road.lane_index(ego.x, ego.y)
+    c, s = math.cos(ego.heading), math.sin(ego.heading)
+    best = None
+    for other in others:
+        ahead = c * (other.x - ego.x) + s * (other.y - ego.y)
+        if ahead > 0.0 and road.lane_index(other.x, other.y) == lane:
+            gap = ahead - 0.5 * (ego.length + other.length)
+            if best is None or gap < best[0]:
+                best = (gap, along_speed(ego, other), other.acceleration)
+    return best
+
+
+def following_speed(gap: float, lead_speed: float, lead_accel: float, decel: float, standstill_gap: float) -> float:
+    """The speed from which braking at ``decel`` ends ``standstill_gap`` behind the lead —
+    the speed a driver who brakes gently in good time would have now: √(v_l² + 2·b·(gap −
+    s₀)) for a lead keeping its speed, and no more than √(2·b·(gap + v_l²/(2|a_l|) − s₀))
+    (stopping behind where it stops) for a lead braking at a_l < 0."""
+    lead = max(lead_speed, 0.0)
+    speed = math.sqrt(lead**2 + 2.0 * decel * max(gap - standstill_gap, 0.0))
+    if lead_accel < 0.0:
+        stop = gap + lead**2 / (2.0 * -lead_accel)
+        speed = min(speed, math.sqrt(2.0 * decel * max(stop - standstill_gap, 0.0)))
+    return speed
+
+
 def stopped_ahead(ego: EgoState, others: Sequence[Participant], road: Road, params: ControllerParameters) -> bool:
     """Is a stopped participant ahead of the ego in its lane, within ``hold_distance``?"""
     lane = road.lane_index(ego.x, ego.y)
@@ -118,8 +150,9 @@ class Supervisor:
         """The decision for REACT's ``level`` and ``direction`` this step; ``threat`` is the
         participant behind d* (None: the road)."""
         p = self.params
-        if not p.mode_selection:
-            return self._nominal(ego, desired, level)
+        if not p.mode_selection:  # the plain tracking MPC of the ablation: the desired speed, nothing else
+            self.state = "nominal"
+            return Decision("nominal", level, 0, direction, desired)
         # Receding with hysteresis: it starts when the range opens faster than
         # receding_speed and ends only when it closes faster than that (a cut-in car
         # settling in front hovers around zero).
@@ -137,7 +170,7 @@ class Supervisor:
                 self.state = "hold"
                 self._nominal_target = None
                 return Decision("hold", 0, 0, direction, 0.0, max_accel=0.0)
-            return self._nominal(ego, desired, 0)
+            return self._nominal(ego, desired, 0, others, road)
         rear = direction in REAR
         state = "rear" if rear else ("emergency" if level == 2 else "decelerate")
         if state != self.state or (state == "rear" and level != self._entered_level):
@@ -149,8 +182,11 @@ class Supervisor:
                 target = max(target, ego.speed)  # gaining speed: the latched gain is the floor
             return Decision("rear", level, level if level == 2 else 0, direction, target)
         if state == "emergency":
-            target = 0.0 if threat is None else min(max(along_speed(ego, threat), 0.0), self._latched)
-            return Decision("emergency", 2, 2, direction, target)
+            target = 0.0 if threat is None else max(along_speed(ego, threat), 0.0)
+            lead = lead_in_lane(ego, [threat], road) if threat is not None else None
+            if lead is not None:  # braking in good time, at the comfort limit, is enough when there is room
+                target = following_speed(*lead, p.emergency_decel, p.standstill_gap)
+            return Decision("emergency", 2, 2, direction, min(target, self._latched))
         return Decision("decelerate", 1, 1, direction, self._latched)
 
     # --- internals ----------------------------------------------------------------------
@@ -178,14 +214,19 @@ class Supervisor:
             gain = p.emergency.rear_speed_gain if level == 2 else 0.0
             self._latched = max(ego.speed + gain, min(desired, ego.speed))
 
-    def _nominal(self, ego: EgoState, desired: float, warning: int) -> Decision:
+    def _nominal(self, ego: EgoState, desired: float, warning: int, others, road) -> Decision:
         """Nominal: the desired speed, approached from above at ``target_ramp`` (after a
         rear escape the ego comes back down gently instead of braking at the comfort
-        limit into the car behind)."""
+        limit into the car behind), and never above the speed from which a lead in the
+        lane can be followed braking at ``follow_decel`` — without it, once REACT calmed
+        down after an emergency the ego sped up towards the stopped car again."""
         if self.state != "nominal":
             self._nominal_target = max(ego.speed, desired)
         self.state = "nominal"
         previous = desired if self._nominal_target is None else self._nominal_target
         target = max(desired, previous - self.params.target_ramp * self.params.dt)
         self._nominal_target = target
+        lead = lead_in_lane(ego, others, road)
+        if lead is not None:
+            target = min(target, following_speed(*lead, self.params.follow_decel, self.params.standstill_gap))
         return Decision("nominal", warning, 0, self._direction, target)

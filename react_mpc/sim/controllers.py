@@ -158,3 +158,50 @@ class HumanDriver(ACCController):
         note = "human: reacting" if self.perceived_at is not None else "human: cruise"
         return Action(np.array([accel, steer]), note=note)
 
+
+
+class MirrorDriver(HumanDriver):
+    """The human driver of :class:`HumanDriver` who also watches the mirror: a car closing
+    from behind in the lane (reaching the ego within ``mirror_ttc`` at constant speeds,
+    within ``mirror_range``) is escaped by speeding up at ``escape_accel``, up to
+    ``escape_gain_kmh`` over the desired speed, when the room ahead allows it
+    (``models/drivers.toml`` [mirror]). The baseline that REACT's rear warning is fairly
+    compared with: the plain human model only looks ahead."""
+
+    name = "human-mirror"
+
+    def __init__(self, vehicle: str = "sedan"):
+        super().__init__(vehicle)
+        p = parameter_set("drivers.toml", "mirror")
+        self.mirror_ttc, self.mirror_range = p["mirror_ttc"], p["mirror_range"]
+        self.escape_accel, self.escape_gain = p["escape_accel"], p["escape_gain_kmh"] / 3.6
+        self.free_headway = p["free_headway"]
+
+    def _rear_threat(self, ego, participants, road) -> bool:
+        c, s = math.cos(ego.heading), math.sin(ego.heading)
+        lane = road.lane_index(ego.x, ego.y)
+        for other in participants:
+            behind = -(c * (other.x - ego.x) + s * (other.y - ego.y)) - 0.5 * (ego.length + other.length)
+            closing = c * other.velocity[0] + s * other.velocity[1] - ego.speed
+            if (0.0 < behind <= self.mirror_range and closing > 0.1 and behind / closing < self.mirror_ttc
+                    and road.lane_index(other.x, other.y) == lane):
+                return True
+        return False
+
+    def _room_ahead(self, ego, participants, road) -> bool:
+        c, s = math.cos(ego.heading), math.sin(ego.heading)
+        lane = road.lane_index(ego.x, ego.y)
+        for other in participants:
+            ahead = c * (other.x - ego.x) + s * (other.y - ego.y) - 0.5 * (ego.length + other.length)
+            if 0.0 < ahead < self.free_headway * max(ego.speed, 1.0) and road.lane_index(other.x, other.y) == lane:
+                return False
+        return True
+
+    def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
+        action = super().act(t, ego, participants, road, desired_speed, braking)
+        if action.responding or not self._rear_threat(ego, participants, road):
+            return action
+        if not self._room_ahead(ego, participants, road) or ego.speed >= desired_speed + self.escape_gain:
+            return action
+        accel = min(self.escape_accel, self.vehicle.max_accel)
+        return Action(np.array([accel, action.control[1]]), note="human: escaping forward", responding=True)

@@ -6,7 +6,8 @@ Definitions:
 * ``min_ttc`` — smallest time to collision, each participant's clearance divided by
   its closing rate (the clearance's decrease per second), over steps where it closes [s].
 * ``first_warning_time`` t_w — first time REACT's level is ≥ 1; ``lead_time`` is the
-  paper's Δt_wf = t_w − t_f (negative: the warning came before the hazard started).
+  paper's Δt_wf = t_w − t_f (negative: the warning came before the hazard started);
+  ``ttc_at_first_warning`` the time to collision then (NHTSA's FCW criteria).
 * ``false_alarm`` — any level ≥ 1 in a scenario annotated as not hazardous, or before t_f
   in a hazardous one.
 * ``miss`` — a hazardous scenario whose first warning at or after t_f is missing or later
@@ -63,6 +64,17 @@ def _ttc(log: Log) -> float:
     with np.errstate(divide="ignore", invalid="ignore"):
         ttc = np.where(closing > 1e-3, gaps / closing, np.inf)
     return float(np.min(ttc))
+
+
+def _ttc_at(log: Log, k: int | None) -> float | None:
+    """Time to collision at step k: each participant's clearance over its closing rate
+    (from steps k−1 to k, or k to k+1 at the first step), the smallest of those closing."""
+    if k is None or log.clearance.shape[1] == 0 or len(log.time) < 2:
+        return None
+    a, b = (k - 1, k) if k > 0 else (0, 1)
+    closing = (log.clearance[a] - log.clearance[b]) / log.dt
+    ttc = [gap / rate for gap, rate in zip(log.clearance[k], closing) if rate > 1e-3]
+    return float(min(ttc)) if ttc else None
 
 
 def _alarms(flags: np.ndarray, times: np.ndarray, notes, t_pnr: float, allowance: float) -> dict:
@@ -168,6 +180,9 @@ def metrics(scenario: Scenario, log: Log) -> dict:
         "min_gap": None if not math.isfinite(min_gap) else min_gap,
         "min_ttc": None if not math.isfinite(min_ttc) else min_ttc,
         "first_warning_time": warning["first"],
+        # TTC when REACT first warned (the NHTSA forward-collision-warning criteria)
+        "ttc_at_first_warning": _ttc_at(log, None if warning["first"] is None else
+                                        int(np.flatnonzero(level >= 1)[0])),
         "lead_time": warning["lead"],
         "false_alarm": warning["false_alarm"],
         "miss": bool(warning["miss"]),

@@ -8,10 +8,12 @@ turns into a failure the day it is fixed; there is none at present.
 import numpy as np
 import pytest
 
-from react_mpc.sim import HumanDriver, ReactController, load_scenario, metrics, simulate
+from react_mpc.sim import CruiseController, HumanDriver, ReactController, load_scenario, metrics, simulate
 
 HAZARDOUS = ("car_following_braking", "cut_in", "rear_approaching", "intersection",
              "highway_cut_in", "highway_chain_braking")
+# Euro NCAP AEB car-to-car rear, UN R157 (ALKS) — their nominal cases (the families vary them)
+PROTOCOLS = ("ccr_stationary", "ccr_moving", "ccr_braking", "r157_cut_in", "r157_cut_out", "r157_deceleration")
 NORMAL = ("free_driving", "steady_following", "overtaken", "adjacent_close", "ngsim_following")
 
 _RUNS: dict = {}
@@ -20,13 +22,13 @@ _RUNS: dict = {}
 def run(name: str, controller: str = "react"):
     if (name, controller) not in _RUNS:
         scenario = load_scenario(name)
-        driver = ReactController() if controller == "react" else HumanDriver()
+        driver = {"react": ReactController, "human": HumanDriver, "cruise": CruiseController}[controller]()
         result = simulate(scenario, driver)
         _RUNS[name, controller] = (result, metrics(scenario, result.log))
     return _RUNS[name, controller]
 
 
-@pytest.mark.parametrize("name", HAZARDOUS)
+@pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS)
 def test_react_planner_avoids_every_collision(name):
     _, m = run(name)
     assert not m["collision"], m
@@ -82,24 +84,47 @@ def test_the_human_reacts_later_than_react_warns(name):
 # 1.2 s of braking in front of the car behind in RV; 0.8 s stopped after the crossing car
 # had passed in IC).
 
-@pytest.mark.parametrize("name", HAZARDOUS + NORMAL)
+@pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + NORMAL)
 def test_a_hazard_changes_the_level_at_most_four_times_and_normal_driving_never(name):
     # Up and down once for each of a warning and an emergency: more is flicker.
     _, m = run(name)
-    assert m["level_changes"] <= (4 if name in HAZARDOUS else 0), m["level_changes"]
+    assert m["level_changes"] <= (0 if name in NORMAL else 4), m["level_changes"]
 
 
-@pytest.mark.parametrize("name", HAZARDOUS + NORMAL)
+@pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + NORMAL)
 def test_the_acceleration_does_not_reverse_within_a_second_more_than_once(name):
     # One quick reversal is a new threat (the cut-in car leaving, the parked van beside it
     # taking its place); a second is a controller that hunts. Normal driving: none.
     _, m = run(name)
-    assert m["quick_reversals"] <= (1 if name in HAZARDOUS else 0), m["quick_reversals"]
+    assert m["quick_reversals"] <= (0 if name in NORMAL else 1), m["quick_reversals"]
 
 
-@pytest.mark.parametrize("name", HAZARDOUS + NORMAL)
+@pytest.mark.parametrize("name, criterion", [("ccr_stationary", 2.1), ("ccr_braking", 2.4), ("ccr_moving", 2.0)],
+                         ids=["stopped lead", "decelerating lead", "slower lead"])
+def test_react_meets_the_nhtsa_forward_collision_warning_criteria(name, criterion):
+    # NHTSA's FCW confirmation test (the nominal cases of the three files): the warning must
+    # come at TTC >= 2.1 s (stopped lead), 2.4 s (decelerating lead), 2.0 s (slower lead).
+    # REACT monitors a driver who holds the speed, as NHTSA's test driver does until the
+    # warning, so the hazard unfolds as in the test.
+    _, m = run(name, "cruise")
+    assert m["ttc_at_first_warning"] is not None and m["ttc_at_first_warning"] >= criterion, m["ttc_at_first_warning"]
+
+
+@pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + NORMAL)
 def test_no_needless_stop_no_creep_and_no_braking_for_a_threat_behind(name):
     _, m = run(name)
     assert m["needless_stop_time"] <= 0.5 + 1e-9  # moving off within 0.5 s of the way clearing
     assert m["creep"] < 0.1  # stopped behind a stopped car, the ego stays stopped
     assert m["rear_braking_time"] == 0.0  # a car closing from behind is never braked for
+
+
+def test_the_mirror_checking_driver_escapes_a_car_from_behind_that_the_plain_human_ignores():
+    # The fair rear-threat baseline: it speeds up where the plain human model, watching
+    # ahead only, never reacts.
+    scenario = load_scenario("rear_approaching")
+    from react_mpc.sim import MirrorDriver
+    mirror = simulate(scenario, MirrorDriver())
+    plain, _ = run("rear_approaching", "human")
+    assert any(mirror.log.response) and not any(plain.log.response)
+    assert mirror.log.ego[:, 3].max() > plain.log.ego[:, 3].max() + 1.0
+    assert metrics(scenario, mirror.log)["min_gap"] > metrics(scenario, plain.log)["min_gap"]

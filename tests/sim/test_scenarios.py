@@ -5,15 +5,16 @@ from react_mpc.sim import ScenarioError, list_scenarios, load_scenario
 PAPER = ("car_following_braking", "cut_in", "rear_approaching", "intersection")
 HIGHWAY = ("highway_cut_in", "highway_chain_braking")
 NORMAL = ("free_driving", "steady_following", "overtaken", "adjacent_close", "ngsim_following")
+PROTOCOLS = ("ccr_stationary", "ccr_moving", "ccr_braking", "r157_cut_in", "r157_cut_out", "r157_deceleration")
 
 
 def test_every_shipped_scenario_loads_and_is_annotated():
     names = list_scenarios()
-    assert set(PAPER + HIGHWAY + NORMAL) <= set(names)
+    assert set(PAPER + HIGHWAY + NORMAL + PROTOCOLS) <= set(names)
     for name in names:
         scenario = load_scenario(name)
         assert scenario.name == name and scenario.steps > 0
-        assert scenario.annotations.hazardous == (name in PAPER + HIGHWAY)
+        assert scenario.annotations.hazardous == (name in PAPER + HIGHWAY + PROTOCOLS)
 
 
 def test_paper_numbers_are_kept():
