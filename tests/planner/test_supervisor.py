@@ -1,0 +1,119 @@
+"""The mode supervisor's states and transitions, on their own (no solver)."""
+
+import math
+
+import pytest
+
+from react_mpc import EgoState, Participant, Road, controller_parameters
+from react_mpc.planner.supervisor import Supervisor, following_speed
+
+P = controller_parameters()
+ROAD = Road.straight(lanes=2)
+HOLD = round(P.level_hold / P.dt)
+
+
+def ego(speed, x=0.0, y=0.0):
+    return EgoState(x=x, y=y, heading=0.0, speed=speed)
+
+
+def car(x, speed, y=0.0, acceleration=0.0):
+    return Participant(kind="car", x=x, y=y, heading=0.0, speed=speed, acceleration=acceleration)
+
+
+def decide(s, level, direction, threat, e, others=None, desired=14.0):
+    others = [threat] if others is None and threat is not None else (others or [])
+    return s.decide(level, direction, threat, e, others, ROAD, desired)
+
+
+def test_a_warning_ahead_enters_decelerate_with_a_target_latched_at_entry():
+    s = Supervisor(P)
+    lead = car(25.0, 10.0)
+    first = decide(s, 1, "F", lead, ego(14.0))
+    assert (first.state, first.warning, first.level) == ("decelerate", 1, 1)
+    assert first.target_speed == pytest.approx(P.decelerate.speed_factor * 14.0)
+    later = decide(s, 1, "F", car(24.0, 10.0), ego(11.0))  # slower now: the target does not ratchet down
+    assert later.target_speed == first.target_speed
+
+
+def test_an_emergency_ahead_brakes_in_good_time_towards_the_threat():
+    s = Supervisor(P)
+    stopped = car(70.0, 0.0)
+    d = decide(s, 2, "F", stopped, ego(20.0))
+    gap = 70.0 - 4.5
+    assert d.state == "emergency" and d.level == 2
+    assert d.target_speed == pytest.approx(following_speed(gap, 0.0, 0.0, P.emergency_decel, P.standstill_gap))
+    assert d.target_speed < 20.0
+    close = decide(s, 2, "F", car(8.0, 0.0), ego(15.0))
+    assert close.target_speed == 0.0  # inside the standstill gap: stop
+    faster = decide(Supervisor(P), 2, "F", car(12.0, 18.0), ego(15.0))
+    assert faster.target_speed == pytest.approx(15.0)  # never above the speed at entry
+
+
+def test_a_level_is_left_only_after_react_was_lower_for_level_hold():
+    s = Supervisor(P)
+    lead = car(25.0, 14.0)
+    decide(s, 1, "F", lead, ego(14.0))
+    states = [decide(s, 0, "F", lead, ego(14.0)).state for _ in range(HOLD + 2)]
+    assert states[:HOLD] == ["decelerate"] * HOLD and states[-1] == "nominal"
+
+
+def test_a_receding_threat_resolves_a_warning_at_once_with_hysteresis():
+    s = Supervisor(P)
+    assert decide(s, 1, "F", car(12.0, 10.0), ego(12.0)).state == "decelerate"  # closing at 2 m/s
+    pulling_away = car(12.0, 14.0)  # opening at 2 m/s
+    assert decide(s, 1, "F", pulling_away, ego(12.0)).state == "nominal"
+    hovering = car(12.0, 12.3)  # within ±0.5 m/s: still receding (hysteresis)
+    assert decide(s, 1, "F", hovering, ego(12.0)).state == "nominal"
+    assert decide(s, 1, "F", car(12.0, 11.0), ego(12.0)).state == "decelerate"  # closing again
+    assert decide(Supervisor(P), 2, "F", pulling_away, ego(12.0)).state == "emergency"  # level 2 is obeyed
+
+
+@pytest.mark.parametrize("direction", ["B", "RL", "RR"])
+def test_a_threat_behind_is_answered_by_keeping_or_gaining_speed(direction):
+    s = Supervisor(P)
+    behind = car(-12.0, 9.0)
+    d = decide(s, 1, direction, behind, ego(6.0), desired=6.0)
+    assert d.state == "rear" and d.warning == 1 and d.level == 0  # comfort limits, no braking target
+    assert d.target_speed >= 6.0
+    d2 = decide(s, 2, direction, behind, ego(6.0), desired=6.0)
+    assert d2.state == "rear" and d2.level == 2 and d2.target_speed == pytest.approx(6.0 + P.emergency.rear_speed_gain)
+
+
+def test_stopped_behind_a_stopped_car_the_ego_holds_until_it_moves():
+    s = Supervisor(P)
+    stopped = car(12.0, 0.0)
+    d = decide(s, 0, "F", stopped, ego(0.0))
+    assert d.state == "hold" and d.max_accel == 0.0 and d.target_speed == 0.0
+    moving = decide(s, 0, "F", car(12.0, 2.0), ego(0.0))
+    assert moving.state == "nominal" and moving.max_accel is None
+    beside = decide(Supervisor(P), 0, "F", car(12.0, 0.0, y=3.5), ego(0.0))  # not in the lane: no hold
+    assert beside.state == "nominal"
+
+
+def test_the_nominal_target_comes_down_gently_and_respects_a_lead():
+    s = Supervisor(P)
+    decide(s, 1, "B", car(-10.0, 9.0), ego(8.0), desired=6.0)  # a rear escape at 8 m/s
+    for _ in range(HOLD + 1):
+        d = decide(s, 0, "B", None, ego(8.0), others=[], desired=6.0)
+    assert d.state == "nominal" and 6.0 < d.target_speed < 8.0  # ramping at target_ramp, not at once
+    steps = 10
+    for _ in range(steps):
+        later = decide(s, 0, "F", None, ego(8.0), others=[], desired=6.0)
+    assert later.target_speed == pytest.approx(max(6.0, d.target_speed - steps * P.target_ramp * P.dt))
+    lead = car(20.0, 0.0)
+    capped = decide(Supervisor(P), 0, "F", None, ego(14.0), others=[lead], desired=14.0)
+    assert capped.target_speed == pytest.approx(math.sqrt(2 * P.follow_decel * (20.0 - 4.5 - P.standstill_gap)))
+
+
+def test_a_braking_lead_is_followed_to_where_it_stops():
+    gap, speed = 30.0, 10.0
+    steady = following_speed(gap, speed, 0.0, 2.0, 4.0)
+    braking = following_speed(gap, speed, -6.0, 2.0, 4.0)
+    assert braking < steady and braking == pytest.approx(math.sqrt(2 * 2.0 * (gap + speed**2 / 12.0 - 4.0)))
+    assert following_speed(gap, speed, -0.5, 2.0, 4.0) == steady  # braking gently: the steady bound is tighter
+
+
+def test_without_mode_selection_the_desired_speed_is_tracked_whatever_react_says():
+    plain = Supervisor(controller_parameters("no_risk"))
+    d = decide(plain, 2, "F", car(10.0, 0.0), ego(14.0))
+    assert d.state == "nominal" and d.level == 0 and d.target_speed == 14.0
