@@ -34,7 +34,7 @@ from ..risk.field import N_ROW, boundary_weights, padded_boundaries
 from ..risk.riskmap import SECTORS
 from ..risk.inputs import resolve_scene
 from ..scene import EgoState, Participant, Road
-from ..vehicle.bicycle import KinematicBicycle
+from ..vehicle.bicycle import KinematicBicycle, lateral_acceleration, lateral_steer_limit
 from .config import ControllerParameters, controller_parameters
 from .fallback import lane_plan, shifted_controls
 from .modes import ConstraintMode, current_lane, select_mode
@@ -45,22 +45,6 @@ from .prediction import predict
 #: Where unused participant slots are parked (relative to the ego) [m]; their mass and
 #: severity are zero, so they carry no risk, and their collision rows are switched off.
 _PARKED = 1e3
-
-
-def lateral_steer_limit(speed, lateral_accel: float, vehicle: VehicleParameters):
-    """The largest |δ| whose lateral acceleration v·ψ̇ = v² sin β / l_r, β = atan(l_r/L · tan δ),
-    stays within ``lateral_accel`` at ``speed`` (the kinematic bicycle of vehicle/bicycle.py),
-    capped by the vehicle's steering limit."""
-    speed = np.maximum(np.asarray(speed, float), 1e-3)
-    sin_beta = np.minimum(lateral_accel * vehicle.lr / speed**2, 1.0)
-    delta = np.arctan(vehicle.wheelbase / vehicle.lr * np.tan(np.arcsin(sin_beta)))
-    return np.minimum(delta, vehicle.max_steer)
-
-
-def lateral_acceleration(speed, steering, vehicle: VehicleParameters):
-    """v² sin β / l_r of the kinematic bicycle [m/s²] (signed: left positive)."""
-    beta = np.arctan(vehicle.lr / vehicle.wheelbase * np.tan(np.asarray(steering, float)))
-    return np.asarray(speed, float) ** 2 * np.sin(beta) / vehicle.lr
 
 
 def _slots_for(n: int, cap: int) -> int:

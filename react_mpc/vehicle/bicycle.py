@@ -84,3 +84,19 @@ class KinematicBicycle:
         for control in np.asarray(controls, float):
             states.append(self.step(states[-1], control))
         return np.array(states)
+
+
+def lateral_steer_limit(speed, lateral_accel: float, vehicle: VehicleParameters):
+    """The largest |δ| whose lateral acceleration v·ψ̇ = v² sin β / l_r, β = atan(l_r/L · tan δ),
+    stays within ``lateral_accel`` at ``speed`` in the kinematic bicycle above,
+    capped by the vehicle's steering limit."""
+    speed = np.maximum(np.asarray(speed, float), 1e-3)
+    sin_beta = np.minimum(lateral_accel * vehicle.lr / speed**2, 1.0)
+    delta = np.arctan(vehicle.wheelbase / vehicle.lr * np.tan(np.arcsin(sin_beta)))
+    return np.minimum(delta, vehicle.max_steer)
+
+
+def lateral_acceleration(speed, steering, vehicle: VehicleParameters):
+    """v² sin β / l_r of the kinematic bicycle [m/s²] (signed: left positive)."""
+    beta = np.arctan(vehicle.lr / vehicle.wheelbase * np.tan(np.asarray(steering, float)))
+    return np.asarray(speed, float) ** 2 * np.sin(beta) / vehicle.lr
