@@ -16,6 +16,7 @@ are simple bounds on x_{k+1}[4:6].
     s.t.   dynamics (RK4 of ``vehicle/bicycle.py``),
            ‖ego disc i − participant j‖_E_j + s^col_k ≥ 1       collision, k = 1..N−1 (E_j: collision_axes)
            lo + ρ ≤ l(disc i at stage k) ± s^road_k ≤ hi − ρ       road edges / lane band
+           (a_k / a_brake)² + (a_lat,k / a_lat,max)² ≤ 1                friction circle, k = 1..N
            simple bounds (x_0 fixed, 0 ≤ v ≤ v_max, input box, rate box, s ≥ 0)
 
 The residuals r are the tracking errors (lane centre, heading, speed; the terminal stage
@@ -117,6 +118,20 @@ def _drf_cost(px, py, psi, v, rows, params: DRFParameters):
     return total
 
 
+def grip_usage(speed, acceleration, steering, vehicle):
+    """The share of the tyres' grip in use: (a / a_brake)² + (a_lat / a_lat,max)², ≤ 1 on
+    the friction ellipse of the vehicle's braking and lateral limits (a_lat of the
+    kinematic bicycle: v² sin β / l_r, β = atan(l_r / L · tan δ)). CasADi or numpy."""
+    atan, tan, sin = (ca.atan, ca.tan, ca.sin) if isinstance(speed, (ca.SX, ca.MX)) else (np.arctan, np.tan, np.sin)
+    lateral = speed**2 * sin(atan(vehicle.lr / vehicle.wheelbase * tan(steering))) / vehicle.lr
+    return (acceleration / vehicle.max_brake) ** 2 + (lateral / vehicle.max_lateral_accel) ** 2
+
+
+def _grip_function(vehicle):
+    v, a, d = ca.SX.sym("v"), ca.SX.sym("a"), ca.SX.sym("d")
+    return ca.Function("grip", [v, a, d], [grip_usage(v, a, d, vehicle)])
+
+
 def _lateral_function(road_x, road_y, road_heading):
     """l(x, y): the road-frame lateral coordinate of a world point (left of the road's axis +)."""
     n_x, n_y = -ca.sin(road_heading), ca.cos(road_heading)  # the road's left normal
@@ -174,6 +189,7 @@ class AvoidanceProblem:
         tracking, comfort, risk_terms, slack = [], [], [], []
         g_stages, ng = [], []
         F = vehicle.discrete
+        grip = _grip_function(vehicle.parameters)
         for k in range(N + 1):
             x = X[k]
             rows = []
@@ -197,6 +213,9 @@ class AvoidanceProblem:
                 s_col, s_road = W[k][2], W[k][3]
                 lincon = ca.vertsplit(stage_rows(x[0:4], s_col, s_road, agents_k, *road_args))
                 slack += [s_col, s_road]
+            # The friction circle of the inputs in force over the stage that ends here, at
+            # both ends of it (v_k, and v_{k-1} = v_k − a_k·dt): the lateral term grows with v².
+            lincon += [grip(x[3], x[4], x[5]), grip(x[3] - dt * x[4], x[4], x[5])]
             g_stages.append(ca.vertcat(*rows, *lincon))
             ng.append(len(lincon))
         for k in range(N):
@@ -204,6 +223,8 @@ class AvoidanceProblem:
         slack = ca.vertcat(*slack)
         self.stage_constraints = ng  # HPIPM's ng, length N+1
         n_col, n_road_rows = S * D, 2 * D
+        self.grip_rows = np.concatenate([self._stage_row_start(k, ng) + (n_col + n_road_rows if k < N else 0)
+                                         + np.arange(2) for k in range(1, N + 1)])
         self.collision_rows = np.concatenate(
             [self._stage_row_start(k, ng) + np.arange(n_col) for k in range(1, N)])
         road_rows = np.concatenate([self._stage_row_start(k, ng) + n_col + np.arange(n_road_rows)
@@ -328,6 +349,7 @@ class AvoidanceProblem:
         rate_limits: tuple[float, float],
         ego_body: tuple[float, float],
         speed_bounds: tuple[np.ndarray, np.ndarray] | None = None,
+        grip_bounds: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lbz, ubz, lbg, ubg) for one step.
 
@@ -336,7 +358,8 @@ class AvoidanceProblem:
         [``lateral_lower``, ``lateral_upper``] (road frame) holds the ego body;
         ``active`` (N, slots) switches collision rows on; ``rate_limits`` (jerk,
         steering rate) are per second; ``speed_bounds`` (N,) each replace 0 ≤ v ≤
-        ``max_speed`` at stages 1..N.
+        ``max_speed`` at stages 1..N; ``grip_bounds`` (N,) replace the friction circle's 1
+        at stages 1..N (where the rate limits cannot reach inside it yet).
         """
         N, D = self.size.horizon, self.size.discs
         lbz, ubz = np.full(self.nz, -np.inf), np.full(self.nz, np.inf)
@@ -355,6 +378,8 @@ class AvoidanceProblem:
         _, radius = disc_geometry(ego_body[0], ego_body[1], D)
         lbg[self.road_lo_rows], ubg[self.road_lo_rows] = lateral_lower + radius, np.inf
         lbg[self.road_hi_rows], ubg[self.road_hi_rows] = -np.inf, lateral_upper - radius
+        lbg[self.grip_rows] = -np.inf
+        ubg[self.grip_rows] = 1.0 if grip_bounds is None else np.repeat(np.asarray(grip_bounds, float), 2)
         return lbz, ubz, lbg, ubg
 
     def constraint_values(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:

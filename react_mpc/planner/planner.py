@@ -24,7 +24,8 @@ from typing import Sequence
 import numpy as np
 
 from .. import _validate as check
-from ..ocp.problem import COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem, disc_geometry
+from ..ocp.problem import (COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem, disc_geometry,
+                           grip_usage)
 from ..ocp.solvers import BACKENDS, SolverResult
 from ..params import RiskParameters, VehicleParameters, risk_parameters, vehicle_parameters
 from ..risk import Assessment, assess
@@ -41,6 +42,9 @@ from .modes import ConstraintMode, current_lane, select_mode
 from .supervisor import Supervisor
 from .plan import LazyCost, Plan
 from .prediction import predict
+
+#: The share of the friction circle the OCP may plan with; verification allows all of it.
+_GRIP_MARGIN = 0.9
 
 #: Where unused participant slots are parked (relative to the ego) [m]; their mass and
 #: severity are zero, so they carry no risk, and their collision rows are switched off.
@@ -189,6 +193,14 @@ class Planner:
                                            start, deadline, guess=(plan.states, plan.controls))
                 if not escalated.fallback:  # else keep this step's own (slack-using) plan
                     plan = dataclasses.replace(escalated, detail=f"escalated from {mode.name}: {escalated.detail}")
+            if plan.status == "ok" and not plan.safe:
+                # One real-time iteration meets the nonlinear constraints only to first
+                # order: continue from this plan under the same bounds (the cold-start
+                # iterations, deterministic), and only then judge it.
+                refined = self._optimise(ego, others, predicted, road, plan.limits, assessment, x0, heading_ref,
+                                         start, deadline, guess=(plan.states, plan.controls))
+                if refined.status == "ok":
+                    plan = dataclasses.replace(refined, detail=f"refined: {refined.detail}")
             if plan.status == "ok" and not plan.safe:
                 plan = self._replace_unsafe(plan)
         except Exception as error:  # the loop must go on: any internal failure becomes a fallback
@@ -361,11 +373,19 @@ class Planner:
         self._speed_limit = speed_bounds[1]  # v_max, or above it while the jerk limit keeps accelerating
         lower = np.minimum(np.maximum(lower, lowest[:, 0]), highest[:, 0])
         upper = np.maximum(np.minimum(upper, highest[:, 0]), lowest[:, 0])
-        steer = lateral_steer_limit(self._speed_ceiling(x0[3], upper, speed_bounds[1]), mode.max_lateral_accel, v)
+        ceiling = self._speed_ceiling(x0[3], upper, speed_bounds[1])
+        steer = lateral_steer_limit(ceiling, mode.max_lateral_accel, v)
         lower = np.column_stack([lower, np.minimum(np.maximum(-steer, lowest[:, 1]), highest[:, 1])])
         upper = np.column_stack([upper, np.maximum(np.minimum(steer, highest[:, 1]), lowest[:, 1])])
+        # The friction circle, where the rate limits cannot reach inside it yet (braking
+        # hard in a curve now): no worse than the least grip use the rates allow.
+        nearest = np.sign(applied) * np.maximum(np.abs(applied) - reach, 0.0)  # inputs closest to 0 at stage k
+        self._grip_limit = np.maximum(1.0, 1.001 * grip_usage(ceiling, nearest[:, 0], nearest[:, 1], v))
+        # Planned with a margin: one real-time iteration meets the row only to first order
+        # (cold starts overshot it by up to 6 %), and the plan is verified against the limit.
         return problem.bounds(x0, applied, lower, upper, v.max_speed, mode.lateral_band[0], mode.lateral_band[1],
-                              active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width), speed_bounds)
+                              active, (v.max_jerk, v.max_steer_rate), (ego.length, ego.width), speed_bounds,
+                              _GRIP_MARGIN * self._grip_limit)
 
     def _speed_ceiling(self, speed: float, max_accel: np.ndarray, speed_limit: np.ndarray) -> np.ndarray:
         """The highest speed any admissible plan can have by the end of each stage (N,):
@@ -486,7 +506,8 @@ class Planner:
         """Does the trajectory keep its collision rows (with no slack, within
         ``escalation_slack`` of the ellipse) against this step's predictions, its body on
         the road (within ``road_tolerance``), and the vehicle's limits — acceleration,
-        steering, speed and lateral acceleration at the plan's own speeds — at every stage? The solver's own "ok" is not
+        steering, speed, lateral acceleration and the friction circle at the plan's own
+        speeds — at every stage? The solver's own "ok" is not
         taken on trust: one real-time iteration satisfies the constraints only to first
         order, and the slacks may be in use."""
         g = problem.constraint_values(problem.assemble(states, controls, applied), p)
@@ -497,8 +518,10 @@ class Planner:
         v = self.vehicle
         # The vehicle's own limits at every stage (the mode's comfort box may be out of
         # reach of the rate limits for the first stages after a mode change).
-        lateral = lateral_acceleration(np.maximum(states[:-1, 3], states[1:, 3]), controls[:, 1], v)
-        within = (np.all(np.abs(lateral) <= v.max_lateral_accel * 1.01)
+        fastest = np.maximum(states[:-1, 3], states[1:, 3])
+        lateral = lateral_acceleration(fastest, controls[:, 1], v)
+        grip = grip_usage(fastest, controls[:, 0], controls[:, 1], v)
+        within = (np.all(np.abs(lateral) <= v.max_lateral_accel * 1.01) and np.all(grip <= self._grip_limit + 1e-3)
                   and np.all(controls[:, 0] >= -v.max_brake - 1e-6) and np.all(controls[:, 0] <= v.max_accel + 1e-6)
                   and np.all(np.abs(controls[:, 1]) <= v.max_steer + 1e-9)
                   and np.all(states[:, 3] >= -1e-9) and np.all(states[1:, 3] <= self._speed_limit + 1e-6))

@@ -54,7 +54,13 @@ def test_every_plan_reported_ok_keeps_the_limits_and_clear_of_the_predictions(se
         # lateral acceleration of the bicycle at the plan's own speeds
         speed = np.maximum(plan.states[:-1, 3], plan.states[1:, 3])
         beta = np.arctan(v.lr / v.wheelbase * np.tan(plan.controls[:, 1]))
-        assert np.all(np.abs(speed**2 * np.sin(beta) / v.lr) <= v.max_lateral_accel * 1.01)
+        lateral = speed**2 * np.sin(beta) / v.lr
+        assert np.all(np.abs(lateral) <= v.max_lateral_accel * 1.01)
+        # the friction circle: braking and cornering share the tyres' grip (beyond it only
+        # where the rate limits keep the ego there from the start)
+        usage = (plan.controls[:, 0] / v.max_brake) ** 2 + (lateral / v.max_lateral_accel) ** 2
+        start = (ego.acceleration / v.max_brake) ** 2
+        assert np.all(usage <= max(1.0, start) + 1e-3), usage.max()
         # no stage overlaps a participant predicted at constant velocity (the default prediction)
         for k, (x, y, heading, _) in enumerate(plan.states[1:], start=1):
             box = corners(x, y, heading, ego.length, ego.width)

@@ -177,3 +177,24 @@ def test_a_plan_reported_ok_never_overlaps_a_predicted_participant(lanes):
             assert plan.safe and not any(through), plan.detail
         assert plan.safe == (plan.status == "ok") or plan.fallback
         assert np.all(np.isfinite(plan.controls))
+
+
+def test_an_emergency_that_brakes_and_swerves_shares_the_tyres_grip():
+    # 72 km/h, a parked car 30 m ahead, the left lane free: braking (8 m/s²) and cornering
+    # (7 m/s²) may not both be used in full — the friction circle of the vehicle's limits.
+    from react_mpc.ocp.problem import grip_usage
+    from react_mpc.vehicle.bicycle import lateral_acceleration
+
+    planner = Planner()
+    plans, egos = run(planner, ego_at(20.0), [car(35.0, 0.0, 0.0)], Road.straight(lanes=2), 12, desired_speed=20.0)
+    v = planner.vehicle
+    both = False
+    for plan in plans:
+        if plan.status != "ok":
+            continue
+        fastest = np.maximum(plan.states[:-1, 3], plan.states[1:, 3])
+        lateral = np.abs(lateral_acceleration(fastest, plan.controls[:, 1], v))
+        assert np.all(grip_usage(fastest, plan.controls[:, 0], plan.controls[:, 1], v) <= 1.0 + 1e-3)
+        both |= bool(np.any((plan.controls[:, 0] < -4.0) & (lateral > 3.0)))
+    assert both  # it brakes and swerves at once, within the circle
+    assert not any(overlaps(e, car(35.0, 0.0, 0.0)) for e in egos)
