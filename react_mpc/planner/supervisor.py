@@ -36,7 +36,11 @@ Rules, each a failure seen in closed loop:
 * **Following**: the nominal target never exceeds the speed from which a lead in the lane
   is followed braking gently (``follow_decel``) to ``standstill_gap``; the emergency
   target for a threat ahead in the lane is that speed at ``emergency_decel`` — full
-  braking stays allowed, the target no longer demands it 70 m from a stopped car.
+  braking stays allowed, the target no longer demands it 70 m from a stopped car (the
+  collision constraints and the backstop below demand more when more is needed).
+* **Backstop**: a lead in the lane that needs more braking than the current mode allows
+  (``required_deceleration``) raises the level to the mode that has it, until the need
+  falls to half of that mode's braking.
 * **Standstill**: stopped (below ``standstill_speed``) behind a stopped participant in
   the lane within ``hold_distance``, the ego holds (no acceleration) until it moves or
   leaves — REACT's field is zero between two stopped vehicles, so nothing else stops a
@@ -88,6 +92,11 @@ def along_speed(ego: EgoState, other: Participant) -> float:
 def lead_in_lane(ego: EgoState, others: Sequence[Participant], road: Road) -> tuple[float, float, float] | None:
     """(gap [m] bumper to bumper, speed along the ego's heading, acceleration) of the
     nearest participant ahead of the ego in its lane, or None."""
+    found = _lead(ego, others, road)
+    return None if found is None else found[1]
+
+
+def _lead(ego: EgoState, others: Sequence[Participant], road: Road):
     lane = road.lane_index(ego.x, ego.y)
     c, s = math.cos(ego.heading), math.sin(ego.heading)
     best = None
@@ -95,9 +104,19 @@ def lead_in_lane(ego: EgoState, others: Sequence[Participant], road: Road) -> tu
         ahead = c * (other.x - ego.x) + s * (other.y - ego.y)
         if ahead > 0.0 and road.lane_index(other.x, other.y) == lane:
             gap = ahead - 0.5 * (ego.length + other.length)
-            if best is None or gap < best[0]:
-                best = (gap, along_speed(ego, other), other.acceleration)
+            if best is None or gap < best[1][0]:
+                best = (other, (gap, along_speed(ego, other), other.acceleration))
     return best
+
+
+def required_deceleration(speed: float, gap: float, lead_speed: float, lead_accel: float, standstill_gap: float) -> float:
+    """The constant deceleration [m/s²] that keeps ``standstill_gap`` behind the lead: to
+    its speed for a lead keeping it, to a stop behind where it stops for one braking."""
+    room = max(gap - standstill_gap, 0.1)
+    lead = max(lead_speed, 0.0)
+    if lead_accel < 0.0:
+        return speed**2 / (2.0 * max(room + lead**2 / (2.0 * -lead_accel), 0.1))
+    return max(speed - lead, 0.0) ** 2 / (2.0 * room)
 
 
 def following_speed(gap: float, lead_speed: float, lead_accel: float, decel: float, standstill_gap: float) -> float:
@@ -139,6 +158,7 @@ class Supervisor:
         self._latched = 0.0  # the target latched on entry [m/s]
         self._entered_level = 0
         self._receding = False
+        self._forced = 0  # the level the backstop raised
         self._nominal_target: float | None = None
 
     @property
@@ -164,6 +184,22 @@ class Supervisor:
         receding = self._receding
         if receding and level == 1:
             level = 0  # a warning about a threat that is already pulling away is resolved
+        # The backstop under REACT: a lead in the lane that needs more braking than the
+        # mode allows raises the level, whatever REACT's field says yet (a lead braking at
+        # 6 m/s² 12 m ahead at 72 km/h was warned of 1.1 s late, and the constant-velocity
+        # prediction does not see it brake).
+        # It lets go with hysteresis: at half the braking that raised it.
+        found = _lead(ego, others, road)
+        forced = 0
+        if found is not None:
+            need = required_deceleration(ego.speed, *found[1], p.standstill_gap)
+            limits = (p.nominal.max_brake, p.decelerate.max_brake)
+            forced = 2 if need > limits[1] else 1 if need > limits[0] else 0
+            if self._forced and need > 0.5 * limits[self._forced - 1]:
+                forced = max(forced, self._forced)
+            if forced > level:
+                level, direction, threat = forced, "F", found[0]
+        self._forced = forced
         level, direction = self._held_level(level, direction, receding)
         if level == 0:
             if ego.speed < p.standstill_speed and stopped_ahead(ego, others, road, p):

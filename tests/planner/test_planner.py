@@ -1,6 +1,7 @@
 """Closed-loop behaviour of the planner (issue: "Behaviour that tests must show")."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -115,12 +116,18 @@ def test_a_plan_that_needs_collision_slack_is_escalated_to_the_emergency_bounds(
     from react_mpc import risk_parameters
 
     silent = risk_parameters().replace(T1=0.98, T2=0.99, preview_time=0.0)  # REACT stays at level 0 here
-    obstacle = car(30.0, 0.0, 0.0)  # 50 km/h: comfortable 2.5 m/s² braking needs 39 m
+    # A car crossing from the right (no lead in the lane, so the supervisor's backstop does
+    # not see it either): only the collision constraints know of the conflict.
+    obstacle = car(30.0, -14.0, 7.0, heading=math.pi / 2)
     planner = Planner(risk=silent)
     plans, egos = run(planner, ego_at(13.9), [obstacle], two_lane_road, 40, desired_speed=13.9)
     assert plans[0].level == 0 and plans[0].mode == "emergency" and plans[0].safe
     assert "escalated from nominal" in plans[0].detail or plans[0].status == "constraint_violation"
-    assert not any(overlaps(e, obstacle) for e in egos)
+    assert all(p.status != "unsafe" for p in plans)
+    others = [obstacle]
+    for ego in egos:  # the crossing car where it was at each step
+        assert not overlaps(ego, others[-1])
+        others.append(advance(others[-1], planner.parameters.dt))
     assert min(p.controls[0][0] for p in plans) < -planner.parameters.nominal.max_brake
 
 

@@ -100,9 +100,26 @@ def test_the_nominal_target_comes_down_gently_and_respects_a_lead():
     for _ in range(steps):
         later = decide(s, 0, "F", None, ego(8.0), others=[], desired=6.0)
     assert later.target_speed == pytest.approx(max(6.0, d.target_speed - steps * P.target_ramp * P.dt))
-    lead = car(20.0, 0.0)
+    lead = car(50.0, 0.0)  # stopped, far enough to need less than the nominal braking
     capped = decide(Supervisor(P), 0, "F", None, ego(14.0), others=[lead], desired=14.0)
-    assert capped.target_speed == pytest.approx(math.sqrt(2 * P.follow_decel * (20.0 - 4.5 - P.standstill_gap)))
+    assert capped.state == "nominal"
+    assert capped.target_speed == pytest.approx(math.sqrt(2 * P.follow_decel * (50.0 - 4.5 - P.standstill_gap)))
+
+
+def test_a_lead_that_needs_more_braking_than_the_mode_has_raises_the_level_whatever_react_says():
+    braking = car(16.5, 20.0, acceleration=-6.0)  # 12 m ahead at 72 km/h, braking at 6 m/s²: needs 4.8 m/s²
+    d = decide(Supervisor(P), 0, "F", None, ego(20.0), others=[braking], desired=20.0)  # REACT silent
+    assert d.state == "decelerate" and d.warning == 1
+    s = Supervisor(P)
+    closer = car(10.5, 20.0, acceleration=-6.0)  # 6 m ahead: needs 6.5 m/s², more than decelerate's 5
+    d = decide(s, 0, "F", None, ego(20.0), others=[closer], desired=20.0)
+    assert d.state == "emergency" and d.warning == 2
+    easing = car(40.0, 18.0)  # needs 0.2 m/s²: well below half the emergency's braking
+    for _ in range(HOLD + 2):
+        d = decide(s, 0, "F", None, ego(19.0), others=[easing], desired=20.0)
+    assert d.state == "nominal"
+    gentle = decide(Supervisor(P), 0, "F", None, ego(14.0), others=[car(60.0, 12.0)], desired=14.0)
+    assert gentle.state == "nominal"  # a lead that is easy to follow raises nothing
 
 
 def test_a_braking_lead_is_followed_to_where_it_stops():
