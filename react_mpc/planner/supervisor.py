@@ -98,6 +98,8 @@ def lead_in_lane(ego: EgoState, others: Sequence[Participant], road: Road) -> tu
 
 def _lead(ego: EgoState, others: Sequence[Participant], road: Road):
     lane = road.lane_index(ego.x, ego.y)
+    if lane is None:  # off the road: no lane to share
+        return None
     c, s = math.cos(ego.heading), math.sin(ego.heading)
     best = None
     for other in others:
@@ -135,6 +137,8 @@ def following_speed(gap: float, lead_speed: float, lead_accel: float, decel: flo
 def stopped_ahead(ego: EgoState, others: Sequence[Participant], road: Road, params: ControllerParameters) -> bool:
     """Is a stopped participant ahead of the ego in its lane, within ``hold_distance``?"""
     lane = road.lane_index(ego.x, ego.y)
+    if lane is None:
+        return False
     c, s = math.cos(ego.heading), math.sin(ego.heading)
     for other in others:
         ahead = c * (other.x - ego.x) + s * (other.y - ego.y)
