@@ -31,7 +31,8 @@ Driving quality (what a passenger feels; :func:`driving_quality`):
 * ``rms_jerk``, ``peak_jerk`` [m/s³]; ``time_at_jerk_limit`` [s] at ≥ 99 % of the vehicle's.
 * ``time_hard_braking`` [s] below −3 m/s² (beyond comfort).
 * ``needless_stop_time`` [s] stopped (< 0.5 m/s) with nobody within the distance to stop
-  from the desired speed at 3 m/s² plus 10 m (body to body).
+  from the desired speed at 3 m/s² plus 10 m (body to body), and nobody closing in within
+  twice that distance (yielding to crossing traffic is not needless).
 * ``creep`` [m] driven below 1 m/s after a first stop, while a stopped participant is
   ahead in the lane within 25 m (inching up to a stopped car).
 * ``rear_braking_time`` [s] braking below −0.5 m/s² while the level is ≥ 1 with d*
@@ -126,8 +127,12 @@ def driving_quality(scenario: Scenario, log: Log) -> dict:
     stopped_once = False
     for k in range(len(log.time)):
         distances, speeds = _ahead_in_lane(log, road, k)
-        nearest = float(log.clearance[k].min()) if log.clearance.shape[1] else np.inf
-        if speed[k] < _STOPPED and desired > _STOPPED and nearest > envelope:
+        gaps = log.clearance[k] if log.clearance.shape[1] else np.full(1, np.inf)
+        closing = gaps < log.clearance[k - 1] if k > 0 and log.clearance.shape[1] else np.zeros(gaps.shape, bool)
+        # Yielding is not needless: nobody within the envelope, and nobody closing in
+        # within twice it (crossing traffic still on its way to the conflict).
+        if (speed[k] < _STOPPED and desired > _STOPPED and gaps.min() > envelope
+                and not np.any(closing & (gaps < 2 * envelope))):
             needless += 1
         if speed[k] < 0.05 and np.any((distances < 25.0) & (speeds < _STOPPED)):
             stopped_once = True

@@ -78,11 +78,11 @@ def test_the_human_reacts_later_than_react_warns(name):
 
 
 # --- driving quality: what a passenger would accept -------------------------------------
-# Bounds, each justified by what a good driver does (all of them failed on the planner
-# before the mode supervisor, in at least one scenario: 18 level changes in RV, 8 in CF
-# and 7 in CI; 3 quick reversals in CF; 3.4 m of creep behind the stopped lead in CF;
-# 1.2 s of braking in front of the car behind in RV; 0.8 s stopped after the crossing car
-# had passed in IC).
+# Bounds, each justified by what a good driver does. All but one failed on the planner
+# before the mode supervisor (e16fc08) in at least one scenario: 18 level changes in RV, 8
+# in CF and 7 in CI; 3 quick reversals in CF; 3.4 m of creep behind the stopped lead in CF;
+# 1.2 s of braking in front of the car behind in RV. The needless-stop bound did not (the
+# earlier planner never stopped needlessly): it guards the new hold state.
 
 @pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + NORMAL)
 def test_a_hazard_changes_the_level_at_most_four_times_and_normal_driving_never(name):
