@@ -29,7 +29,8 @@ positive part of each stage's exact 4×4 Hessian. (A Gauss–Newton residual √
 tried first: linearising the flank of a Gaussian bump gives a ramp whose square is a
 steep parabola — curvatures of 10⁵ on the positions — that forbids exactly the large
 corrections, such as braking, an emergency needs.) The last stage carries cost but no
-collision or road rows (its slack would have no stage input to live in).
+collision or road rows (its slack would have no stage input to live in); it keeps the
+friction circle, which needs no slack.
 
 Everything that changes between steps — initial state, references, weights, predicted
 participants, road frame, and through the bounds the constraint mode — is a parameter
