@@ -24,8 +24,8 @@ from typing import Sequence
 import numpy as np
 
 from .. import _validate as check
-from ..ocp.problem import (COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem, disc_geometry,
-                           grip_usage)
+from ..ocp.problem import (COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem, collision_axes,
+                           disc_geometry, grip_usage)
 from ..ocp.solvers import BACKENDS, SolverResult
 from ..params import RiskParameters, VehicleParameters, risk_parameters, vehicle_parameters
 from ..risk import Assessment, assess
@@ -449,6 +449,7 @@ class Planner:
         context = (problem, p, bounds, applied)
         self._context = (problem, p, bounds, applied, x0, road, mode, heading_ref, start)
         _, radius = disc_geometry(ego.length, ego.width, problem.size.discs)
+        self._body = (ego.length, ego.width)
         edges = road.boundaries()
         self._road_edges = (edges[0][0] + radius, edges[-1][0] - radius)  # disc centres' road band
         if result.ok and not np.all(np.isfinite(result.z)):
@@ -525,10 +526,31 @@ class Planner:
                   and np.all(controls[:, 0] >= -v.max_brake - 1e-6) and np.all(controls[:, 0] <= v.max_accel + 1e-6)
                   and np.all(np.abs(controls[:, 1]) <= v.max_steer + 1e-9)
                   and np.all(states[:, 3] >= -1e-9) and np.all(states[1:, 3] <= self._speed_limit + 1e-6))
-        return bool(np.all(np.isfinite(g)) and within
+        return bool(np.all(np.isfinite(g)) and within and self._last_stage_clear(problem, p, bounds, states)
                     and np.all(g[collision] >= bounds[2][collision] - self.parameters.escalation_slack)
                     and np.all(g[problem.road_lo_rows] >= low - tolerance)
                     and np.all(g[problem.road_hi_rows] <= high + tolerance))
+
+    def _last_stage_clear(self, problem: AvoidanceProblem, p: np.ndarray, bounds, states) -> bool:
+        """The last stage has no collision rows in the OCP (their slack would have no stage
+        input to live in), so its pose is checked here, against the same ellipses, with no
+        tolerance: a plan ending inside a participant is not ok."""
+        size = problem.size
+        block = p[problem.parameter_slices["agents"]].reshape(N_ROW, size.slots * size.horizon, order="F")
+        rows = block[:, (size.horizon - 1) * size.slots:]  # the participants predicted at stage N
+        active = bounds[2][problem.collision_rows[-size.slots * size.discs:]].reshape(size.slots, size.discs)[:, 0] > 0
+        if not np.any(active):
+            return True
+        x, y, heading = states[-1, :3]
+        offsets, radius = disc_geometry(self._body[0], self._body[1], size.discs)
+        a, b = collision_axes(rows[6], rows[7], radius)
+        c, s = np.cos(rows[2]), np.sin(rows[2])
+        for d in offsets:
+            dx, dy = x + d * math.cos(heading) - rows[0], y + d * math.sin(heading) - rows[1]
+            along, across = c * dx + s * dy, -s * dx + c * dy
+            if np.any(((along / a) ** 2 + (across / b) ** 2 < 1.0) & active):
+                return False
+        return True
 
     def _replace_unsafe(self, plan: Plan) -> Plan:
         """The optimiser's plan failed verification: a verified fallback replaces it

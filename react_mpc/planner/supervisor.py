@@ -40,7 +40,8 @@ Rules, each a failure seen in closed loop:
   collision constraints and the backstop below demand more when more is needed).
 * **Backstop**: a lead in the lane that needs more braking than the current mode allows
   (``required_deceleration``) raises the level to the mode that has it, until the need
-  falls to half of that mode's braking.
+  falls to half of that mode's braking; while it does, the lead is the threat (d* = F),
+  whatever REACT says is behind — a rear escape would drive into it.
 * **Standstill**: stopped (below ``standstill_speed``) behind a stopped participant in
   the lane within ``hold_distance``, the ego holds (no acceleration) until it moves or
   leaves — REACT's field is zero between two stopped vehicles, so nothing else stops a
@@ -201,8 +202,8 @@ class Supervisor:
             forced = 2 if need > limits[1] else 1 if need > limits[0] else 0
             if self._forced and need > 0.5 * limits[self._forced - 1]:
                 forced = max(forced, self._forced)
-            if forced > level:
-                level, direction, threat = forced, "F", found[0]
+            if forced:  # a lead that needs braking outranks a threat behind: it cannot be escaped forward
+                level, direction, threat = max(level, forced), "F", found[0]
         self._forced = forced
         level, direction = self._held_level(level, direction, receding)
         if level == 0:

@@ -74,8 +74,12 @@ def test_braking_lead_raises_the_level_and_the_plan_decelerates_earlier_than_pla
     plans, first_brake, min_gap, collided = results["default"]
     assert max(p.level for p in plans) == 2
     assert first_brake < results["no_risk"][1]
-    assert min_gap > results["no_risk"][2]
-    assert not collided
+    # REACT keeps at least the standstill gap on its own plans; plain tracking's plans end
+    # inside the braking lead and are caught by the verification (the last stage included),
+    # so it is saved by verified braking fallbacks, not by its plans.
+    assert min_gap >= Planner().parameters.standstill_gap and all(p.status == "ok" for p in plans)
+    assert any(p.status == "constraint_violation" for p in results["no_risk"][0])
+    assert not collided and not results["no_risk"][3]
 
 
 def test_fast_car_from_behind_makes_the_emergency_plan_accelerate(two_lane_road):
@@ -205,3 +209,17 @@ def test_an_emergency_that_brakes_and_swerves_shares_the_tyres_grip():
         both |= bool(np.any((plan.controls[:, 0] < -4.0) & (lateral > 3.0)))
     assert both  # it brakes and swerves at once, within the circle
     assert not any(overlaps(e, car(35.0, 0.0, 0.0)) for e in egos)
+
+
+def test_a_plan_that_ends_inside_a_participant_is_not_ok():
+    # The OCP has no collision rows at the last stage; the verification checks it.
+    planner = Planner()
+    ego = EgoState(x=0.0, y=0.0, heading=0.0, speed=15.0)
+    end = planner.step(ego, [], None, desired_speed=15.0).states[-1]
+    far = car(200.0, 60.0, 0.0)
+    predicted = np.tile([200.0, 60.0, 0.0, 0.0], (planner.horizon + 1, 1))
+    predicted[-1] = [end[0], end[1], 0.0, 0.0]  # there, at stage N only, where the ego would end
+    planner.reset()
+    plan = planner.step(ego, [far], None, desired_speed=15.0, predictions=[predicted])
+    assert plan.status != "ok"
+    assert np.hypot(*(plan.states[-1, :2] - predicted[-1, :2])) > 2.0 or not plan.safe

@@ -134,3 +134,13 @@ def test_without_mode_selection_the_desired_speed_is_tracked_whatever_react_says
     plain = Supervisor(controller_parameters("no_risk"))
     d = decide(plain, 2, "F", car(10.0, 0.0), ego(14.0))
     assert d.state == "nominal" and d.level == 0 and d.target_speed == 14.0
+
+
+@pytest.mark.parametrize("level", [0, 1, 2])
+def test_a_lead_that_needs_braking_outranks_a_threat_behind(level):
+    # A car closing from behind cannot be escaped forward into a slow lead that needs braking.
+    s = Supervisor(P)
+    behind, slow_lead = car(-12.0, 28.0), car(40.0, 5.0)  # the lead needs 3.6 m/s²
+    d = decide(s, level, "B", behind, ego(20.0), others=[behind, slow_lead], desired=20.0)
+    assert d.direction == "F" and d.state in ("decelerate", "emergency") and d.level >= 1
+    assert d.target_speed < 20.0
