@@ -252,6 +252,7 @@ class AvoidanceProblem:
                                       ["z", "p"], list(COST_GROUPS))
         self.constraints = ca.Function("constraints", [z, p], [g], ["z", "p"], ["g"])
         self._constraints_numpy = NumpyFunction(self.constraints)
+        self._stage_rows_numpy = NumpyFunction(stage_rows)
         jac_r = ca.jacobian(residual, z)
         hessian = ca.triu(ca.mtimes(jac_r.T, jac_r))  # Gauss–Newton part, upper triangle
         gradient = ca.mtimes(jac_r.T, residual) + linear
@@ -386,6 +387,17 @@ class AvoidanceProblem:
     def constraint_values(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:
         """g(z, p) as a numpy vector."""
         return self._constraints_numpy(z, p)[0]
+
+    def final_collision_values(self, pose: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The collision rows (slots × discs, no slack) of the last stage's pose against the
+        participants predicted there — the rows the OCP does not carry at stage N, evaluated
+        with the same stage function."""
+        S, N, D = self.size.slots, self.size.horizon, self.size.discs
+        sl = self.parameter_slices
+        agents = p[sl["agents"]].reshape(N_ROW, S * N, order="F")[:, (N - 1) * S:]
+        rows = self._stage_rows_numpy(pose, 0.0, 0.0, agents, p[sl["body"]], p[sl["road"]], p[sl["offsets"]],
+                                      p[sl["lambdas"]])[0]
+        return rows[:S * D]
 
     def dynamics_defect(self, states: np.ndarray, controls: np.ndarray) -> float:
         """Largest |x_{k+1} − F(x_k, u_k)| of a trajectory (the shooting gaps)."""

@@ -24,8 +24,8 @@ from typing import Sequence
 import numpy as np
 
 from .. import _validate as check
-from ..ocp.problem import (COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem, collision_axes,
-                           disc_geometry, grip_usage)
+from ..ocp.problem import (COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem, disc_geometry,
+                           grip_usage)
 from ..ocp.solvers import BACKENDS, SolverResult
 from ..params import RiskParameters, VehicleParameters, risk_parameters, vehicle_parameters
 from ..risk import Assessment, assess
@@ -413,9 +413,12 @@ class Planner:
 
     def _physical(self, x0: np.ndarray, states: np.ndarray, controls: np.ndarray):
         """The plan as the vehicle drives it: a planned speed below zero (allowed by
-        :meth:`_speed_bounds`) becomes a stop — the braking that takes effect ends there."""
-        if states[:, 3].min() >= 0.0:
-            return states, controls
+        :meth:`_speed_bounds`) becomes a stop."""
+        return (states, controls) if states[:, 3].min() >= 0.0 else self._driven(x0, controls)
+
+    def _driven(self, x0: np.ndarray, controls: np.ndarray):
+        """States and controls of ``controls`` driven by the plant from ``x0``: the braking
+        that takes effect ends at standstill."""
         controls = np.array(controls)
         states = self.model.rollout(x0, controls)
         controls[:, 0] = np.diff(states[:, 3]) / self.model.dt
@@ -449,7 +452,6 @@ class Planner:
         context = (problem, p, bounds, applied)
         self._context = (problem, p, bounds, applied, x0, road, mode, heading_ref, start)
         _, radius = disc_geometry(ego.length, ego.width, problem.size.discs)
-        self._body = (ego.length, ego.width)
         edges = road.boundaries()
         self._road_edges = (edges[0][0] + radius, edges[-1][0] - radius)  # disc centres' road band
         if result.ok and not np.all(np.isfinite(result.z)):
@@ -535,22 +537,10 @@ class Planner:
         """The last stage has no collision rows in the OCP (their slack would have no stage
         input to live in), so its pose is checked here, against the same ellipses, with no
         tolerance: a plan ending inside a participant is not ok."""
-        size = problem.size
-        block = p[problem.parameter_slices["agents"]].reshape(N_ROW, size.slots * size.horizon, order="F")
-        rows = block[:, (size.horizon - 1) * size.slots:]  # the participants predicted at stage N
-        active = bounds[2][problem.collision_rows[-size.slots * size.discs:]].reshape(size.slots, size.discs)[:, 0] > 0
-        if not np.any(active):
-            return True
-        x, y, heading = states[-1, :3]
-        offsets, radius = disc_geometry(self._body[0], self._body[1], size.discs)
-        a, b = collision_axes(rows[6], rows[7], radius)
-        c, s = np.cos(rows[2]), np.sin(rows[2])
-        for d in offsets:
-            dx, dy = x + d * math.cos(heading) - rows[0], y + d * math.sin(heading) - rows[1]
-            along, across = c * dx + s * dy, -s * dx + c * dy
-            if np.any(((along / a) ** 2 + (across / b) ** 2 < 1.0) & active):
-                return False
-        return True
+        rows = problem.collision_rows[-problem.size.slots * problem.size.discs:]  # stage N−1's: same activity
+        g = problem.final_collision_values(states[-1], p)
+        # + 1e-9: the row is √(r̃² + 1e-9), so this is r̃² ≥ 1 (+ 1e-9), no looser
+        return bool(np.all(np.isfinite(g)) and np.all(g >= bounds[2][rows] + 1e-9))
 
     def _replace_unsafe(self, plan: Plan) -> Plan:
         """The optimiser's plan failed verification: a verified fallback replaces it
@@ -571,10 +561,7 @@ class Planner:
         then full braking in the mode's lane."""
         previous = self._previous
         if previous is not None and not previous.fallback:
-            controls = shifted_controls(np.asarray(previous.controls))
-            states = self.model.rollout(x0, controls)
-            controls[:, 0] = np.diff(states[:, 3]) / self.model.dt  # braking ends at standstill
-            yield states, controls, "shifted previous plan"
+            yield (*self._driven(x0, shifted_controls(np.asarray(previous.controls))), "shifted previous plan")
         lane = road.lanes[mode.lane]
         states, controls = lane_plan(self.model, x0, self.horizon, -self.vehicle.max_brake,
                                      (road.origin[0], road.origin[1], road.heading), lane.offset, heading_ref,

@@ -97,18 +97,25 @@ def lead_in_lane(ego: EgoState, others: Sequence[Participant], road: Road) -> tu
     return None if found is None else found[1]
 
 
-def _lead(ego: EgoState, others: Sequence[Participant], road: Road):
+def _ahead_in_lane(ego: EgoState, others: Sequence[Participant], road: Road):
+    """(participant, distance ahead of the ego's centre [m]) of every participant ahead of
+    the ego in its lane (none when the ego is off the road)."""
     lane = road.lane_index(ego.x, ego.y)
     if lane is None:  # off the road: no lane to share
-        return None
+        return
     c, s = math.cos(ego.heading), math.sin(ego.heading)
-    best = None
     for other in others:
         ahead = c * (other.x - ego.x) + s * (other.y - ego.y)
         if ahead > 0.0 and road.lane_index(other.x, other.y) == lane:
-            gap = ahead - 0.5 * (ego.length + other.length)
-            if best is None or gap < best[1][0]:
-                best = (other, (gap, along_speed(ego, other), other.acceleration))
+            yield other, ahead
+
+
+def _lead(ego: EgoState, others: Sequence[Participant], road: Road):
+    best = None
+    for other, ahead in _ahead_in_lane(ego, others, road):
+        gap = ahead - 0.5 * (ego.length + other.length)
+        if best is None or gap < best[1][0]:
+            best = (other, (gap, along_speed(ego, other), other.acceleration))
     return best
 
 
@@ -137,16 +144,8 @@ def following_speed(gap: float, lead_speed: float, lead_accel: float, decel: flo
 
 def stopped_ahead(ego: EgoState, others: Sequence[Participant], road: Road, params: ControllerParameters) -> bool:
     """Is a stopped participant ahead of the ego in its lane, within ``hold_distance``?"""
-    lane = road.lane_index(ego.x, ego.y)
-    if lane is None:
-        return False
-    c, s = math.cos(ego.heading), math.sin(ego.heading)
-    for other in others:
-        ahead = c * (other.x - ego.x) + s * (other.y - ego.y)
-        if (0.0 < ahead <= params.hold_distance and other.speed < params.standstill_speed
-                and road.lane_index(other.x, other.y) == lane):
-            return True
-    return False
+    return any(ahead <= params.hold_distance and other.speed < params.standstill_speed
+               for other, ahead in _ahead_in_lane(ego, others, road))
 
 
 class Supervisor:
