@@ -9,6 +9,7 @@ from typing import Callable, Iterator, Mapping
 import numpy as np
 
 from ..risk import Assessment
+from .._repr import num as _num, plural as _plural, summary as _summary, text as _text
 from .modes import ConstraintMode
 
 #: Plan statuses other than "ok": why the fallback plan was returned.
@@ -98,3 +99,32 @@ class Plan:
     @property
     def message(self) -> str:
         return self.assessment.message
+
+    @_summary
+    def __repr__(self) -> str:
+        """Status, level, mode, horizon, the first control and the timings; never the arrays or
+        the (lazily evaluated) cost breakdown."""
+        kind = "fallback" if self.fallback else "optimiser"
+        stages = int(np.shape(self.controls)[0]) if np.ndim(self.controls) else 0
+        dt = self.dt if isinstance(self.dt, (int, float)) else float("nan")
+        controls = np.asarray(self.controls, float)
+        if controls.ndim == 2 and controls.shape[0] and controls.shape[1] >= 2:
+            first = f"a={_num(controls[0, 0], '+.2f')} m/s² δ={_num(controls[0, 1], '+.3f')} rad"
+        else:
+            first = "none"
+        extras = []
+        if not self.max_collision_slack < 1e-6:  # solver round-off is not worth a mention; NaN is
+            extras.append(f"collision slack {_num(self.max_collision_slack, '.2g')}")
+        if self.ignored:
+            extras.append(f"{self.ignored} participants ignored")
+        extra = "".join(f", {item}" for item in extras)
+        assessment = self.assessment
+        react = (f"REACT level {assessment.level} R_t={_num(assessment.risk, '.2f')} d*={assessment.direction}: "
+                 f"{_text(assessment.message, 70)}") if assessment is not None else "no assessment"
+        return (f"Plan(status={self.status!r} ({kind}), safe={self.safe}, level={self.level}, mode={self.mode!r}, "
+                f"horizon {stages} stages × {_num(dt, '.2g')} s = {_num(stages * dt, '.1f')} s, "
+                f"backend={self.backend!r},\n"
+                f"  first control {first}, solve {_num(1e3 * self.solve_time, '.1f')} ms in "
+                f"{_plural(self.iterations, 'iteration')}, step {_num(1e3 * self.step_time, '.1f')} ms, "
+                f"defect {_num(self.defect, '.2g')}{extra},\n"
+                f"  {react}, detail={_text(self.detail, 60)})")

@@ -9,6 +9,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .. import _validate as check
+from .._repr import energy as _energy, num as _num, summary as _summary, text as _text
 from ..params import RiskParameters
 from ..scene import EgoState, Participant, Road
 from .inputs import resolve_scene
@@ -34,6 +35,27 @@ class Assessment:
     map: RiskMap  # the grid of the governing scene, its coordinates and its cell risks
     lookahead: float  # τ of the governing scene: 0 = now, else the predicted scene τ s ahead [s]
     preview: tuple[tuple[float, float], ...]  # (τ, R_t) of every scene assessed
+
+    @_summary
+    def __repr__(self) -> str:
+        """Level, risk, thresholds, d* and the dominant participant; the map summarised (no arrays)."""
+        name = _LEVEL_NAMES.get(self.level, "?")
+        t1, t2 = self.thresholds
+        if self.dominant is not None:
+            dominant = f"{self.dominant.label} (#{self.dominant_index})"
+        else:
+            dominant = "road" if self.dominant_index is None else f"#{self.dominant_index}"
+        horizon = max((float(t) for t, _ in self.preview), default=0.0)
+        return (f"Assessment(level={self.level} ({name}), risk R_t={_num(self.risk, '.3f')} "
+                f"(Ū={_energy(self.raw_risk)}), thresholds T1'={_num(t1, '.2f')} T2'={_num(t2, '.2f')}, "
+                f"d*={self.direction}, dominant={dominant}, lookahead={_num(self.lookahead, '.1f')} s "
+                f"(preview: {len(self.preview)} scenes to {horizon:.1f} s),\n"
+                f"  message={_text(self.message, 120)},\n"
+                f"  map={self.map!r})")
+
+
+#: Names of the warning levels of Table 2.
+_LEVEL_NAMES = {0: "safe", 1: "warning", 2: "emergency"}
 
 
 def normalise(raw_risk, ego: EgoState, params: RiskParameters):

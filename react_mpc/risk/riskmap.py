@@ -52,6 +52,7 @@ import numpy as np
 
 from ..params import RiskParameters
 from ..scene import EgoState, Participant, Road
+from .._repr import energy as _energy, extent as _extent, plural as _plural, summary as _summary
 from .field import NUMPY, N_ROW, boundary_weights, participant_field, road_field
 
 #: Sector names counter-clockwise from straight ahead (45° apart).
@@ -87,6 +88,24 @@ class RiskMap:
     @property
     def total(self) -> np.ndarray:
         return self.participant_risk.sum(axis=0) + self.road_risk
+
+    @_summary
+    def __repr__(self) -> str:
+        n_long, n_lat = np.size(self.along), np.size(self.across)
+        length, width = _extent(self.along), _extent(self.across)
+        size = "" if length is None or width is None else f" over {length:.1f} m × {width:.1f} m"
+        reachable = np.asarray(self.reachable, bool)
+        total = np.asarray(self.total, float)
+        cells = total[reachable] if reachable.any() else total.ravel()
+        peak = "no cells"
+        if cells.size:
+            where = int(np.argmax(np.where(reachable, total, -np.inf) if reachable.any() else total))
+            sector = int(np.asarray(self.sector).ravel()[where])
+            name = SECTORS[sector] if 0 <= sector < len(SECTORS) else f"sector {sector}"
+            peak = f"peak {_energy(np.max(cells))} in {name}"
+        participants = _plural(int(np.shape(self.participant_risk)[0]), "participant")
+        return (f"RiskMap({n_long}×{n_lat} cells (along × across){size}, {participants}, {peak}, "
+                f"reachable {int(reachable.sum())}/{reachable.size})")
 
 
 def reach(ego: EgoState, params: RiskParameters) -> tuple[float, float]:
@@ -179,6 +198,16 @@ class PreviewBatch:
         """Raw runtime risk (eq. 9) of each scene [J]."""
         total = self.field.sum(axis=-3) + self.road_risk
         return (total * self.reachable).sum(axis=(-2, -1)) / self.reachable.sum(axis=(-2, -1))
+
+    @_summary
+    def __repr__(self) -> str:
+        times = np.asarray(self.times, float)
+        span = f"τ = {times[0]:.2f}…{times[-1]:.2f} s" if times.size else "no times"
+        shape = np.shape(self.world_x)[-2:]
+        cells = "×".join(str(n) for n in shape[::-1])
+        near = np.asarray(self.near, bool)
+        return (f"PreviewBatch({_plural(times.size, 'scene')} at {span}, {cells} cells (along × across), "
+                f"{int(near.sum())}/{near.size} participants near Ω)")
 
     def risk_map(self, index: int) -> RiskMap:
         """The :class:`RiskMap` of scene ``index`` (the participants of the batch, all of them)."""

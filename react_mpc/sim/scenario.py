@@ -18,6 +18,7 @@ import numpy as np
 
 from ..params import PARTICIPANT_KINDS, participant_type, vehicle_parameters
 from ..resources import data_dir
+from .._repr import num as _num, plural as _plural, summary as _summary, text as _text
 from ..scene import MARKINGS, MAX_ACCELERATION, MAX_COORDINATE, MAX_SPEED, EgoState, Participant, Road
 from .geometry import corners, overlap
 
@@ -148,6 +149,40 @@ class RoadSpec:
     road: Road  # the ego's road (what the planner and REACT see)
     crossing: Road | None = None  # the crossing road of an intersection (drawn; participants use it)
 
+    @_summary
+    def __repr__(self) -> str:
+        crossing = "" if self.crossing is None else f", crossing {_lanes(self.crossing)}"
+        return f"RoadSpec({self.kind!r}, {_lanes(self.road)}{crossing})"
+
+
+def _lanes(road: Road) -> str:
+    """"2 lanes × 3.5 m" (or the range of widths) of a road, for the reprs."""
+    widths = sorted({lane.width for lane in road.lanes})
+    width = f"{widths[0]:g} m" if len(widths) == 1 else f"{widths[0]:g}–{widths[-1]:g} m"
+    return f"{_plural(len(road.lanes), 'lane')} × {width}"
+
+
+#: Unit and scale of each behaviour parameter in the reprs (speeds are stored in m/s, shown in km/h).
+_BEHAVIOUR_UNITS = {"at": ("s", 1.0), "trigger_gap": ("m", 1.0), "target": ("km/h", 3.6), "accel": ("m/s²", 1.0),
+                    "duration": ("s", 1.0), "lateral": ("m", 1.0), "desired": ("km/h", 3.6)}
+
+
+def _behaviour_value(key: str, value) -> str:
+    if key in _BEHAVIOUR_UNITS and isinstance(value, (int, float)) and not isinstance(value, bool):
+        unit, scale = _BEHAVIOUR_UNITS[key]
+        return f"{key}={value * scale:.3g} {unit}"
+    if key == "waypoints" and isinstance(value, (tuple, list)) and value:
+        (x0, y0), (x1, y1) = value[0], value[-1]
+        return f"{_plural(len(value), 'waypoint')} ({x0:g}, {y0:g}) → ({x1:g}, {y1:g}) m"
+    if key == "trajectory" and isinstance(value, dict):
+        times = np.asarray(value.get("time", ()), float)
+        span = f", t = {times[0]:g}…{times[-1]:g} s" if times.size else ""
+        return f"trajectory of {_plural(times.size, 'sample')}{span} ({', '.join(value)})"
+    if isinstance(value, np.ndarray):
+        return f"{key}=<array {'×'.join(map(str, value.shape))}>"
+    text = repr(value)
+    return f"{key}={text if len(text) <= 40 else text[:39] + '…'}"
+
 
 @dataclass(frozen=True)
 class Behaviour:
@@ -156,11 +191,23 @@ class Behaviour:
     type: str
     params: dict = field(default_factory=dict)
 
+    @_summary
+    def __repr__(self) -> str:
+        """The parameters with their units; a replay's trajectory and a path's waypoints summarised."""
+        items = [_behaviour_value(key, value) for key, value in self.params.items() if value is not None]
+        return f"Behaviour({', '.join([repr(self.type)] + items)})"
+
 
 @dataclass(frozen=True)
 class ParticipantSpec:
     initial: Participant
     behaviour: Behaviour
+
+    @_summary
+    def __repr__(self) -> str:
+        p = self.initial
+        return (f"ParticipantSpec({p.label} at ({p.x:.1f}, {p.y:.1f}) m heading {math.degrees(p.heading):.0f}° "
+                f"{p.speed * 3.6:.1f} km/h, {self.behaviour!r})")
 
 
 @dataclass(frozen=True)
@@ -186,6 +233,31 @@ class Scenario:
     @property
     def steps(self) -> int:
         return int(round(self.duration / self.dt))
+
+    @_summary
+    def __repr__(self) -> str:
+        """Name, duration, road, ego, the participants (the first few) and the annotations."""
+        road = self.road
+        road_text = f"{road.kind}, {_lanes(road.road)}"
+        if road.crossing is not None:
+            road_text += f" + crossing {_lanes(road.crossing)}"
+        ego = self.ego
+        shown = ", ".join(f"{spec.initial.label} ({spec.behaviour.type})" for spec in self.participants[:4])
+        more = len(self.participants) - 4
+        others = _plural(len(self.participants), "participant") + (f": {shown}" if shown else "")
+        if more > 0:
+            others += f", … {more} more"
+        notes = self.annotations
+        if notes.hazardous:
+            hazard = (f"hazardous from t_f={_num(notes.t_f, 'g')} s, "
+                      f"reaction allowance {_num(notes.reaction_allowance, 'g')} s")
+        else:
+            hazard = "not hazardous"
+        description = f",\n  {_text(self.description, 150)}" if self.description else ""
+        return (f"Scenario({self.name!r}, {_num(self.duration, 'g')} s at dt={_num(self.dt, 'g')} s "
+                f"({self.steps} steps), road: {road_text}, ego: {ego.vehicle} at {ego.speed * 3.6:.1f} km/h "
+                f"(desired {self.desired_speed * 3.6:.1f} km/h),\n"
+                f"  {others}; {hazard}{description})")
 
 
 def _road(table: _Table) -> RoadSpec:

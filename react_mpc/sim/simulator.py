@@ -20,6 +20,7 @@ import numpy as np
 
 from .._files import atomic_path
 from ..risk import assess
+from .._repr import num as _num, plural as _plural, summary as _summary
 from ..risk.riskmap import SECTORS
 from ..scene import EgoState
 from ..vehicle.bicycle import KinematicBicycle
@@ -56,6 +57,18 @@ class Log:
     collision_time: float  # [s], NaN for none
     impact_speed: float  # relative speed at impact [m/s], NaN for none
 
+    @_summary
+    def __repr__(self) -> str:
+        """Scenario, controller, length of the run, its outcome, the warnings and the latency."""
+        steps = int(np.size(self.time))
+        latency = np.asarray(self.latency, float)
+        timing = (f"latency mean {_num(1e3 * latency.mean(), '.1f')} ms / max {_num(1e3 * latency.max(), '.1f')} ms"
+                  if latency.size else "no latency")
+        return (f"Log({self.scenario!r}, controller={self.controller!r}, {_plural(steps, 'step')} × "
+                f"{_num(self.dt, 'g')} s = {_num(steps * float(self.dt), '.1f')} s, "
+                f"{_plural(int(np.size(self.participant_ids)), 'participant')},\n"
+                f"  {_outcome(self)}, {timing})")
+
     def save(self, path: str | Path) -> Path:
         """Write the log as .npz atomically (a temporary file renamed into place)."""
         path = Path(path)
@@ -84,6 +97,53 @@ class Run:
     scenario: Scenario
     log: Log
     plans: tuple  # the controller's Plan objects per step (None entries when it does not plan)
+
+    @_summary
+    def __repr__(self) -> str:
+        """Scenario, controller, steps run of the scenario's, the outcome and the plans' statuses."""
+        log = self.log
+        steps, planned = int(np.size(log.time)), int(self.scenario.steps)
+        made = [plan for plan in self.plans if plan is not None]
+        if made:
+            counts: dict[str, int] = {}
+            for plan in made:
+                counts[plan.status] = counts.get(plan.status, 0) + 1
+            statuses = ", ".join(f"{count} {status}" for status, count in sorted(counts.items(), key=lambda i: -i[1]))
+            fallbacks = sum(plan.fallback for plan in made)
+            plans = f"{_plural(len(made), 'plan')}: {statuses} ({fallbacks} fallback)"
+        else:
+            plans = "no plans (the controller does not plan)"
+        return (f"Run({self.scenario.name!r}, controller={log.controller!r}, {steps}/{planned} steps of "
+                f"{_num(log.dt, 'g')} s,\n  {_outcome(log)}, {plans})")
+
+
+def _levels(levels: np.ndarray, limit: int = 12) -> str:
+    """The sequence of warning levels with repeats removed: "0→1→2→0" (–: not assessed)."""
+    levels = np.asarray(levels).ravel()
+    if not levels.size:
+        return "none"
+    changes = levels[np.r_[True, levels[1:] != levels[:-1]]]
+    names = ["–" if level < 0 else str(int(level)) for level in changes[:limit]]
+    more = f"→… ({len(changes) - limit} more changes)" if len(changes) > limit else ""
+    return "→".join(names) + more
+
+
+def _outcome(log: Log) -> str:
+    """Collision, warning levels, first warning and peak risk of a log, in words."""
+    if int(log.collision) >= 0:
+        ids = np.asarray(log.participant_ids)
+        who = repr(str(ids[int(log.collision)])) if int(log.collision) < ids.size else f"#{int(log.collision)}"
+        speed = float(log.impact_speed)
+        collision = (f"collision: participant {who} at {_num(log.collision_time, '.1f')} s, "
+                     f"{_num(speed, '.1f')} m/s ({_num(3.6 * speed, '.0f')} km/h)")
+    else:
+        collision = "collision: none"
+    level, times = np.asarray(log.level), np.asarray(log.time, float)
+    warned = np.flatnonzero(level >= 1)
+    first = f"first warning at {times[warned[0]]:.1f} s" if warned.size else "no warning"
+    risk = np.asarray(log.risk, float)
+    peak = f"peak R_t={np.nanmax(risk):.3f}" if np.isfinite(risk).any() else "R_t not assessed"
+    return f"{collision}, levels {_levels(level)}, {first}, {peak}"
 
 
 @dataclass(frozen=True)
