@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
+from ._cli import Progress, add_version, fail
 from .figures import write_animation, write_figures
 from .risk.riskmap import SECTORS
 from .sim import HumanDriver, ReactController, list_scenarios, load_scenario, metrics, simulate
 from .sim.scenario import ScenarioError
+
 
 def timeline(log) -> list[str]:
     """One line per change of the warning level."""
@@ -32,17 +33,9 @@ def timeline(log) -> list[str]:
             last = level
     return lines
 
-def _progress(done: int, total: int) -> None:
-    if sys.stderr.isatty():
-        width = 30
-        filled = int(width * done / total)
-        sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total} steps")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m react_mpc.demo", description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") -> int:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0].replace("``", "'"))
+    add_version(parser)
     parser.add_argument("scenario", nargs="?", default="intersection", help="a scenario name (see --list) or a file")
     parser.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
     parser.add_argument("--out", type=Path, default=Path("results"), help="folder for figures and logs (default results/)")
@@ -50,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--animate", action="store_true", help="also write an animated GIF")
     parser.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures (metrics only)")
+    parser.add_argument("--quiet", action="store_true", help="no progress display")
     args = parser.parse_args(argv)
     if args.list:
         for name in list_scenarios():
@@ -58,18 +52,29 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = load_scenario(args.scenario)
     except ScenarioError as error:
-        parser.error(str(error))
+        fail(parser, str(error))
+    # Checked before the simulation, which may take a minute, rather than when writing.
+    if args.out.exists() and not args.out.is_dir():
+        fail(parser, f"--out {args.out}: exists and is not a folder")
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        fail(parser, f"--out {args.out}: cannot create the folder ({error.strerror or error})")
 
-    progress = None if args.json else _progress
-    runs = {"react": simulate(scenario, ReactController(vehicle=scenario.ego.vehicle), progress=progress)}
-    if args.compare:
-        runs["human"] = simulate(scenario, HumanDriver(scenario.ego.vehicle), progress=progress)
+    quiet = args.quiet or args.json
+    runs = {}
+    for name, controller in (("react", ReactController(vehicle=scenario.ego.vehicle)),
+                             ("human", HumanDriver(scenario.ego.vehicle))):
+        if name == "human" and not args.compare:
+            continue
+        with Progress(f"{scenario.name}: {name}", quiet=quiet) as progress:
+            runs[name] = simulate(scenario, controller, progress=progress)
     results = {name: metrics(scenario, run.log) for name, run in runs.items()}
     for name, run in runs.items():
         run.log.save(args.out / f"{scenario.name}-{name}.npz")
     figures = [] if args.no_figures else write_figures(runs, args.out)
     if args.animate:
-        figures.append(write_animation(runs["react"], args.out))
+        figures.append(write_animation(runs["react"], args.out))  # TODO progress once figures.py settles
 
     if args.json:
         out = dict(results["react"])

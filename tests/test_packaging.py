@@ -12,13 +12,38 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def wheel(tmp_path_factory) -> Path:
+def build(tmp_path_factory) -> tuple[Path, str]:
+    """The wheel, and everything the build printed."""
     out = tmp_path_factory.mktemp("wheel")
-    subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(out), str(ROOT)],
-        check=True,
+    result = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-v", "-w", str(out), str(ROOT)],
+        check=True, capture_output=True, text=True,
     )
-    return next(out.glob("react_mpc-*.whl"))
+    return next(out.glob("react_mpc-*.whl")), result.stdout + result.stderr
+
+
+@pytest.fixture(scope="module")
+def wheel(build) -> Path:
+    return build[0]
+
+
+def test_the_build_prints_no_setuptools_warning(build):
+    log = build[1]
+    for warning in ("SetuptoolsDeprecationWarning", "_Warning", "is absent from the `packages`", "Package would be ignored"):
+        assert warning not in log
+
+
+def test_the_wheel_is_typed_versioned_and_has_its_console_script(wheel):
+    import react_mpc
+
+    archive = zipfile.ZipFile(wheel)
+    names = set(archive.namelist())
+    assert "react_mpc/py.typed" in names
+    assert wheel.name.startswith(f"react_mpc-{react_mpc.__version__}-")
+    entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
+    assert "react-mpc = react_mpc.cli:main" in archive.read(entry_points).decode()
+    metadata = archive.read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
+    assert "License-Expression: Apache-2.0" in metadata
 
 
 def test_wheel_contains_every_model_file(wheel):

@@ -157,3 +157,10 @@ def test_a_planned_run_counts_its_plans(planner):
 def test_small_input_objects_keep_their_dataclass_repr():
     ego = EgoState(x=0.0, y=0.0, heading=0.0, speed=1.0)
     assert repr(ego).startswith("EgoState(x=0.0, y=0.0, heading=0.0, speed=1.0")
+
+
+def test_a_solver_result_gives_its_status_not_its_decision_vector():
+    from react_mpc.ocp.solvers import SolverResult
+
+    text = repr(SolverResult(np.linspace(0.0, 1.0, 400), "deadline", "stopped at the deadline", 3, 0.0123))
+    assert "'deadline'" in text and "400 values" in text and "12.30 ms" in text and "0.5" not in text

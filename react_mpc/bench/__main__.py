@@ -10,11 +10,14 @@ import sqlite3
 import sys
 from pathlib import Path
 
+from .._cli import Progress, add_version, fail
 from .latency import PARTS, assessment_latency, deadline_study, planner_latency
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m react_mpc.bench", description=__doc__)
+def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench") -> int:
+    parser = argparse.ArgumentParser(prog=prog, description="Benchmarks of REACT and its planner: latency, "
+                                     "calibration, controller sweeps, fuzzing and reports.")
+    add_version(parser)
     sub = parser.add_subparsers(dest="command", required=True)
     latency = sub.add_parser("latency", help="median / p99 / max wall time of one assessment and one planner step")
     latency.add_argument("--json", action="store_true", help="print a machine-readable result")
@@ -25,19 +28,24 @@ def main(argv: list[str] | None = None) -> int:
                          help="the deadline study's wall-clock deadline per step [s] (default 0.05; 0 skips the study)")
     latency.add_argument("--load", type=int, default=2,
                          help="busy processes competing with the deadline study (default 2)")
+    latency.add_argument("--quiet", action="store_true", help="no progress display")
     calib = sub.add_parser("calibration", help="REACT's free parameters against labelled hazards and real traffic")
-    calib.add_argument("--ngsim", type=Path, required=True, help="folder of NGSIM I-80 chain CSV files")
+    calib.add_argument("--ngsim", type=Path, default=None,
+                       help="folder of NGSIM I-80 chain CSV files (default: the chains shipped in the package)")
     calib.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     calib.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2",
                        help="search these values of a risk parameter (repeatable; default: the built-in grid)")
     calib.add_argument("--scenarios", default=None, help="comma-separated shipped scenarios (default: all)")
     calib.add_argument("--top", type=int, default=15, help="candidates printed, best first (default 15)")
     calib.add_argument("--json", action="store_true", help="print every candidate, machine-readable")
+    calib.add_argument("--quiet", action="store_true", help="no progress display")
     run = sub.add_parser("sweep", help="controllers × scenario families × variations into a results database")
     run.add_argument("--controllers", default="react,aeb,human",
                      help="comma-separated: registered names (react, react-ipopt, react-osqp, react-lane, no-risk, "
                           "drf, cruise, acc, aeb, human, human-mirror) or module:attribute (default react,aeb,human)")
-    run.add_argument("--families", default="all", help="comma-separated scenario names, or 'all' (default)")
+    run.add_argument("--scenarios", "--families", dest="scenarios", default="all",
+                     help="comma-separated shipped scenario names, scenario files and folders of them, or 'all' "
+                          "(default: every shipped scenario); each is a family of variations")
     run.add_argument("--variations", type=int, default=None, help="per family (default: each family's own)")
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
@@ -48,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
                      help="run again the runs stored as error, timeout or crashed (default: keep them)")
     run.add_argument("--scheduler", default=None,
                      help="a Dask scheduler address: run on that cluster (needs the 'dask' extra)")
+    run.add_argument("--quiet", action="store_true", help="no progress display")
     fz = sub.add_parser("fuzz", help="random valid scenes, injected solver faults and mutated scenario files")
     fz.add_argument("--steps", type=int, default=3000, help="planner steps in all (default 3000; the README's 100000)")
     fz.add_argument("--seed", type=int, default=0)
@@ -60,35 +69,34 @@ def main(argv: list[str] | None = None) -> int:
     fz.add_argument("--json", action="store_true", help="print the whole tally, machine-readable")
     fz.add_argument("--quiet", action="store_true", help="no progress lines")
     rep = sub.add_parser("report", help="summary of a results database")
-    rep.add_argument("--db", type=Path, default=Path("results/bench.sqlite"))
+    rep.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database")
     rep.add_argument("--json", action="store_true")
     rep.add_argument("--csv", type=Path, help="also export every row to this CSV file")
     rep.add_argument("--out", type=Path, default=Path("results"), help="folder for plots")
     args = parser.parse_args(argv)
     if args.command == "calibration":
-        return _calibration(args)
+        return _calibration(args, parser)
     if args.command == "sweep":
         return _sweep(args, parser)
     if args.command == "report":
-        return _report(args)
+        return _report(args, parser)
     if args.command == "fuzz":
         return _fuzz(args, parser)
     for flag, value in (("--repeats", args.repeats), ("--plan-repeats", args.plan_repeats)):
         if value < 1:
-            parser.error(f"{flag} must be >= 1, got {value}")
-    if args.deadline < 0 or args.load < 0:
-        parser.error(f"--deadline and --load must be >= 0, got {args.deadline} and {args.load}")
+            fail(parser, f"{flag} must be >= 1, got {value}")
+    for flag, value in (("--deadline", args.deadline), ("--load", args.load)):
+        if not value >= 0:  # also NaN
+            fail(parser, f"{flag} must be >= 0, got {value}")
 
-    def progress(what: str) -> None:
-        print(f"[latency] {what} ...", file=sys.stderr, flush=True)
-
-    progress("assessment")
-    rows = assessment_latency(repeats=args.repeats)
-    plans = planner_latency(repeats=args.plan_repeats, progress=progress)
-    study = None
-    if args.deadline > 0:
-        progress(f"deadline study: {1e3 * args.deadline:g} ms deadline, {args.load} busy process(es)")
-        study = deadline_study(args.deadline, args.load)
+    with Progress("latency", unit="cases", quiet=args.quiet) as progress:
+        progress.note("assessment")
+        rows = assessment_latency(repeats=args.repeats)
+        plans = planner_latency(repeats=args.plan_repeats, progress=progress)
+        study = None
+        if args.deadline > 0:
+            progress.note(f"deadline study: {1e3 * args.deadline:g} ms deadline, {args.load} busy process(es)")
+            study = deadline_study(args.deadline, args.load)
     if args.json:
         machine = {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count()}
         json.dump({"machine": machine, "results": rows + plans, "deadline_study": study}, sys.stdout, indent=2)
@@ -117,36 +125,43 @@ def main(argv: list[str] | None = None) -> int:
 
 def _sweep(args, parser) -> int:
     from ..sim import list_scenarios
+    from ..sim.scenario import ScenarioError
+    from .families import MAX_VARIATIONS
     from .sweep import DatabaseBusy, make_controller, plan_cases, sweep
 
     controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    if not controllers:
+        fail(parser, f"--controllers: no controller in {args.controllers!r}")
     for name in controllers:
         try:
             make_controller(name)
         except ValueError as error:
-            parser.error(str(error))
-    names = list_scenarios() if args.families == "all" else [f.strip() for f in args.families.split(",")]
-    unknown = set(names) - set(list_scenarios())
-    if unknown:
-        parser.error(f"unknown families: {', '.join(sorted(unknown))}")
-    from .families import MAX_VARIATIONS
-
+            fail(parser, f"--controllers: {error}")
+    items = list_scenarios() if args.scenarios == "all" else [f.strip() for f in args.scenarios.split(",") if f.strip()]
+    if not items:
+        fail(parser, f"--scenarios: no scenario in {args.scenarios!r}")
     if args.variations is not None and not 1 <= args.variations <= MAX_VARIATIONS:
-        parser.error(f"--variations must be in [1, {MAX_VARIATIONS}], got {args.variations}")
+        fail(parser, f"--variations must be in [1, {MAX_VARIATIONS}], got {args.variations}")
     if args.jobs < 1:
-        parser.error(f"--jobs must be >= 1, got {args.jobs}")
+        fail(parser, f"--jobs must be >= 1, got {args.jobs}")
     if not args.time_limit > 0:  # also NaN
-        parser.error(f"--time-limit must be > 0 seconds, got {args.time_limit}")
+        fail(parser, f"--time-limit must be > 0 seconds, got {args.time_limit}")
     if args.db.exists() and not args.db.is_file():
-        parser.error(f"--db: {args.db} is not a file")
-    cases = plan_cases(controllers, names, args.variations, args.seed)
+        fail(parser, f"--db {args.db}: is not a file")
     try:
-        counts = sweep(cases, args.db, jobs=args.jobs, time_limit=args.time_limit, scheduler=args.scheduler,
-                       retry_failed=args.retry_failed)
-    except (ValueError, DatabaseBusy, sqlite3.DatabaseError) as error:
-        parser.error(f"--db {args.db}: {error}" if isinstance(error, sqlite3.DatabaseError) else str(error))
+        cases = plan_cases(controllers, items, args.variations, args.seed)
+    except (ScenarioError, ValueError) as error:
+        fail(parser, f"--scenarios: {error}")
+    try:
+        with Progress("sweep", unit="runs", quiet=args.quiet) as progress:
+            counts = sweep(cases, args.db, jobs=args.jobs, time_limit=args.time_limit, scheduler=args.scheduler,
+                           retry_failed=args.retry_failed, progress=progress)
+    except sqlite3.DatabaseError as error:
+        fail(parser, f"--db {args.db}: not a results database ({error})")
+    except (ValueError, DatabaseBusy) as error:
+        fail(parser, str(error))
     print(f"{len(cases)} runs: " + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"; database {args.db}")
-    return _report(argparse.Namespace(db=args.db, json=False, csv=None, out=args.out))
+    return _report(argparse.Namespace(db=args.db, json=False, csv=None, out=args.out), parser)
 
 
 def _fuzz(args, parser) -> int:
@@ -154,11 +169,11 @@ def _fuzz(args, parser) -> int:
 
     for flag, value in (("--steps", args.steps), ("--jobs", args.jobs)):
         if value < 1:
-            parser.error(f"{flag} must be >= 1, got {value}")
+            fail(parser, f"{flag} must be >= 1, got {value}")
     for flag, value in (("--loop-steps", args.loop_steps), ("--fault-scenes", args.fault_scenes),
                         ("--mutations", args.mutations)):
         if value < 0:
-            parser.error(f"{flag} must be >= 0, got {value}")
+            fail(parser, f"{flag} must be >= 0, got {value}")
 
     def progress(what: str) -> None:
         if not args.quiet:
@@ -188,17 +203,19 @@ def _fuzz(args, parser) -> int:
     return 0 if result["defects"] == 0 else 1
 
 
-def _report(args) -> int:
+def _report(args, parser) -> int:
     from .report import export_csv, plot, quality_table, report, table
 
     if not args.db.is_file():
-        raise SystemExit(f"--db: no such results database {args.db}")
+        fail(parser, f"--db {args.db}: no such results database")
     try:
         summary = report(args.db)
     except sqlite3.DatabaseError as error:
-        raise SystemExit(f"--db {args.db}: not a results database ({error})") from None
+        fail(parser, f"--db {args.db}: not a results database ({error})")
     except ValueError as error:
-        raise SystemExit(str(error)) from None
+        fail(parser, f"--db {args.db}: {error}")
+    if args.csv is not None and args.csv.is_dir():
+        fail(parser, f"--csv {args.csv}: is a folder, give a file name")
     if args.csv:
         export_csv(args.db, args.csv)
     if args.json:
@@ -213,19 +230,29 @@ def _report(args) -> int:
     return 0
 
 
-def _calibration(args) -> int:
+def _calibration(args, parser) -> int:
+    from ..resources import data_dir
     from .calibration import calibration, parse_grid
 
     try:
         grid = parse_grid(args.grid) if args.grid else None
     except ValueError as error:
-        raise SystemExit(str(error)) from None
-    scenarios = args.scenarios.split(",") if args.scenarios else None
-    if not args.ngsim.is_dir():
-        raise SystemExit(f"--ngsim: no such folder {args.ngsim}")
+        fail(parser, f"--grid: {error}")
+    scenarios = [n.strip() for n in args.scenarios.split(",") if n.strip()] if args.scenarios else None
+    ngsim = data_dir("scenarios") / "data" / "ngsim-i80" if args.ngsim is None else args.ngsim
+    if not ngsim.is_dir():
+        fail(parser, f"--ngsim {ngsim}: no such folder")
+    if not list(ngsim.glob("*.csv")):
+        fail(parser, f"--ngsim {ngsim}: no .csv chain files in the folder")
     if args.jobs < 1:
-        raise SystemExit(f"--jobs must be >= 1, got {args.jobs}")
-    rows = calibration(args.ngsim, grid, jobs=args.jobs, scenarios=scenarios)
+        fail(parser, f"--jobs must be >= 1, got {args.jobs}")
+    if args.top < 1:
+        fail(parser, f"--top must be >= 1, got {args.top}")
+    try:
+        with Progress("calibration", unit="candidates", quiet=args.quiet or args.json) as progress:
+            rows = calibration(ngsim, grid, jobs=args.jobs, scenarios=scenarios, progress=progress)
+    except ValueError as error:  # an unknown scenario, an unreadable chain file
+        fail(parser, str(error))
     if args.json:
         json.dump(rows, sys.stdout, indent=2)
         print()

@@ -1,13 +1,13 @@
 """Calibrating REACT's free parameters on labelled scenes: hazards it must warn of, real traffic it must not.
 
-``python -m react_mpc.bench calibration --ngsim DIR``. REACT runs as a *monitor* — it
+``python -m react_mpc.bench calibration [--ngsim DIR]``. REACT runs as a *monitor* — it
 assesses, it does not drive — on three labelled sets:
 
 * the shipped hazardous scenarios, driven by the modelled human without warning (the
   paper's "without warning" condition, Fig. 7–10 (a)/(c)): a warning must come at or
   after t_f (earlier is a false alarm) and its lead time Δt_wf = t_w − t_f is reported;
 * the shipped normal-driving scenarios, driven the same way: any warning is a false alarm;
-* the NGSIM I-80 chains in DIR (real, collision-free stop-and-go traffic; the three chains
+* the NGSIM I-80 chains in DIR (by default the 75 shipped in the package; real, collision-free stop-and-go traffic; the three chains
   with pairs the data README names as reconstruction artefacts are left out), seen from
   the fifth of each chain's six cars — four cars ahead of it and one behind: a chain with
   any warning counts as a false alarm.
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -204,19 +205,33 @@ def parse_grid(items: list[str]) -> dict:
     return grid
 
 
-def calibration(folder: Path, grid: dict | None = None, jobs: int = 1, scenarios=None) -> list[dict]:
+def calibration(folder: Path, grid: dict | None = None, jobs: int = 1, scenarios=None,
+                progress: Callable[[int, int], None] | None = None) -> list[dict]:
     """Every candidate of ``grid`` (default :data:`GRID`) evaluated on the labelled episodes, best first.
 
-    ``scenarios`` restricts the shipped scenarios used (default: all). The shipped
-    ``default`` and ``paper`` sets are evaluated too and flagged by ``name``."""
+    ``scenarios`` restricts the shipped scenarios used (default: all; an unknown name is a
+    ``ValueError``). The shipped ``default`` and ``paper`` sets are evaluated too and
+    flagged by ``name``. ``progress(done, total)`` is called after each candidate."""
+    from ..sim import list_scenarios
+
+    unknown = sorted(set(scenarios or ()) - set(list_scenarios()))
+    if unknown:
+        raise ValueError(f"--scenarios: unknown scenarios {', '.join(unknown)} (shipped: {', '.join(list_scenarios())})")
     episodes = scenario_episodes(scenarios) + ngsim_episodes(folder)
     tasks = candidates(grid)
+    results = []
     if jobs > 1:
         with ProcessPoolExecutor(jobs, initializer=_keep, initargs=(episodes,)) as pool:
-            results = list(pool.map(_evaluate_candidate, tasks))
+            for result in pool.map(_evaluate_candidate, tasks):
+                results.append(result)
+                if progress is not None:
+                    progress(len(results), len(tasks))
     else:
         _keep(episodes)
-        results = [_evaluate_candidate(t) for t in tasks]
+        for task in tasks:
+            results.append(_evaluate_candidate(task))
+            if progress is not None:
+                progress(len(results), len(tasks))
     rows = [{"name": None, "changes": c, "result": r} for c, r in results]
     for name in ("default", "paper"):
         rows.append({"name": name, "changes": {}, "result": evaluate(risk_parameters(name), episodes)})

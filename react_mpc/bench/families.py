@@ -20,13 +20,15 @@ Variation ``i`` of family ``name`` under ``seed`` draws from a generator seeded 
 from __future__ import annotations
 
 import copy
+import hashlib
 import math
 import zlib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from ..sim.scenario import Scenario, ScenarioError, _Table, read_scenario_file, scenario_from_data
+from ..sim.scenario import Scenario, ScenarioError, _Table, list_scenarios, read_scenario_file, scenario_from_data
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,37 @@ def _set(data, dotted: str, value, family: str) -> None:
 def _get(data, dotted: str, family: str):
     node, key = _walk(data, dotted, family)
     return node[key]
+
+
+def scenario_sources(items) -> list[str]:
+    """Each item as the scenarios it names: a shipped scenario's name stays a name, a
+    ``.toml`` file is itself, a folder is its ``*.toml`` files in name order. A
+    :class:`ScenarioError` names an item that is none of these."""
+    shipped = set(list_scenarios())
+    out = []
+    for item in items:
+        item = str(item).strip()
+        path = Path(item)
+        if item in shipped and not path.exists():
+            out.append(item)
+        elif path.is_dir():
+            files = sorted(path.glob("*.toml"))
+            if not files:
+                raise ScenarioError(f"{item}: a folder with no .toml scenario files")
+            out += [str(f) for f in files]
+        elif path.is_file():
+            if path.suffix != ".toml":
+                raise ScenarioError(f"{item}: a scenario file must be a .toml file")
+            out.append(item)
+        else:
+            raise ScenarioError(f"{item}: neither a shipped scenario ({', '.join(sorted(shipped))}) nor a file or "
+                                "folder")
+    return out
+
+
+def content_digest(path: Path) -> str:
+    """The first 16 hex digits of the SHA-256 of a scenario file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 #: Most variations a family may declare or a sweep may ask for.

@@ -85,7 +85,7 @@ PARTS = ("prediction", "assessment", "linearisation", "qp", "other")
 
 def planner_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0,
                     backends=(("rti", "hpipm"), ("rti", "osqp"), ("ipopt", None)),
-                    progress: Callable[[str], None] | None = None) -> list[dict]:
+                    progress: Callable[[int, int], None] | None = None) -> list[dict]:
     """One full planner step (prediction, assessment, solve) per backend on the same scenes.
 
     The planner is stepped repeatedly on one scene, so the real-time backend runs warm
@@ -94,6 +94,7 @@ def planner_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0,
     share of the step spent in each of :data:`PARTS` and the construction time of the
     planner (its warm-up; problems already built by an earlier row of the same process
     are shared, so only the first row of a backend pays for them: ``startup_s``).
+    ``progress(done, total)`` is called after each (count, backend) case.
     """
     from ..planner import Planner, controller_parameters
 
@@ -103,8 +104,6 @@ def planner_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0,
         medians = {}
         for backend, qp in backends:
             name = backend if qp is None else f"{backend}+{qp}"
-            if progress is not None:
-                progress(f"planner {name}, {n} participant(s)")
             params = controller_parameters() if qp is None else controller_parameters().replace(qp_solver=qp)
             started = time.perf_counter()
             planner = Planner(params, backend=backend)
@@ -122,6 +121,8 @@ def planner_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0,
             stats.update(participants=n, startup_s=startup, fallbacks=sum(p.fallback for p in timed),
                          levels="".join(sorted({str(p.level) for p in plans})), shares=shares)
             rows.append({"name": f"plan {name}", **stats})
+            if progress is not None:
+                progress(len(rows), len(counts) * len(backends))
         for row in rows[-len(backends):]:
             row["ipopt_over_this"] = medians.get("ipopt", float("nan")) / row["median_ms"]
     return rows

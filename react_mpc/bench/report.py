@@ -35,8 +35,16 @@ def _finite(values) -> list[float]:
 def summarise(rows: list[dict]) -> list[dict]:
     """One summary per (controller, scenario family), from the database rows."""
     groups: dict = {}
+    # A scenario file edited between sweeps is another scenario: its rows carry another
+    # content hash, and the report names such versions apart (name@hash).
+    versions: dict = {}
     for row in rows:
-        groups.setdefault((row["controller"], row["scenario"]), []).append(row)
+        versions.setdefault(row["scenario"], set()).add(row.get("scenario_hash") or "")
+    for row in rows:
+        name = row["scenario"]
+        if len(versions[name]) > 1:
+            name = f"{name}@{(row.get('scenario_hash') or '')[:8]}"
+        groups.setdefault((row["controller"], name), []).append(row)
     out = []
     for (controller, scenario), group in sorted(groups.items()):
         ok = [r for r in group if r["status"] == "ok"]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import logging
 import math
 import multiprocessing as mp
 import os
@@ -21,6 +22,7 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -32,9 +34,10 @@ from ..resources import parameter_set
 from ..risk.baselines import ttc
 from ..sim import ACCController, CruiseController, HumanDriver, MirrorDriver, ReactController, metrics, simulate
 from ..sim.controllers import Action, lane_keeping_steer
-from .families import load_family, variation
+from .families import content_digest, load_family, scenario_sources, variation
 
 _G = 9.81  # [m/s²]
+_log = logging.getLogger(__name__)
 
 COLUMNS = ("collision", "impact_speed", "min_gap", "min_ttc", "first_warning_time", "lead_time", "false_alarm",
            "miss", "first_response_time", "response_lead_time", "response_false_alarm", "response_miss",
@@ -172,17 +175,28 @@ def make_controller(name: str):
 
 @dataclass(frozen=True)
 class Case:
+    """One run: ``controller`` on variation ``variation`` of family ``family`` under
+    ``seed``. ``source`` is the scenario file (a shipped name when empty) and ``digest``
+    its content hash, so that an edited file is a new scenario for the database."""
     controller: str
     family: str
     variation: int
     seed: int
+    source: str = ""
+    digest: str = ""
+
+    @property
+    def key(self) -> tuple:
+        """The run's key in the results database (with the package version)."""
+        return (self.controller, self.family, self.digest, self.variation, self.seed)
 
 
 def run_case(case: Case, cache: dict) -> dict:
     """One run's database row (without the key columns)."""
-    if ("family", case.family) not in cache:
-        cache["family", case.family] = load_family(case.family)
-    scenario = variation(cache["family", case.family], case.variation, case.seed)
+    source = case.source or case.family
+    if ("family", source) not in cache:
+        cache["family", source] = load_family(source)
+    scenario = variation(cache["family", source], case.variation, case.seed)
     key = ("controller", case.controller)
     if key not in cache:
         cache[key] = make_controller(case.controller)
@@ -233,7 +247,8 @@ def _worker(connection, parent: int | None = None) -> None:
 # --- the results database -------------------------------------------------------------
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
-    controller TEXT NOT NULL, scenario TEXT NOT NULL, variation INTEGER NOT NULL, seed INTEGER NOT NULL,
+    controller TEXT NOT NULL, scenario TEXT NOT NULL, scenario_hash TEXT NOT NULL, variation INTEGER NOT NULL,
+    seed INTEGER NOT NULL, scenario_file TEXT,
     version TEXT NOT NULL, status TEXT NOT NULL, detail TEXT, hazardous INTEGER, avoidable INTEGER,
     collision INTEGER, impact_speed REAL, min_gap REAL, min_ttc REAL, first_warning_time REAL, lead_time REAL,
     false_alarm INTEGER, miss INTEGER, first_response_time REAL, response_lead_time REAL,
@@ -241,7 +256,7 @@ CREATE TABLE IF NOT EXISTS runs (
     latency_p99_ms REAL, fallback_steps INTEGER, level_changes INTEGER, quick_reversals INTEGER, rms_jerk REAL,
     time_hard_braking REAL, needless_stop_time REAL, creep REAL, rear_braking_time REAL, progress REAL,
     preventable INTEGER, wall_time REAL, metrics TEXT,
-    PRIMARY KEY (controller, scenario, variation, seed, version)
+    PRIMARY KEY (controller, scenario, scenario_hash, variation, seed, version)
 )
 """
 
@@ -252,7 +267,7 @@ def connect(path: Path) -> sqlite3.Connection:
     connection.execute("PRAGMA journal_mode=WAL")
     connection.execute(SCHEMA)
     present = {row[1] for row in connection.execute("PRAGMA table_info(runs)")}
-    missing = [c for c in COLUMNS if c not in present]
+    missing = [c for c in ("scenario_hash", *COLUMNS) if c not in present]
     if missing:
         connection.close()
         raise ValueError(f"results database {path} has an older layout (no column {', '.join(missing)}); "
@@ -261,8 +276,12 @@ def connect(path: Path) -> sqlite3.Connection:
 
 
 def _store(connection, case: Case, status: str, row: dict | None, detail: str, wall: float) -> None:
-    values = {"controller": case.controller, "scenario": case.family, "variation": case.variation,
-              "seed": case.seed, "version": __version__, "status": status, "detail": detail, "wall_time": wall}
+    if status != "ok":
+        lines = (detail or "").strip().splitlines()
+        _log.warning("run %s / %s / variation %d / seed %d: %s (%s)", case.controller, case.family, case.variation,
+                     case.seed, status, lines[-1] if lines else "no detail")
+    values = {"controller": case.controller, "scenario": case.family, "scenario_hash": case.digest,
+              "scenario_file": case.source, "variation": case.variation, "seed": case.seed, "version": __version__, "status": status, "detail": detail, "wall_time": wall}
     if row:
         values.update(row)
     names = ", ".join(values)
@@ -278,7 +297,7 @@ FAILED = ("error", "timeout", "crashed")
 def done_cases(connection, retry_failed: bool = False) -> set[tuple]:
     """Keys of the runs of this version already in the database (without the failed ones
     when ``retry_failed``)."""
-    query = "SELECT controller, scenario, variation, seed FROM runs WHERE version = ?"
+    query = "SELECT controller, scenario, scenario_hash, variation, seed FROM runs WHERE version = ?"
     if retry_failed:
         query += f" AND status NOT IN ({', '.join('?' * len(FAILED))})"
     rows = connection.execute(query, (__version__, *(FAILED if retry_failed else ())))
@@ -326,11 +345,21 @@ def _exit_detail(process) -> str:
     return f"worker exited with code {code}"
 
 
-def plan_cases(controllers, family_names, variations: int | None, seed: int) -> list[Case]:
-    cases = []
-    for name in family_names:
-        count = load_family(name).variations if variations is None else variations
-        cases += [Case(c, name, i, seed) for c in controllers for i in range(count)]
+def plan_cases(controllers, scenarios, variations: int | None, seed: int) -> list[Case]:
+    """Every (controller, variation) of each scenario family; ``scenarios`` are shipped
+    names, scenario files or folders of them (see :func:`scenario_sources`). Raises
+    :class:`~react_mpc.sim.scenario.ScenarioError` for a bad file, ``ValueError`` for two
+    different files that declare the same scenario name."""
+    cases, seen = [], {}
+    for source in scenario_sources(scenarios):
+        family = load_family(source)
+        digest = content_digest(family.path)
+        if seen.setdefault(family.name, (source, digest))[1] != digest:
+            raise ValueError(f"two different scenario files are named {family.name!r}: {seen[family.name][0]} and "
+                             f"{source}; give one another name")
+        count = family.variations if variations is None else variations
+        shipped = "" if source == family.name and "/" not in source else str(Path(source).resolve())
+        cases += [Case(c, family.name, i, seed, shipped, digest) for c in controllers for i in range(count)]
     return cases
 
 
@@ -354,7 +383,12 @@ def _dask_run(case: Case) -> tuple:
         return "error", None, traceback.format_exc(limit=3), time.monotonic() - start
 
 
-def _sweep_dask(todo: list[Case], connection, scheduler: str, time_limit: float, counts: dict) -> None:
+def _no_progress(done: int, total: int) -> None:
+    pass
+
+
+def _sweep_dask(todo: list[Case], connection, scheduler: str, time_limit: float, counts: dict,
+                progress: Callable[[int, int], None]) -> None:
     """The same runs on a Dask distributed cluster; rows are written here as results arrive."""
     try:
         from distributed import Client, wait as dask_wait
@@ -377,6 +411,8 @@ def _sweep_dask(todo: list[Case], connection, scheduler: str, time_limit: float,
                     status, row, detail, wall = "crashed", None, repr(error), time.monotonic() - started
                 _store(connection, case, status, row, detail, wall)
                 counts[status] += 1
+            if done:
+                progress(len(todo) - len(pending), len(todo))
             # A task may wait in a queue, so its own limit counts from when the sweep
             # could have started it: limit × (position in the queue / workers + 1).
             workers = max(1, len(client.scheduler_info()["workers"]))
@@ -391,12 +427,14 @@ def _sweep_dask(todo: list[Case], connection, scheduler: str, time_limit: float,
 
 
 def sweep(cases: list[Case], database: Path, jobs: int = 2, time_limit: float = 120.0,
-          progress: bool = True, scheduler: str | None = None, retry_failed: bool = False) -> dict:
+          progress: Callable[[int, int], None] | bool | None = None, scheduler: str | None = None,
+          retry_failed: bool = False) -> dict:
     """Run every case not yet in ``database`` (with ``retry_failed``, also those that
     ended in error, timeout or a crash); returns counts by status. With ``scheduler`` (a
     Dask scheduler address) the runs go to that cluster instead of local worker
     processes. One sweep per database at a time: a second one raises
-    :class:`DatabaseBusy`."""
+    :class:`DatabaseBusy`. ``progress(done, total)`` is called as runs finish (``True``:
+    a progress display on standard error)."""
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
     if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0):
@@ -414,13 +452,22 @@ def sweep(cases: list[Case], database: Path, jobs: int = 2, time_limit: float = 
 def _sweep(cases, database, jobs, time_limit, progress, scheduler, retry_failed) -> dict:
     connection = connect(database)
     done = done_cases(connection, retry_failed)
-    todo = [c for c in cases if (c.controller, c.family, c.variation, c.seed) not in done]
+    todo = [c for c in cases if c.key not in done]
     counts = {"skipped": len(cases) - len(todo), "ok": 0, "error": 0, "timeout": 0, "crashed": 0}
+    owned = None  # a display made here, closed here
+    if progress is True:
+        from .._cli import Progress
+
+        progress = owned = Progress("sweep", len(todo), unit="runs")
+    elif not progress:
+        progress = _no_progress
     if scheduler is not None:
         try:
-            _sweep_dask(todo, connection, scheduler, time_limit, counts)
+            _sweep_dask(todo, connection, scheduler, time_limit, counts, progress)
         finally:
             connection.close()
+            if owned is not None:
+                owned.close()
         return counts
     context = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
 
@@ -434,7 +481,7 @@ def _sweep(cases, database, jobs, time_limit, progress, scheduler, retry_failed)
     pending = list(reversed(todo))
     busy: dict = {}  # connection -> (case, start, process)
     idle = [spawn() for _ in range(max(1, min(jobs, len(todo))))]
-    finished = 0
+    finished = reported = 0
     try:
         while pending or busy:
             while idle and pending:
@@ -468,10 +515,9 @@ def _sweep(cases, database, jobs, time_limit, progress, scheduler, retry_failed)
                     finished += 1
                     del busy[conn]
                     idle.append(spawn())
-            if progress and sys.stderr.isatty() and todo:
-                filled = int(30 * finished / len(todo))
-                sys.stderr.write(f"\r  [{'#' * filled}{'.' * (30 - filled)}] {finished}/{len(todo)} runs")
-                sys.stderr.flush()
+            if finished != reported:
+                reported = finished
+                progress(finished, len(todo))
     finally:
         for conn, process in idle + [(c, p) for c, (_, _, p) in busy.items()]:
             try:
@@ -482,6 +528,6 @@ def _sweep(cases, database, jobs, time_limit, progress, scheduler, retry_failed)
             if process.is_alive():
                 process.kill()
         connection.close()
-        if progress and sys.stderr.isatty() and todo:
-            sys.stderr.write("\n")
+        if owned is not None:
+            owned.close()
     return counts

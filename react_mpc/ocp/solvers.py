@@ -52,6 +52,10 @@ class SolverResult:
     def ok(self) -> bool:
         return self.status == "ok"
 
+    def __repr__(self) -> str:  # the decision vector runs to hundreds of numbers: its size only
+        return (f"SolverResult(status={self.status!r}, {self.iterations} iterations, {1e3 * self.solve_time:.2f} ms, "
+                f"z: {np.size(self.z)} values, detail={self.detail!r})")
+
 
 def _csc(sparsity: ca.Sparsity) -> sparse.csc_matrix:
     """A scipy CSC matrix with CasADi's sparsity pattern (values in the same order)."""

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import logging
 import time
 from types import MappingProxyType
 from typing import Sequence
@@ -42,6 +43,8 @@ from .modes import ConstraintMode, current_lane, select_mode
 from .supervisor import Supervisor
 from .plan import LazyCost, Plan
 from .prediction import predict
+
+_log = logging.getLogger(__name__)
 
 #: The share of the friction circle the OCP may plan with; verification allows all of it.
 _GRIP_MARGIN = 0.9
@@ -205,9 +208,14 @@ class Planner:
                 plan = self._replace_unsafe(plan)
         except Exception as error:  # the loop must go on: any internal failure becomes a fallback
             # from the actuator state in force, so that the fallback keeps the rate limits
+            _log.warning("planner step failed internally, fallback plan: %s: %s", type(error).__name__, error,
+                         exc_info=_log.isEnabledFor(logging.DEBUG))
             plan = self._fallback(SolverResult(np.zeros(0), "error", f"{type(error).__name__}: {error}", 0, 0.0),
                                   (None, None, None, self._applied(ego)), None, x0, road, mode, assessment,
                                   heading_ref, start)
+        if plan.status != "ok":
+            _log.debug("plan status %s (level %d, mode %s, fallback %s): %s", plan.status, plan.level, plan.mode,
+                       plan.fallback, plan.detail)
         self._previous = plan
         late = self._late
         if plan.status == "deadline" and late is not None:

@@ -9,16 +9,24 @@ from react_mpc.bench.__main__ import main
 from react_mpc.bench.calibration import calibration, evaluate, ngsim_episodes, parse_grid, scenario_episodes
 from react_mpc.params import risk_parameters
 
-NGSIM = Path(__file__).resolve().parents[2] / "scenarios" / "data" / "ngsim-i80"
+SHIPPED = Path(__file__).resolve().parents[2] / "scenarios" / "data" / "ngsim-i80"
 SCENARIOS = ["car_following_braking", "steady_following"]
 
 
 @pytest.fixture(scope="module")
-def episodes():
+def NGSIM(tmp_path_factory):  # noqa: N802 - one chain of the shipped ones keeps the study quick
+    folder = tmp_path_factory.mktemp("ngsim")
+    chain = "213_222_234_252_253_254.csv"
+    (folder / chain).write_bytes((SHIPPED / chain).read_bytes())
+    return folder
+
+
+@pytest.fixture(scope="module")
+def episodes(NGSIM):  # noqa: N803
     return scenario_episodes(SCENARIOS) + ngsim_episodes(NGSIM)
 
 
-def test_the_episodes_carry_their_labels(episodes):
+def test_the_episodes_carry_their_labels(episodes, NGSIM):  # noqa: N803
     by_name = {e.name: e for e in episodes}
     braking = by_name["car_following_braking"]
     assert braking.hazardous and braking.t_f > 0
@@ -47,7 +55,7 @@ def test_an_oversensitive_set_false_alarms_and_a_deaf_one_misses(episodes):
     assert deaf["misses"] == 1 and deaf["ngsim_warned"] == 0 and deaf["false_alarms"] == 0
 
 
-def test_candidates_are_ranked_false_alarms_first():
+def test_candidates_are_ranked_false_alarms_first(NGSIM):  # noqa: N803
     kappa = risk_parameters().reference_fraction
     rows = calibration(NGSIM, {"reference_fraction": (1e-3, kappa)}, scenarios=SCENARIOS)
     ranked = [(r["name"], r["changes"].get("reference_fraction")) for r in rows]
@@ -60,14 +68,25 @@ def test_candidates_are_ranked_false_alarms_first():
     assert same == by_set["default"]
 
 
-def test_the_command_line_prints_json_and_rejects_a_bad_grid(capsys):
+def test_the_shipped_chains_are_the_default_data_without_the_artefacts():
+    from react_mpc.bench.calibration import ARTEFACTS
+    from react_mpc.resources import data_dir
+
+    folder = data_dir("scenarios") / "data" / "ngsim-i80"
+    files = sorted(folder.glob("*.csv"))
+    assert len(files) == 75 and all((folder / f"{name}.csv").is_file() for name in ARTEFACTS)
+    assert len(ngsim_episodes(folder)) == 75 - len(ARTEFACTS)
+
+
+def test_the_command_line_prints_json_and_rejects_a_bad_grid(capsys, NGSIM):  # noqa: N803
     code = main(["calibration", "--ngsim", str(NGSIM), "--jobs", "1", "--scenarios", "steady_following",
                  "--grid", "beta=64,128", "--json"])
     rows = json.loads(capsys.readouterr().out)
     assert code == 0
     assert sorted(r["changes"].get("beta") for r in rows if r["name"] is None) == [64.0, 128.0]
     assert {r["name"] for r in rows} == {None, "default", "paper"}
-    with pytest.raises(SystemExit, match="kappa"):
+    with pytest.raises(SystemExit) as exit_:
         main(["calibration", "--ngsim", str(NGSIM), "--grid", "kappa=1"])
+    assert exit_.value.code == 2 and "kappa" in capsys.readouterr().err
     with pytest.raises(ValueError, match="numbers"):
         parse_grid(["beta=fast"])

@@ -1,0 +1,151 @@
+"""The command lines: bad input is one line on standard error naming the flag, file or
+key and the value, with exit status 2 (never a traceback); ``--version``; the console
+script; progress lines when standard error is not a terminal."""
+
+import io
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from react_mpc import __version__
+from react_mpc._cli import Progress
+from react_mpc.bench.__main__ import main as bench
+from react_mpc.cli import main as react_mpc
+from react_mpc.demo import main as demo
+from react_mpc.resources import data_dir
+
+SHIPPED = data_dir("scenarios") / "cut_in.toml"
+
+
+def _edited(tmp_path: Path, old: str, new: str, name: str = "edited.toml") -> Path:
+    text = SHIPPED.read_text(encoding="utf-8")
+    assert old in text
+    path = tmp_path / name
+    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return path
+
+
+def _usage_error(capsys, command, argv) -> str:
+    """Run ``command(argv)``; it must exit with status 2 and one line on stderr."""
+    with pytest.raises(SystemExit) as exit_:
+        command(argv)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def test_scenario_values_are_named_by_their_key_in_the_file(tmp_path, capsys):
+    fast = _edited(tmp_path, "speed_kmh = 20.0\ndesired_kmh", "speed_kmh = 1e6\ndesired_kmh")
+    line = _usage_error(capsys, demo, [str(fast), "--no-figures", "--out", str(tmp_path)])
+    assert "edited.toml" in line and "ego.speed_kmh" in line and "1000000" in line
+    long = _edited(tmp_path, "duration = 10.0", "duration = 1e7")
+    line = _usage_error(capsys, demo, [str(long), "--no-figures", "--out", str(tmp_path)])
+    assert "duration" in line and "10000000" in line
+    text = _edited(tmp_path, "x = 10.0", 'x = "5"')
+    line = _usage_error(capsys, demo, [str(text), "--no-figures", "--out", str(tmp_path)])
+    assert "participants[0].x" in line and "'5'" in line
+
+
+def test_scenario_files_that_are_not_scenarios(tmp_path, capsys):
+    other = tmp_path / "notes.txt"
+    other.write_text("speed = 5\n")
+    assert ".toml" in _usage_error(capsys, demo, [str(other)])
+    assert "no such scenario file" in _usage_error(capsys, demo, ["roundabout"])
+
+
+def test_demo_output_folder_that_is_a_file_is_refused_before_simulating(tmp_path, capsys):
+    blocker = tmp_path / "results"
+    blocker.write_text("")
+    line = _usage_error(capsys, demo, ["cut_in", "--out", str(blocker)])
+    assert "--out" in line and str(blocker) in line
+    assert not list(tmp_path.glob("*.npz"))
+
+
+def test_database_flags(tmp_path, capsys):
+    garbage = tmp_path / "garbage.db"
+    garbage.write_text("this is not SQLite\n" * 20)
+    line = _usage_error(capsys, bench, ["report", "--db", str(garbage)])
+    assert "--db" in line and str(garbage) in line
+    line = _usage_error(capsys, bench, ["report", "--db", str(tmp_path / "missing.sqlite")])
+    assert "--db" in line and "missing.sqlite" in line
+    line = _usage_error(capsys, bench, ["sweep", "--controllers", "cruise", "--scenarios", "free_driving",
+                                        "--variations", "1", "--db", str(garbage), "--quiet"])
+    assert "--db" in line and str(garbage) in line
+
+
+@pytest.mark.parametrize("argv, flag, value", [
+    (["latency", "--plan-repeats", "0"], "--plan-repeats", "0"),
+    (["latency", "--repeats", "-3"], "--repeats", "-3"),
+    (["latency", "--deadline", "nan"], "--deadline", "nan"),
+    (["sweep", "--time-limit", "-1"], "--time-limit", "-1"),
+    (["sweep", "--time-limit", "nan"], "--time-limit", "nan"),
+    (["sweep", "--jobs", "0"], "--jobs", "0"),
+    (["sweep", "--variations", "0"], "--variations", "0"),
+    (["sweep", "--controllers", "warp-drive"], "--controllers", "warp-drive"),
+    (["sweep", "--scenarios", "roundabout"], "--scenarios", "roundabout"),
+    (["calibration", "--ngsim", "no/such/folder"], "--ngsim", "no/such/folder"),
+    (["calibration", "--jobs", "0"], "--jobs", "0"),
+    (["calibration", "--scenarios", "roundabout", "--jobs", "1"], "--scenarios", "roundabout"),
+    (["fuzz", "--steps", "0"], "--steps", "0"),
+])
+def test_bench_flags(capsys, tmp_path, argv, flag, value):
+    if argv[0] == "sweep":
+        argv = [*argv, "--db", str(tmp_path / "bench.sqlite")]
+    line = _usage_error(capsys, bench, argv)
+    assert flag in line and value in line
+
+
+def test_every_entry_point_tells_its_version(capsys):
+    for command, argv in ((demo, ["--version"]), (bench, ["--version"]), (react_mpc, ["--version"])):
+        with pytest.raises(SystemExit) as exit_:
+            command(argv)
+        assert exit_.value.code == 0
+        assert capsys.readouterr().out.split()[-1] == __version__
+
+
+def test_console_script_dispatches_to_demo_and_bench(capsys):
+    assert react_mpc(["demo", "--list"]) == 0
+    assert "intersection" in capsys.readouterr().out
+    line = _usage_error(capsys, react_mpc, ["bench", "latency", "--plan-repeats", "0"])
+    assert line.startswith("react-mpc bench: error:") and "--plan-repeats" in line
+    # installed as a console script by pip (the test environment installs the project)
+    script = Path(sys.executable).with_name("react-mpc")
+    if script.exists():
+        result = subprocess.run([str(script), "--version"], capture_output=True, text=True, check=True)
+        assert result.stdout.strip() == f"react-mpc {__version__}"
+
+
+def test_help_texts_carry_no_rest_markup(capsys):
+    for command, argv in ((demo, ["--help"]), (bench, ["--help"]), (bench, ["calibration", "--help"])):
+        with pytest.raises(SystemExit):
+            command(argv)
+        assert "``" not in capsys.readouterr().out
+
+
+def test_progress_off_a_terminal_is_a_line_per_tenth_and_quiet_is_silent():
+    stream = io.StringIO()
+    with Progress("sweep", 200, unit="runs", stream=stream) as progress:
+        for done in range(1, 201):
+            progress(done, 200)
+    lines = stream.getvalue().splitlines()
+    assert lines[0] == "[sweep] 20/200 runs (10 %)" and lines[-1] == "[sweep] 200/200 runs (100 %)"
+    assert len(lines) == 10
+    stream = io.StringIO()
+    with Progress("sweep", 200, quiet=True, stream=stream) as progress:
+        progress(200, 200)
+        progress.note("done")
+    assert stream.getvalue() == ""
+
+
+def test_demo_progress_reaches_a_log_file(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "react_mpc.demo", "free_driving", "--no-figures", "--out",
+                             str(tmp_path)], capture_output=True, text=True, check=True)
+    progress = [line for line in result.stderr.splitlines() if line.startswith("[free_driving: react]")]
+    assert progress and progress[-1].endswith("(100 %)")
+    quiet = subprocess.run([sys.executable, "-m", "react_mpc.demo", "free_driving", "--no-figures", "--quiet",
+                            "--out", str(tmp_path)], capture_output=True, text=True, check=True)
+    assert "[free_driving" not in quiet.stderr
