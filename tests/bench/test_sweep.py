@@ -241,3 +241,65 @@ def test_react_rows_are_identical_with_and_without_both_cores_busy(tmp_path):
 def _spin():
     while True:
         pass
+
+
+def _user_scenario(folder, name, speed_low=30.0):
+    """A copy of the shipped free_driving family under another name (and speed range)."""
+    from react_mpc.resources import data_dir
+
+    text = (data_dir("scenarios") / "free_driving.toml").read_text(encoding="utf-8")
+    text = text.replace('name = "free_driving"', f'name = "{name}"', 1)
+    text = text.replace('"ego.speed_kmh" = [30.0, 60.0]', f'"ego.speed_kmh" = [{speed_low}, 60.0]', 1)
+    path = folder / f"{name}.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_user_scenario_files_and_folders_are_families_keyed_by_content(tmp_path):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    path = _user_scenario(folder, "my_road")
+    _user_scenario(folder, "my_other_road")
+    db = tmp_path / "bench.sqlite"
+    cases = plan_cases(["cruise"], [str(folder), "free_driving"], 1, seed=0)
+    assert sorted({c.family for c in cases}) == ["free_driving", "my_other_road", "my_road"]
+    assert sweep(cases, db, jobs=1, progress=False)["ok"] == 3
+    # The same content again is the same runs; the shipped name and the shipped file are one family.
+    again = plan_cases(["cruise"], [str(path), "free_driving"], 1, seed=0)
+    assert sweep(again, db, jobs=1, progress=False)["skipped"] == 2
+    # An edited file is another scenario: it runs again, and the report tells the versions apart.
+    _user_scenario(folder, "my_road", speed_low=40.0)
+    edited = plan_cases(["cruise"], [str(path)], 1, seed=0)
+    assert edited[0].digest != again[0].digest
+    assert sweep(edited, db, jobs=1, progress=False)["ok"] == 1
+    stored = rows(db)
+    assert {r["scenario_file"] for r in stored if r["scenario"] == "my_road"} == {str(path.resolve())}
+    names = {s["scenario"] for s in report(db)}
+    assert {f"my_road@{edited[0].digest[:8]}", f"my_road@{again[0].digest[:8]}", "my_other_road"} <= names
+
+
+def test_two_different_files_with_one_name_are_refused(tmp_path):
+    from react_mpc.sim.scenario import ScenarioError
+
+    (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir()
+    first = _user_scenario(tmp_path / "a", "same")
+    second = _user_scenario(tmp_path / "b", "same", speed_low=45.0)
+    with pytest.raises(ValueError, match="same"):
+        plan_cases(["cruise"], [str(first), str(second)], 1, seed=0)
+    with pytest.raises(ScenarioError, match="neither a shipped scenario"):
+        plan_cases(["cruise"], [str(tmp_path / "nothing.toml")], 1, seed=0)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ScenarioError, match="no .toml"):
+        plan_cases(["cruise"], [str(tmp_path / "empty")], 1, seed=0)
+
+
+def test_the_sweep_command_takes_a_user_folder(tmp_path, capsys):
+    from react_mpc.bench.__main__ import main
+
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    _user_scenario(folder, "my_road")
+    code = main(["sweep", "--controllers", "cruise", "--scenarios", str(folder), "--variations", "2", "--jobs", "1",
+                 "--db", str(tmp_path / "bench.sqlite"), "--out", str(tmp_path), "--quiet"])
+    out = capsys.readouterr().out
+    assert code == 0 and "2 runs: skipped 0, ok 2" in out and "my_road" in out
