@@ -84,3 +84,14 @@ def test_installed_wheel_ships_and_loads_every_scenario(wheel, tmp_path):
     result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True,
                             check=True)
     assert int(result.stdout) == len(list((ROOT / "scenarios").glob("*.toml")))
+
+
+def test_citation_and_changelog_name_this_version():
+    import re
+
+    import react_mpc
+
+    citation = (ROOT / "CITATION.cff").read_text(encoding="utf-8")
+    assert re.search(rf"^version: {re.escape(react_mpc.__version__)}$", citation, re.M)
+    assert "REACT: Runtime-Enabled Active Collision-avoidance Technique" in citation
+    assert react_mpc.__version__ in (ROOT / "CHANGELOG.md").read_text(encoding="utf-8").split("\n## ")[1].splitlines()[0]
