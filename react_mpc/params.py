@@ -87,6 +87,7 @@ class VehicleParameters:
 
 @cache
 def vehicle_parameters(name: str = "sedan") -> VehicleParameters:
+    """Load the vehicle parameter set ``name`` ("sedan", ...) from ``models/vehicles.toml``."""
     return from_table(VehicleParameters, parameter_set("vehicles.toml", name), f"models/vehicles.toml [{name}]")
 
 

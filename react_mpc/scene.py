@@ -80,6 +80,7 @@ class EgoState:
 
     @property
     def velocity(self) -> np.ndarray:
+        """Velocity vector in the world frame [m/s]."""
         return self.speed * np.array([math.cos(self.heading), math.sin(self.heading)])
 
 
@@ -115,10 +116,12 @@ class Participant:
 
     @property
     def velocity(self) -> np.ndarray:
+        """Velocity vector in the world frame [m/s]."""
         return self.speed * np.array([math.cos(self.heading), math.sin(self.heading)])
 
     @property
     def label(self) -> str:
+        """A readable name: the kind and the id ("car B")."""
         name = self.kind.replace("_", " ")
         return name if self.id is None else f"{name} {self.id}"
 

@@ -86,18 +86,22 @@ class Plan:
 
     @property
     def first_control(self) -> np.ndarray:
+        """The control to apply now: (acceleration [m/s²], steering [rad])."""
         return self.controls[0]
 
     @property
     def times(self) -> np.ndarray:
+        """Time of each planned state from now [s]."""
         return self.dt * np.arange(len(self.states))
 
     @property
     def direction(self) -> str:
+        """REACT's dominant sector d* (one of ``SECTORS``)."""
         return self.assessment.direction
 
     @property
     def message(self) -> str:
+        """REACT's warning message for the driver."""
         return self.assessment.message
 
     @_summary

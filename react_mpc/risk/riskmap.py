@@ -87,6 +87,7 @@ class RiskMap:
 
     @property
     def total(self) -> np.ndarray:
+        """Total risk per cell [J]: every participant's field plus the road's."""
         return self.participant_risk.sum(axis=0) + self.road_risk
 
     @_summary
