@@ -66,7 +66,7 @@ class Progress:
             tenth = min(10, 10 * self.done // self.total)
             if tenth > self._reported_tenth:
                 self._reported_tenth = tenth
-                self._line(f"{self.done}/{self.total} {self.unit} ({10 * tenth} %)")
+                self._line(f"{self.done}/{self.total} {self.unit} ({100 * self.done // self.total} %)")
 
     def note(self, text: str) -> None:
         """A line about what is being done now (a stage of the work)."""

@@ -34,7 +34,8 @@ def timeline(log) -> list[str]:
     return lines
 
 def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") -> int:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0].replace("``", "'"))
+    parser = argparse.ArgumentParser(prog=prog, description="REACT and its planner in closed loop on a scenario: the "
+                                     "warning timeline, the run's metrics, figures and logs.")
     add_version(parser)
     parser.add_argument("scenario", nargs="?", default="intersection", help="a scenario name (see --list) or a file")
     parser.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")

@@ -120,10 +120,12 @@ def test_console_script_dispatches_to_demo_and_bench(capsys):
 
 
 def test_help_texts_carry_no_rest_markup(capsys):
-    for command, argv in ((demo, ["--help"]), (bench, ["--help"]), (bench, ["calibration", "--help"])):
+    helps = [(demo, ["--help"]), (bench, ["--help"]), (react_mpc, ["--help"])]
+    helps += [(bench, [name, "--help"]) for name in ("latency", "calibration", "sweep", "fuzz", "report")]
+    for command, argv in helps:
         with pytest.raises(SystemExit):
             command(argv)
-        assert "``" not in capsys.readouterr().out
+        assert "`" not in capsys.readouterr().out
 
 
 def test_progress_off_a_terminal_is_a_line_per_tenth_and_quiet_is_silent():
