@@ -9,6 +9,7 @@ a file then shows the run advancing without a line per step).
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from typing import NoReturn, TextIO
 
@@ -20,6 +21,22 @@ USAGE_ERROR = 2
 
 def add_version(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+
+
+def add_verbose(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="log more: -v what the runs report (info), -vv every non-ok plan (debug)")
+
+
+def configure_logging(verbosity: int) -> None:
+    """The library logs through ``logging`` (``react_mpc.*`` loggers); a command shows its
+    warnings, and with ``-v`` / ``-vv`` its info and debug records, on standard error."""
+    level = {0: logging.WARNING, 1: logging.INFO}.get(verbosity, logging.DEBUG)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    logger = logging.getLogger("react_mpc")
+    logger.handlers[:] = [handler]
+    logger.setLevel(level)
 
 
 def fail(parser: argparse.ArgumentParser, message: str) -> NoReturn:

@@ -15,7 +15,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ._cli import Progress, add_version, fail
+from ._cli import Progress, add_verbose, add_version, configure_logging, fail
 from .figures import write_animation, write_figures
 from .risk.riskmap import SECTORS
 from .sim import HumanDriver, ReactController, list_scenarios, load_scenario, metrics, simulate
@@ -37,15 +37,18 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") 
     parser = argparse.ArgumentParser(prog=prog, description="REACT and its planner in closed loop on a scenario: the "
                                      "warning timeline, the run's metrics, figures and logs.")
     add_version(parser)
+    add_verbose(parser)
     parser.add_argument("scenario", nargs="?", default="intersection", help="a scenario name (see --list) or a file")
     parser.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
-    parser.add_argument("--out", type=Path, default=Path("results"), help="folder for figures and logs (default results/)")
+    parser.add_argument("--out", type=Path, default=Path("results"),
+                        help="folder for figures and logs (default results/)")
     parser.add_argument("--compare", action="store_true", help="also run the human driver without warning")
     parser.add_argument("--animate", action="store_true", help="also write an animated GIF")
     parser.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures (metrics only)")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
     args = parser.parse_args(argv)
+    configure_logging(args.verbose)
     if args.list:
         for name in list_scenarios():
             print(f"{name:<24} {load_scenario(name).description}")
@@ -100,8 +103,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") 
               f" acceleration, RMS jerk {m['rms_jerk']:.1f} m/s³, {m['time_hard_braking']:.1f} s below -3 m/s²,"
               f" needless stop {m['needless_stop_time']:.1f} s, creep {m['creep']:.2f} m, braking for a threat"
               f" behind {m['rear_braking_time']:.1f} s, progress {m['progress']:.0%}")
-    print(f"\nwritten to {args.out}/: " + ", ".join(p.name for p in figures) + ", "
-          + ", ".join(f"{scenario.name}-{n}.npz" for n in runs))
+    written = [p.name for p in figures] + [f"{scenario.name}-{n}.npz" for n in runs]
+    print(f"\nwritten to {args.out}/: " + ", ".join(written))
     return 0
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ import sqlite3
 import sys
 from pathlib import Path
 
-from .._cli import Progress, add_version, fail
+from .._cli import Progress, add_verbose, add_version, configure_logging, fail
 from .latency import PARTS, assessment_latency, deadline_study, planner_latency
 
 
@@ -18,8 +18,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     parser = argparse.ArgumentParser(prog=prog, description="Benchmarks of REACT and its planner: latency, "
                                      "calibration, controller sweeps, fuzzing and reports.")
     add_version(parser)
+    common = argparse.ArgumentParser(add_help=False)
+    add_verbose(common)
     sub = parser.add_subparsers(dest="command", required=True)
-    latency = sub.add_parser("latency", help="median / p99 / max wall time of one assessment and one planner step")
+    latency = sub.add_parser("latency", parents=[common],
+                          help="median / p99 / max wall time of one assessment and one planner step")
     latency.add_argument("--json", action="store_true", help="print a machine-readable result")
     latency.add_argument("--repeats", type=int, default=2000, help="timed assessments per case (default 2000)")
     latency.add_argument("--plan-repeats", type=int, default=200,
@@ -29,7 +32,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     latency.add_argument("--load", type=int, default=2,
                          help="busy processes competing with the deadline study (default 2)")
     latency.add_argument("--quiet", action="store_true", help="no progress display")
-    calib = sub.add_parser("calibration", help="REACT's free parameters against labelled hazards and real traffic")
+    calib = sub.add_parser("calibration", parents=[common],
+                        help="REACT's free parameters against labelled hazards and real traffic")
     calib.add_argument("--ngsim", type=Path, default=None,
                        help="folder of NGSIM I-80 chain CSV files (default: the chains shipped in the package)")
     calib.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
@@ -39,7 +43,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     calib.add_argument("--top", type=int, default=15, help="candidates printed, best first (default 15)")
     calib.add_argument("--json", action="store_true", help="print every candidate, machine-readable")
     calib.add_argument("--quiet", action="store_true", help="no progress display")
-    run = sub.add_parser("sweep", help="controllers × scenario families × variations into a results database")
+    run = sub.add_parser("sweep", parents=[common],
+                      help="controllers × scenario families × variations into a results database")
     run.add_argument("--controllers", default="react,aeb,human",
                      help="comma-separated: registered names (react, react-ipopt, react-osqp, react-lane, no-risk, "
                           "drf, cruise, acc, aeb, human, human-mirror) or module:attribute (default react,aeb,human)")
@@ -57,7 +62,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     run.add_argument("--scheduler", default=None,
                      help="a Dask scheduler address: run on that cluster (needs the 'dask' extra)")
     run.add_argument("--quiet", action="store_true", help="no progress display")
-    fz = sub.add_parser("fuzz", help="random valid scenes, injected solver faults and mutated scenario files")
+    fz = sub.add_parser("fuzz", parents=[common],
+                     help="random valid scenes, injected solver faults and mutated scenario files")
     fz.add_argument("--steps", type=int, default=3000, help="planner steps in all (default 3000; the README's 100000)")
     fz.add_argument("--seed", type=int, default=0)
     fz.add_argument("--backend", default="rti", choices=("rti", "ipopt"))
@@ -68,12 +74,14 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     fz.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     fz.add_argument("--json", action="store_true", help="print the whole tally, machine-readable")
     fz.add_argument("--quiet", action="store_true", help="no progress lines")
-    rep = sub.add_parser("report", help="summary of a results database")
+    rep = sub.add_parser("report", parents=[common],
+                      help="summary of a results database")
     rep.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database")
     rep.add_argument("--json", action="store_true")
     rep.add_argument("--csv", type=Path, help="also export every row to this CSV file")
     rep.add_argument("--out", type=Path, default=Path("results"), help="folder for plots")
     args = parser.parse_args(argv)
+    configure_logging(args.verbose)
     if args.command == "calibration":
         return _calibration(args, parser)
     if args.command == "sweep":

@@ -7,10 +7,11 @@ assesses, it does not drive — on three labelled sets:
   paper's "without warning" condition, Fig. 7–10 (a)/(c)): a warning must come at or
   after t_f (earlier is a false alarm) and its lead time Δt_wf = t_w − t_f is reported;
 * the shipped normal-driving scenarios, driven the same way: any warning is a false alarm;
-* the NGSIM I-80 chains in DIR (by default the 75 shipped in the package; real, collision-free stop-and-go traffic; the three chains
-  with pairs the data README names as reconstruction artefacts are left out), seen from
-  the fifth of each chain's six cars — four cars ahead of it and one behind: a chain with
-  any warning counts as a false alarm.
+* the NGSIM I-80 chains in DIR (by default the 75 shipped in the package; real,
+  collision-free stop-and-go traffic; the three chains with pairs the data README names
+  as reconstruction artefacts are left out), seen from the fifth of each chain's six
+  cars — four cars ahead of it and one behind: a chain with any warning counts as a
+  false alarm.
 
 Each candidate parameter set is ``models/risk.toml [default]`` with some of κ
 (``reference_fraction``), β, Ω's length ahead and the preview changed; the table ranks them
@@ -216,7 +217,8 @@ def calibration(folder: Path, grid: dict | None = None, jobs: int = 1, scenarios
 
     unknown = sorted(set(scenarios or ()) - set(list_scenarios()))
     if unknown:
-        raise ValueError(f"--scenarios: unknown scenarios {', '.join(unknown)} (shipped: {', '.join(list_scenarios())})")
+        raise ValueError(f"--scenarios: unknown scenarios {', '.join(unknown)} "
+                         f"(shipped: {', '.join(list_scenarios())})")
     episodes = scenario_episodes(scenarios) + ngsim_episodes(folder)
     tasks = candidates(grid)
     results = []

@@ -169,6 +169,57 @@ def export_csv(database: Path, path: Path) -> Path:
     return path
 
 
+_RATES = (("collision_rate", "collision rate"), ("response_false_alarm_rate", "response false-alarm rate"),
+          ("response_miss_rate", "response miss rate"))
+
+
+def _rates_figure(summary: list[dict]):
+    """The figure of :func:`plot`: one panel per rate, a group of bars per family, one bar per
+    controller; a rate of 0 is a dot on the baseline, a rate that does not apply (the miss rate of a
+    family without a hazard) "n/a"."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    controllers = sorted({s["controller"] for s in summary})
+    scenarios = sorted({s["scenario"] for s in summary})
+    index = {(s["controller"], s["scenario"]): s for s in summary}
+    colours = {c: plt.get_cmap("tab10")(i % 10) for i, c in enumerate(controllers)}
+    fig, axes = plt.subplots(3, 1, figsize=(11, 8.5), sharex=True, layout="constrained")
+    width = 0.8 / max(len(controllers), 1)
+    centres = np.arange(len(scenarios))
+    for ax, (key, label) in zip(axes, _RATES):
+        for g in range(0, len(scenarios), 2):  # every other family shaded: which bars belong together
+            ax.axvspan(g - 0.5, g + 0.5, color="0.95", zorder=0, lw=0)
+        for i, controller in enumerate(controllers):
+            xs = centres - 0.4 + (i + 0.5) * width
+            values = np.array([np.nan if index.get((controller, s), {}).get(key) is None
+                               else float(index[(controller, s)][key]) for s in scenarios])
+            ax.bar(xs, values, width, color=colours[controller], label=controller, zorder=2)
+            zero = np.isfinite(values) & (values == 0)
+            if zero.any():
+                ax.plot(xs[zero], np.zeros(zero.sum()), ls="none", marker="o", ms=min(6.0, 120 * width),
+                        mfc=colours[controller], mec="k", mew=0.5, clip_on=False, zorder=4, gid=f"zero:{controller}")
+        for g, scenario in enumerate(scenarios):
+            present = [index[(c, scenario)] for c in controllers if (c, scenario) in index]
+            if present and all(s.get(key) is None or (isinstance(s.get(key), float) and math.isnan(s[key]))
+                               for s in present):
+                ax.text(g, 0.06, "n/a", ha="center", va="bottom", fontsize=7, color="0.4", zorder=3)
+        ax.set(ylabel=label, ylim=(0, 1.05), xlim=(-0.5, len(scenarios) - 0.5))
+        ax.grid(axis="y", alpha=0.3, zorder=1)
+    axes[-1].set_xticks(centres, scenarios, rotation=30, ha="right", fontsize=8)
+    handles = [Patch(fc=colours[c], label=c) for c in controllers]
+    handles.append(Line2D([], [], ls="none", marker="o", ms=5, mfc="0.6", mec="k", mew=0.5,
+                          label="dot on the baseline: rate 0"))
+    axes[0].legend(handles=handles, fontsize=8, ncol=len(handles), loc="lower left", bbox_to_anchor=(0.0, 1.01),
+                   frameon=False)
+    axes[-1].set_xlabel('scenario family ("n/a": no hazard, so no miss rate)', fontsize=8)
+    return fig
+
+
 def plot(summary: list[dict], out: Path) -> list[Path]:
     """Collision rate and the controller's own response false-alarm and miss rates per controller and family."""
     import matplotlib
@@ -176,23 +227,7 @@ def plot(summary: list[dict], out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    controllers = sorted({s["controller"] for s in summary})
-    scenarios = sorted({s["scenario"] for s in summary})
-    index = {(s["controller"], s["scenario"]): s for s in summary}
-    fig, axes = plt.subplots(3, 1, figsize=(11, 8.5), sharex=True)
-    width = 0.8 / max(len(controllers), 1)
-    for i, controller in enumerate(controllers):
-        xs = np.arange(len(scenarios)) + i * width
-        for ax, key in zip(axes, ("collision_rate", "response_false_alarm_rate", "response_miss_rate")):
-            values = [index.get((controller, s), {}).get(key) for s in scenarios]
-            values = [np.nan if v is None else v for v in values]
-            ax.bar(xs, values, width, label=controller)
-    axes[0].set(ylabel="collision rate", ylim=(0, 1.05))
-    axes[1].set(ylabel="response false-alarm rate", ylim=(0, 1.05))
-    axes[2].set(ylabel="response miss rate", ylim=(0, 1.05))
-    axes[2].set_xticks(np.arange(len(scenarios)) + 0.4 - width / 2, scenarios, rotation=30, ha="right", fontsize=8)
-    axes[0].legend(fontsize=8, ncol=len(controllers))
-    fig.tight_layout()
+    fig = _rates_figure(summary)
     path = out / "bench-rates.png"
     with atomic_path(path) as temporary:
         fig.savefig(temporary, dpi=110)

@@ -281,7 +281,8 @@ def _store(connection, case: Case, status: str, row: dict | None, detail: str, w
         _log.warning("run %s / %s / variation %d / seed %d: %s (%s)", case.controller, case.family, case.variation,
                      case.seed, status, lines[-1] if lines else "no detail")
     values = {"controller": case.controller, "scenario": case.family, "scenario_hash": case.digest,
-              "scenario_file": case.source, "variation": case.variation, "seed": case.seed, "version": __version__, "status": status, "detail": detail, "wall_time": wall}
+              "scenario_file": case.source, "variation": case.variation, "seed": case.seed, "version": __version__,
+              "status": status, "detail": detail, "wall_time": wall}
     if row:
         values.update(row)
     names = ", ".join(values)

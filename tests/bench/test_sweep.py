@@ -303,3 +303,11 @@ def test_the_sweep_command_takes_a_user_folder(tmp_path, capsys):
                  "--db", str(tmp_path / "bench.sqlite"), "--out", str(tmp_path), "--quiet"])
     out = capsys.readouterr().out
     assert code == 0 and "2 runs: skipped 0, ok 2" in out and "my_road" in out
+
+
+def test_failed_runs_are_logged_as_warnings(tmp_path, caplog):
+    cases = plan_cases(["tests.bench.fake_controllers:Raising"], ["free_driving"], 1, seed=0)
+    with caplog.at_level("WARNING", logger="react_mpc"):
+        assert sweep(cases, tmp_path / "bench.sqlite", jobs=1, progress=False)["error"] == 1
+    records = [r for r in caplog.records if r.name == "react_mpc.bench.sweep"]
+    assert len(records) == 1 and "free_driving" in records[0].getMessage() and "error" in records[0].getMessage()

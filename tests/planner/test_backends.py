@@ -53,7 +53,7 @@ def test_an_impossible_deadline_gives_a_flagged_finite_fallback_and_the_planner_
 
 
 @pytest.mark.parametrize("failure", ["raises", "nan"])
-def test_a_broken_solver_never_breaks_the_loop(two_lane_road, monkeypatch, failure):
+def test_a_broken_solver_never_breaks_the_loop(two_lane_road, monkeypatch, failure, caplog):
     planner = Planner()
     ego, scene = ego_at(10.0), [car(40.0, 0.0, 8.0)]
     healthy = planner.step(ego, scene, two_lane_road)
@@ -66,8 +66,10 @@ def test_a_broken_solver_never_breaks_the_loop(two_lane_road, monkeypatch, failu
         return SolverResult(np.full_like(z, np.nan), "ok", "injected", 1, 1e-3)
 
     monkeypatch.setattr(solver, "solve", broken)
-    plan = planner.step(ego, scene, two_lane_road)
+    with caplog.at_level("DEBUG", logger="react_mpc.planner"):
+        plan = planner.step(ego, scene, two_lane_road)
     assert plan.status == ("error" if failure == "raises" else "non_finite")
+    assert any(f"plan status {plan.status}" in r.getMessage() for r in caplog.records)  # logged, not printed
     assert "shifted previous plan" in plan.detail  # the previous plan is still collision-free
     assert np.all(np.isfinite(plan.states)) and np.all(np.isfinite(plan.controls))
     monkeypatch.undo()
