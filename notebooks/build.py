@@ -38,11 +38,16 @@ for name, run in runs.items():
     print(f"{name:>6}: collision {m['collision']}, first warning {m['first_warning_time']}, min gap {m['min_gap']:.2f} m")'''),
 ("code", '''import matplotlib.pyplot as plt
 
-fig, ax = plt.subplots(figsize=(7, 3))
-for name, run in runs.items():
-    ax.plot(run.log.time, run.log.ego[:, 3] * 3.6, label=name)
-ax.set(xlabel="time [s]", ylabel="ego speed [km/h]", title="intersection conflict")
-ax.legend()
+fig, ax = plt.subplots(figsize=(7, 3.2), layout="constrained")  # constrained: no label is clipped
+style = {"human": dict(color="tab:blue", lw=3.5, alpha=0.6), "react": dict(color="tab:red", lw=2)}
+for name in ("human", "react"):                                 # REACT's line last, on top
+    run = runs[name]
+    ax.plot(run.log.time, run.log.ego[:, 3] * 3.6, label=f"ego ({name})", **style[name])
+first_warning = runs["react"].log.time[runs["react"].log.level >= 1][0]
+ax.axvline(first_warning, color="tab:orange", lw=1.2, label=f"first warning, t = {first_warning:.1f} s")
+ax.set(xlabel="time [s]", ylabel="ego speed [km/h]", title="intersection conflict: ego speed", ylim=(0, None))
+ax.grid(alpha=0.3)
+ax.legend(loc="lower right", fontsize=8)
 plt.show()'''),
 ]
 

@@ -78,7 +78,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") 
         run.log.save(args.out / f"{scenario.name}-{name}.npz")
     figures = [] if args.no_figures else write_figures(runs, args.out)
     if args.animate:
-        figures.append(write_animation(runs["react"], args.out))  # TODO progress once figures.py settles
+        with Progress(f"{scenario.name}: animation", unit="frames", quiet=quiet) as progress:
+            figures.append(write_animation(runs["react"], args.out, progress=progress))
 
     if args.json:
         out = dict(results["react"])

@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     run.add_argument("--quiet", action="store_true", help="no progress display")
     fz = sub.add_parser("fuzz", parents=[common],
                      help="random valid scenes, injected solver faults and mutated scenario files")
-    fz.add_argument("--steps", type=int, default=3000, help="planner steps in all (default 3000; the README's 100000)")
+    fz.add_argument("--steps", type=int, default=3000, help="planner steps in all (default 3000; docs/robustness.md: 100000)")
     fz.add_argument("--seed", type=int, default=0)
     fz.add_argument("--backend", default="rti", choices=("rti", "ipopt"))
     fz.add_argument("--qp-solver", default="hpipm", choices=("hpipm", "osqp"), help="the rti backend's QP solver")

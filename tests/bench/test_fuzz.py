@@ -1,5 +1,5 @@
 """The fuzz and fault campaign (``python -m react_mpc.bench fuzz``): a small seeded slice
-runs here and must find nothing; the README's 10⁵-step figures come from the command."""
+runs here and must find nothing; the 10⁵-step figures of docs/robustness.md come from the command."""
 
 import types
 

@@ -21,7 +21,7 @@ def test_rti_and_ipopt_agree_on_simple_problems(two_lane_road, scene):
 
 def test_hpipm_and_osqp_subproblems_give_the_same_plan(two_lane_road):
     ego = ego_at(12.0, y=0.3)
-    # OSQP is slow on this problem (README); the iteration cap here is about agreement, not speed.
+    # OSQP is slow on this problem (docs/performance.md); the iteration cap here is about agreement, not speed.
     plans = [Planner(controller_parameters().replace(qp_solver=qp, osqp_max_iter=100000))
              .step(ego, [], two_lane_road, desired_speed=14.0) for qp in ("hpipm", "osqp")]
     assert all(p.status == "ok" for p in plans)

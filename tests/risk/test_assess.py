@@ -165,7 +165,7 @@ def test_omega_follows_the_road_not_the_egos_yaw():
 
 
 def test_a_closing_lead_is_flagged_at_motorway_speed_too():
-    """Ω of a fixed length (README choice 5): an Ω growing with speed diluted this to nothing."""
+    """Ω of a fixed length (docs/design-choices.md, choice 5): an Ω growing with speed diluted this to nothing."""
     road = Road.straight(lanes=3, lane_width=3.75)
     ego = ego_at(100 * KMH)
     levels = {gap: assess(ego, [car(gap + 4.5, 0.0, 80 * KMH)], road).level for gap in range(10, 62, 2)}

@@ -1,6 +1,6 @@
 """The REACT planner in the paper's scenarios (issue: behaviour that tests must show).
 
-Measured Δt_wf = t_w − t_f are reported in the README next to the paper's Table 4.
+Measured Δt_wf = t_w − t_f are reported in docs/closed-loop.md next to the paper's Table 4.
 A known shortfall would be a strict expected failure with the measured reason, so that it
 turns into a failure the day it is fixed; there is none at present.
 """

@@ -3,7 +3,7 @@
 A seeded slice — the first two variations of every hazardous family (seed 0), the same
 slice whatever the code does — driven by the REACT planner and held to the bounds that
 ``test_closed_loop.py`` sets for the nominal files. The full families are the benchmark's
-(``python -m react_mpc.bench sweep``); its figures are in the README.
+(``python -m react_mpc.bench sweep``); its figures are in docs/benchmark.md.
 """
 
 import pytest
