@@ -1,4 +1,4 @@
-"""``python -m react_mpc.bench {latency, calibration, sweep, report, fuzz}``: see ``--help`` of each."""
+"""``python -m react_mpc.bench {latency, calibration, sweep, fuzz, warnings, report}``: see ``--help`` of each."""
 
 from __future__ import annotations
 
@@ -74,6 +74,19 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     fz.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     fz.add_argument("--json", action="store_true", help="print the whole tally, machine-readable")
     fz.add_argument("--quiet", action="store_true", help="no progress lines")
+    warn = sub.add_parser("warnings", parents=[common],
+                          help="REACT, TTC, THW, RSS and DRF as monitors: warning / false-alarm curves")
+    warn.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database (resumable)")
+    warn.add_argument("--risk", default="default", help="REACT's risk parameter set (default, paper, ...)")
+    warn.add_argument("--variations", type=int, default=10, help="variations per scenario family (default 10)")
+    warn.add_argument("--ngsim", type=Path, default=None,
+                      help="folder of NGSIM I-80 chain CSV files (default: the chains shipped in the package)")
+    warn.add_argument("--split", default="test", choices=("test", "calibration", "all"),
+                      help="the episodes the tables and curves report (default: the held-out test split)")
+    warn.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    warn.add_argument("--out", type=Path, default=Path("results"), help="folder for the curves' plot")
+    warn.add_argument("--json", action="store_true", help="print the whole summary, machine-readable")
+    warn.add_argument("--quiet", action="store_true", help="no progress display")
     rep = sub.add_parser("report", parents=[common],
                       help="summary of a results database")
     rep.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database")
@@ -90,6 +103,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
         return _report(args, parser)
     if args.command == "fuzz":
         return _fuzz(args, parser)
+    if args.command == "warnings":
+        return _warnings(args, parser)
     for flag, value in (("--repeats", args.repeats), ("--plan-repeats", args.plan_repeats)):
         if value < 1:
             fail(parser, f"{flag} must be >= 1, got {value}")
@@ -209,6 +224,70 @@ def _fuzz(args, parser) -> int:
         for example in t["examples"][:5]:
             print(f"  e.g. {example}")
     return 0 if result["defects"] == 0 else 1
+
+
+def _warnings(args, parser) -> int:
+    from ..resources import parameter_set
+    from .families import MAX_VARIATIONS
+    from .warnings import MODELS, load_episodes, plot_curves, study, summary
+
+    try:
+        parameter_set("risk.toml", args.risk)
+    except (KeyError, ValueError) as error:
+        fail(parser, f"--risk {args.risk}: {error}")
+    if not 0 <= args.variations <= MAX_VARIATIONS:
+        fail(parser, f"--variations must be in [0, {MAX_VARIATIONS}], got {args.variations}")
+    if args.jobs < 1:
+        fail(parser, f"--jobs must be >= 1, got {args.jobs}")
+    if args.ngsim is not None and not (args.ngsim.is_dir() and list(args.ngsim.glob("*.csv"))):
+        fail(parser, f"--ngsim {args.ngsim}: no folder of .csv chain files")
+    if args.db.exists() and not args.db.is_file():
+        fail(parser, f"--db {args.db}: is not a file")
+    try:
+        with Progress("warnings", unit="episodes", quiet=args.quiet or args.json) as progress:
+            counts = study(args.db, risk_set=args.risk, variations=args.variations, ngsim=args.ngsim,
+                           jobs=args.jobs, progress=progress)
+        rows = load_episodes(args.db, args.risk)
+    except sqlite3.DatabaseError as error:
+        fail(parser, f"--db {args.db}: not a results database ({error})")
+    result = summary(rows, None if args.split == "all" else args.split)
+    plot = plot_curves(result, args.out / f"warnings-{args.risk}-{args.split}.png")
+    if args.json:
+        json.dump({**result, "counts": counts, "plot": str(plot)}, sys.stdout, indent=2, default=float)
+        print()
+        return 0
+    e = result["episodes"]
+    print(f"{counts['episodes']} episodes ({counts['scored']} scored now, {counts['skipped']} from {args.db}); "
+          f"split {args.split}: {e['hazard']} hazards, {e['normal']} normal-driving runs, "
+          f"{result['real_hours']:.2f} h of real traffic in {e['real']} NGSIM views; REACT set {args.risk!r}")
+    print()
+    print("each model at its own level 1 (level 2 in the last two columns):")
+    print(f"{'model':<7}{'in time':>9}{'early':>7}{'missed':>8}{'median delay':>14}{'FA events/h':>13}"
+          f"{'normal FA':>11}{'L1 steps/h':>12}{'L2 steps/h':>12}{'L2 events/h':>13}")
+    for model, n in result["native"].items():
+        delay = "—" if n["median_delay"] is None else f"{n['median_delay']:.2f} s"
+        print(f"{model:<7}{n['in_time']:>4}/{n['hazards']:<4}{n['early']:>7}{n['missed']:>8}{delay:>14}"
+              f"{n['real_events_per_hour']:>13.1f}{n['normal_false_alarms']:>6}/{n['normal']:<4}"
+              f"{n['level1_steps_per_hour']:>12.0f}{n['level2_steps_per_hour']:>12.0f}{n['level2_events_per_hour']:>13.1f}")
+    print()
+    budgets = list(next(iter(result["in_time_at"].values())))
+    print("share of hazards warned in time at a false-alarm budget (events per hour of real driving; the best "
+          "threshold of each model):")
+    print(f"{'model':<7}" + "".join(f"{'≤ ' + b + '/h':>12}" for b in budgets))
+    for model in MODELS:
+        print(f"{model:<7}" + "".join(f"{result['in_time_at'][model][b]:>12.0%}" for b in budgets))
+    if result["nhtsa"]:
+        print()
+        print("NHTSA FCW criterion: TTC to the lead at each model's first warning (required in brackets):")
+        for scenario, checks in result["nhtsa"].items():
+            cells = []
+            for model in MODELS:
+                c = checks[model]
+                cells.append(f"{model} " + ("none" if c["ttc"] is None else
+                                            f"{c['ttc']:.1f} s {'ok' if c['pass'] else 'LATE'}"))
+            print(f"  {scenario} (≥ {checks['required_ttc']} s): " + ", ".join(cells))
+    print(f"\nplot: {plot}")
+    return 0
 
 
 def _report(args, parser) -> int:

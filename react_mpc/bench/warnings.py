@@ -1,0 +1,438 @@
+"""The warnings study: REACT and the four baselines of Table 1 as monitors on identical inputs.
+
+``python -m react_mpc.bench warnings``. Every model — REACT (:func:`react_mpc.risk.assess`)
+and TTC, THW, RSS, DRF (:mod:`react_mpc.risk.baselines`) — sees the same scenes, and
+each scene is scored by every model:
+
+* **labelled hazards**: the shipped hazardous scenarios and variations of their families,
+  driven by the modelled human without warning (the paper's "without warning" runs, so the
+  hazard unfolds); a warning is due from t_f on;
+* **labelled normal driving**: the shipped normal-driving scenarios and their variations;
+  any warning there, or before t_f in a hazard, is a false alarm;
+* **real crash-free traffic**: every NGSIM I-80 chain shipped in the package, seen from each
+  of its five followers with the other five cars around it (the three chains the data
+  README names as reconstruction artefacts left out): every warning is a false alarm.
+
+Each model is a *score* per scene that rises with danger, and a warning is "score ≥ θ";
+the model's own level-1 threshold is one θ (:data:`MODELS`). Sweeping θ gives each model a
+curve — the share of hazards warned in time (at or after t_f, within :data:`IN_TIME` s)
+against the false-alarm events per hour of real driving — so the models compare at equal
+false-alarm rates, not at thresholds chosen one by one.
+
+Calibration and test are separated by a fixed rule (:func:`split_of`): the CRC-32 of an
+episode's name, even → calibration, odd → test; a chain's five views share the chain's
+split, a family's variations are split one by one, and the shipped nominal scenarios (the
+paper's cases, which the README reports) are always test data.
+
+Episodes are stored in the benchmark's SQLite database as they finish (the score series
+of every model), so an interrupted study resumes, and the curves are computed from the
+database.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+import zlib
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..params import RiskParameters, risk_parameters
+from ..risk import assess
+from ..risk.baselines import baseline_parameters, drf, rss, thw, ttc
+from .calibration import (ARTEFACTS, CAR_HALF_LENGTH, NGSIM_BRAKE, NGSIM_STRIDE, Episode, Scene, _on_lane,
+                          _Recorder)
+
+#: A warning counts as in time when it comes at or after t_f and within this [s].
+IN_TIME = 3.0
+#: Two alarms closer than this are one alarm event [s] (a flickering score is one warning).
+MERGE = 1.0
+#: Variations per family (each split by :func:`split_of`).
+VARIATIONS = 10
+#: Thresholds per curve.
+CURVE_POINTS = 60
+
+
+@dataclass(frozen=True)
+class Model:
+    """One monitor: a score per scene (rising with danger) and its own thresholds."""
+
+    name: str
+    unit: str  # of the score
+    warning: float  # the model's own level-1 threshold on the score
+    emergency: float  # ... and level-2 threshold
+
+
+def _models() -> dict[str, Model]:
+    b = baseline_parameters()
+    return {
+        # R_t over REACT's own (speed-dependent) warning threshold T1' (eq. 11): 1 is level 1.
+        "REACT": Model("REACT", "R_t / T1'", 1.0, math.nan),
+        "TTC": Model("TTC", "1/TTC [1/s]", 1.0 / b.ttc.warning, 1.0 / b.ttc.emergency),
+        "THW": Model("THW", "1/THW [1/s]", 1.0 / b.thw.warning, 1.0 / b.thw.emergency),
+        "RSS": Model("RSS", "d_min / gap [-]", 1.0 / b.rss.warning_ratio, 1.0),
+        "DRF": Model("DRF", "perceived risk [m²]", b.drf.warning, b.drf.emergency),
+    }
+
+
+MODELS = _models()
+
+
+def _inverse(value: float) -> float:
+    if not math.isfinite(value):
+        return 0.0
+    return math.inf if value <= 0.0 else 1.0 / value
+
+
+def scores(scene: Scene, params: RiskParameters) -> dict[str, tuple[float, int]]:
+    """(score, own level) of every model on one scene."""
+    a = assess(scene.ego, scene.participants, scene.road, braking=scene.braking, desired_speed=scene.desired_speed,
+               parameters=params)
+    t1 = a.thresholds[0]
+    out = {"REACT": (a.risk / t1 if t1 > 0 else math.inf, a.level)}
+    for name, model in (("TTC", ttc), ("THW", thw), ("RSS", rss)):
+        result = model(scene.ego, scene.participants, scene.road)
+        out[name] = (_inverse(result.value), result.level)
+    result = drf(scene.ego, scene.participants, scene.road)
+    out["DRF"] = (float(result.value), result.level)
+    return out
+
+
+def split_of(name: str) -> str:
+    """'calibration' or 'test', by the fixed rule of the module docstring."""
+    if name.startswith("scenario:"):
+        return "test"
+    key = name.split("#")[0] if name.startswith("ngsim:") else name
+    return "calibration" if zlib.crc32(key.encode()) % 2 == 0 else "test"
+
+
+# --- episodes ---------------------------------------------------------------------------
+def episode_names(variations: int = VARIATIONS, ngsim: Path | None = None) -> list[str]:
+    """Every episode of the study, by name: ``scenario:<name>``, ``family:<name>:<i>``,
+    ``ngsim:<chain>#<follower>``."""
+    from ..sim import list_scenarios
+
+    from .families import load_family
+
+    names = []
+    for scenario in list_scenarios():
+        if scenario == "ngsim_following":  # the chains cover real traffic
+            continue
+        names.append(f"scenario:{scenario}")
+        family = load_family(scenario)
+        if family.ranges or family.choices:
+            names += [f"family:{scenario}:{i}" for i in range(variations)]
+    for path in sorted(_ngsim_folder(ngsim).glob("*.csv")):
+        if path.stem not in ARTEFACTS:
+            names += [f"ngsim:{path.stem}#{k}" for k in range(2, 7)]
+    return names
+
+
+def _ngsim_folder(folder: Path | None) -> Path:
+    from ..resources import data_dir
+
+    return data_dir("scenarios") / "data" / "ngsim-i80" if folder is None else Path(folder)
+
+
+def build_episode(name: str, ngsim: Path | None = None, seed: int = 0) -> Episode:
+    """The scenes of one episode (a human-driven run, or an NGSIM view)."""
+    kind, _, rest = name.partition(":")
+    if kind == "ngsim":
+        chain, _, follower = rest.partition("#")
+        return _ngsim_view(_ngsim_folder(ngsim) / f"{chain}.csv", int(follower), name)
+    from ..sim import HumanDriver, load_scenario, simulate
+
+    from .families import load_family, variation
+
+    if kind == "scenario":
+        scenario = load_scenario(rest)
+    else:
+        family_name, _, index = rest.partition(":")
+        scenario = variation(load_family(family_name), int(index), seed)
+    recorder = _Recorder(HumanDriver(scenario.ego.vehicle))
+    simulate(scenario, recorder, monitor=False)
+    notes = scenario.annotations
+    return Episode(name, tuple(recorder.scenes), notes.hazardous, notes.t_f)
+
+
+def _ngsim_view(path: Path, ego_vehicle: int, name: str) -> Episode:
+    from ..scene import EgoState, Participant, Road
+
+    road = Road.straight(lanes=1, lane_width=3.7)
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    scenes = []
+    for k in range(0, len(data), NGSIM_STRIDE):
+        ego = EgoState(**_on_lane(data, ego_vehicle, k))
+        others = tuple(Participant(kind="car", **_on_lane(data, j, k)) for j in range(1, 7) if j != ego_vehicle)
+        braking = float(np.clip(-data[f"a{ego_vehicle}"][k] / NGSIM_BRAKE, 0.0, 0.999))
+        scenes.append(Scene(float(data["t1"][k]), ego, others, road, None, braking))
+    return Episode(name, tuple(scenes), False, None)
+
+
+def score_episode(name: str, params_name: str = "default", ngsim: Path | None = None, seed: int = 0) -> dict:
+    """One database row: the episode's labels and every model's score and level series."""
+    episode = build_episode(name, ngsim, seed)
+    params = risk_parameters(params_name)
+    series = {m: ([], []) for m in MODELS}
+    for scene in episode.scenes:
+        for model, (value, level) in scores(scene, params).items():
+            series[model][0].append(value if math.isfinite(value) else 1e9)
+            series[model][1].append(int(level))
+    times = [s.time for s in episode.scenes]
+    kind = "real" if name.startswith("ngsim:") else ("hazard" if episode.hazardous else "normal")
+    return {"name": name, "kind": kind, "split": split_of(name), "t_f": episode.t_f, "times": times,
+            "duration": (times[-1] - times[0] + (times[1] - times[0] if len(times) > 1 else 0.0)) if times else 0.0,
+            "scores": {m: v for m, (v, _) in series.items()}, "levels": {m: lv for m, (_, lv) in series.items()}}
+
+
+# --- the database ---------------------------------------------------------------------------
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS warning_episodes (
+    name TEXT NOT NULL, risk_set TEXT NOT NULL, seed INTEGER NOT NULL, version TEXT NOT NULL,
+    kind TEXT NOT NULL, split TEXT NOT NULL, t_f REAL, duration REAL NOT NULL, data TEXT NOT NULL,
+    PRIMARY KEY (name, risk_set, seed, version)
+)
+"""
+
+
+def _connect(database: Path) -> sqlite3.Connection:
+    database = Path(database)
+    database.parent.mkdir(parents=True, exist_ok=True)
+    connection = sqlite3.connect(database)
+    connection.execute("PRAGMA journal_mode=WAL")
+    connection.execute(SCHEMA)
+    return connection
+
+
+def _stored(connection, risk_set: str, seed: int) -> set[str]:
+    rows = connection.execute("SELECT name FROM warning_episodes WHERE risk_set = ? AND seed = ? AND version = ?",
+                              (risk_set, seed, __version__))
+    return {r[0] for r in rows}
+
+
+def _store(connection, row: dict, risk_set: str, seed: int) -> None:
+    data = {k: row[k] for k in ("times", "scores", "levels")}
+    with connection:  # one transaction per finished episode
+        connection.execute("INSERT OR REPLACE INTO warning_episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                           (row["name"], risk_set, seed, __version__, row["kind"], row["split"], row["t_f"],
+                            row["duration"], json.dumps(data)))
+
+
+def load_episodes(database: Path, risk_set: str = "default", seed: int = 0) -> list[dict]:
+    """The stored rows of a study, as :func:`score_episode` returns them."""
+    connection = _connect(database)
+    try:
+        rows = connection.execute("SELECT name, kind, split, t_f, duration, data FROM warning_episodes WHERE "
+                                  "risk_set = ? AND seed = ? AND version = ? ORDER BY name",
+                                  (risk_set, seed, __version__)).fetchall()
+    finally:
+        connection.close()
+    return [{"name": n, "kind": k, "split": s, "t_f": t, "duration": d, **json.loads(data)}
+            for n, k, s, t, d, data in rows]
+
+
+def _score_task(task):
+    name, risk_set, ngsim, seed = task
+    return score_episode(name, risk_set, ngsim, seed)
+
+
+def study(database: Path, *, risk_set: str = "default", variations: int = VARIATIONS, ngsim: Path | None = None,
+          seed: int = 0, jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> dict:
+    """Score every episode not yet in ``database``; returns counts (stored now, skipped)."""
+    risk_parameters(risk_set)  # an unknown set fails here, before any work
+    connection = _connect(database)
+    try:
+        names = episode_names(variations, ngsim)
+        done = _stored(connection, risk_set, seed)
+        todo = [n for n in names if n not in done]
+        tasks = [(n, risk_set, None if ngsim is None else str(ngsim), seed) for n in todo]
+        finished = 0
+        if jobs > 1 and len(tasks) > 1:
+            with ProcessPoolExecutor(jobs) as pool:
+                for row in pool.map(_score_task, tasks, chunksize=4):
+                    _store(connection, row, risk_set, seed)
+                    finished += 1
+                    if progress is not None:
+                        progress(finished, len(tasks))
+        else:
+            for task in tasks:
+                _store(connection, _score_task(task), risk_set, seed)
+                finished += 1
+                if progress is not None:
+                    progress(finished, len(tasks))
+    finally:
+        connection.close()
+    return {"episodes": len(names), "scored": len(todo), "skipped": len(names) - len(todo)}
+
+
+# --- curves -----------------------------------------------------------------------------------
+def _events(times: np.ndarray, alarm: np.ndarray) -> int:
+    """Alarm events: runs of alarmed scenes, two runs less than :data:`MERGE` apart being one."""
+    starts = np.flatnonzero(alarm & ~np.r_[False, alarm[:-1]])
+    ends = np.flatnonzero(alarm & ~np.r_[alarm[1:], False])
+    if starts.size == 0:
+        return 0
+    gaps = times[starts[1:]] - times[ends[:-1]]
+    return int(1 + np.sum(gaps >= MERGE))
+
+
+def operating_point(rows: list[dict], model: str, threshold: float) -> dict:
+    """One model at one threshold: hazards warned in time, delays, false alarms."""
+    hazards = in_time = early = missed = 0
+    delays, real_events, real_hours, normal_fa, normal = [], 0, 0.0, 0, 0
+    for row in rows:
+        times = np.asarray(row["times"])
+        alarm = np.asarray(row["scores"][model]) >= threshold
+        if row["kind"] == "real":
+            real_events += _events(times, alarm)
+            real_hours += row["duration"] / 3600.0
+        elif row["kind"] == "normal":
+            normal += 1
+            normal_fa += bool(alarm.any())
+        else:
+            hazards += 1
+            t_f = row["t_f"]
+            if alarm[times < t_f - 1e-9].any():
+                early += 1
+                continue
+            after = times[alarm & (times >= t_f - 1e-9)]
+            if after.size and after[0] - t_f <= IN_TIME + 1e-9:
+                in_time += 1
+                delays.append(float(after[0] - t_f))
+            else:
+                missed += 1
+    return {"threshold": float(threshold), "hazards": hazards, "in_time": in_time,
+            "in_time_rate": in_time / hazards if hazards else math.nan, "early": early, "missed": missed,
+            "median_delay": float(np.median(delays)) if delays else None,
+            "real_hours": real_hours, "real_events_per_hour": real_events / real_hours if real_hours else math.nan,
+            "normal": normal, "normal_false_alarms": normal_fa}
+
+
+def curve(rows: list[dict], model: str, points: int = CURVE_POINTS) -> list[dict]:
+    """The model's operating points over thresholds spanning its observed scores."""
+    values = np.concatenate([np.asarray(r["scores"][model], float) for r in rows]) if rows else np.zeros(0)
+    values = values[np.isfinite(values) & (values > 0) & (values < 1e9)]
+    if values.size == 0:
+        return []
+    quantiles = np.unique(np.quantile(values, np.linspace(0.5, 1.0, points)))
+    thresholds = np.unique(np.r_[quantiles, MODELS[model].warning])
+    return [operating_point(rows, model, t) for t in thresholds]
+
+
+def in_time_at(points: list[dict], events_per_hour: float) -> float:
+    """The best share of hazards warned in time among the points with at most this many
+    false-alarm events per hour of real driving (0 when none qualifies)."""
+    rates = [p["in_time_rate"] for p in points if p["real_events_per_hour"] <= events_per_hour + 1e-12]
+    return max(rates, default=0.0)
+
+
+def native_levels(rows: list[dict]) -> dict[str, dict]:
+    """Each model at its own levels: level-1 and level-2 steps and events per hour of real
+    driving, false alarms and warnings in time on the labelled sets."""
+    out = {}
+    for model in MODELS:
+        level1 = operating_point([{**r, "scores": {model: np.asarray(r["levels"][model]) >= 1}} for r in rows],
+                                 model, 0.5)
+        real = [r for r in rows if r["kind"] == "real"]
+        hours = sum(r["duration"] for r in real) / 3600.0
+        steps = {lv: sum(int(np.sum(np.asarray(r["levels"][model]) >= lv)) for r in real) for lv in (1, 2)}
+        events2 = sum(_events(np.asarray(r["times"]), np.asarray(r["levels"][model]) >= 2) for r in real)
+        out[model] = {**level1, "level1_steps_per_hour": steps[1] / hours if hours else math.nan,
+                      "level2_steps_per_hour": steps[2] / hours if hours else math.nan,
+                      "level2_events_per_hour": events2 / hours if hours else math.nan}
+    return out
+
+
+# --- NHTSA's forward-collision-warning test criteria ------------------------------------------
+#: NHTSA FCW confirmation test (73 FR 40033, 2008): the warning must come at or before these
+#: TTCs to the lead [s], per test scenario: lead stopped, lead decelerating, lead slower.
+NHTSA_TTC = {"ccr_stationary": 2.1, "ccr_braking": 2.4, "ccr_moving": 2.0}
+
+
+def nhtsa_check(rows: list[dict]) -> dict[str, dict]:
+    """For the shipped nominal CCR cases: the TTC to the lead at each model's first
+    warning (its own level 1), against NHTSA's criterion."""
+    by_name = {r["name"]: r for r in rows}
+    out = {}
+    for scenario, required in NHTSA_TTC.items():
+        row = by_name.get(f"scenario:{scenario}")
+        if row is None:
+            continue
+        ttc_series = np.asarray(row["scores"]["TTC"], float)  # 1/TTC
+        times = np.asarray(row["times"])
+        result = {"required_ttc": required}
+        for model in MODELS:
+            warned = np.flatnonzero(np.asarray(row["levels"][model]) >= 1)
+            if warned.size == 0:
+                result[model] = {"t_w": None, "ttc": None, "pass": False}
+                continue
+            k = int(warned[0])
+            inverse = ttc_series[k]
+            at = math.inf if inverse <= 0 else 1.0 / inverse
+            result[model] = {"t_w": float(times[k]), "ttc": at, "pass": bool(at >= required)}
+        out[scenario] = result
+    return out
+
+
+def summary(rows: list[dict], split: str | None = "test") -> dict:
+    """Curves, the in-time share at REACT's own false-alarm rate and at fixed rates, the
+    models at their own levels and the NHTSA check, on one split (None: every episode)."""
+    chosen = [r for r in rows if split is None or r["split"] == split]
+    curves = {m: curve(chosen, m) for m in MODELS}
+    react_rate = operating_point(chosen, "REACT", MODELS["REACT"].warning)["real_events_per_hour"]
+    budgets = sorted({0.0, 1.0, 5.0, 20.0, react_rate} - {math.nan})
+    return {"split": split, "episodes": {k: sum(r["kind"] == k for r in chosen) for k in ("hazard", "normal", "real")},
+            "real_hours": sum(r["duration"] for r in chosen if r["kind"] == "real") / 3600.0,
+            "curves": curves, "react_events_per_hour": react_rate,
+            "in_time_at": {m: {f"{b:g}": in_time_at(curves[m], b) for b in budgets} for m in MODELS},
+            "native": native_levels(chosen), "nhtsa": nhtsa_check(chosen)}
+
+
+def plot_curves(result: dict, path: Path) -> Path:
+    """The lead-time / false-alarm curves of one split, written atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .._files import atomic_path
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), layout="constrained")
+    colours = {"REACT": "tab:red", "TTC": "tab:blue", "THW": "tab:green", "RSS": "tab:purple", "DRF": "tab:brown"}
+    floor = 0.1  # events per hour drawn at this on the log axis when there are none
+    for model, points in result["curves"].items():
+        if not points:
+            continue
+        x = [max(p["real_events_per_hour"], floor) for p in points]
+        y = [p["in_time_rate"] for p in points]
+        order = np.argsort(x)
+        ax.plot(np.asarray(x)[order], np.asarray(y)[order], "-", color=colours[model], lw=1.8, label=model)
+        own = operating_point_of(points, MODELS[model].warning)
+        if own is not None:
+            ax.plot(max(own["real_events_per_hour"], floor), own["in_time_rate"], "o", color=colours[model], ms=8,
+                    mec="k", zorder=5)
+    ax.set_xscale("log")
+    ax.set(xlabel=f"false-alarm events per hour of real NGSIM I-80 driving (0 drawn at {floor})",
+           ylabel=f"hazards warned in time (t_f … t_f + {IN_TIME:g} s)", ylim=(-0.02, 1.02),
+           title=f"Warnings on the {result['split'] or 'whole'} split: {result['episodes']['hazard']} hazards, "
+                 f"{result['real_hours']:.1f} h of real traffic (dots: each model's own level 1)")
+    ax.title.set_fontsize(9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="lower right")
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def operating_point_of(points: list[dict], threshold: float) -> dict | None:
+    for p in points:
+        if math.isclose(p["threshold"], threshold, rel_tol=1e-9):
+            return p
+    return None
