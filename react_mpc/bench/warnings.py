@@ -46,8 +46,7 @@ from .. import __version__
 from ..params import RiskParameters, risk_parameters
 from ..risk import assess
 from ..risk.baselines import baseline_parameters, drf, rss, thw, ttc
-from .calibration import (ARTEFACTS, CAR_HALF_LENGTH, NGSIM_BRAKE, NGSIM_STRIDE, Episode, Scene, _on_lane,
-                          _Recorder)
+from .calibration import ARTEFACTS, NGSIM_BRAKE, NGSIM_STRIDE, Episode, Scene, _on_lane, _Recorder
 
 #: A warning counts as in time when it comes at or after t_f and within this [s].
 IN_TIME = 3.0
