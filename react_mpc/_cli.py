@@ -19,6 +19,32 @@ from . import __version__
 USAGE_ERROR = 2
 
 
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (exit status 2), like :func:`fail`'s:
+    an unknown flag or a value of the wrong type names itself without the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        fail(self, f"{message} (see --help)")
+
+
+def guard_pipe(main):
+    """Run a command's ``main`` so that a closed pipe (``... | head``) ends it quietly:
+    the reader has what it wanted, and a traceback would be noise."""
+    import functools
+    import os
+
+    @functools.wraps(main)
+    def guarded(*args, **kwargs):
+        try:
+            return main(*args, **kwargs)
+        except BrokenPipeError:
+            devnull = os.open(os.devnull, os.O_WRONLY)  # no second error when Python flushes stdout at exit
+            os.dup2(devnull, sys.stdout.fileno())
+            return 1
+
+    return guarded
+
+
 def add_version(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
 

@@ -5,16 +5,15 @@ The same commands as ``python -m react_mpc.demo`` and ``python -m react_mpc.benc
 
 from __future__ import annotations
 
-import argparse
-
-from ._cli import add_version
+from ._cli import Parser, add_version, guard_pipe
 
 COMMANDS = {"demo": "REACT and its planner in closed loop on a scenario (figures, logs, metrics)",
             "bench": "latency, calibration, controller sweeps, fuzzing and reports"}
 
 
+@guard_pipe
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="react-mpc", description="REACT collision-risk assessment and risk-aware MPC avoidance planning.",
         epilog="'react-mpc COMMAND --help' shows the options of a command.")
     add_version(parser)

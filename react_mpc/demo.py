@@ -11,30 +11,34 @@ prints the metrics as one JSON object. Works headless.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
-from ._cli import Progress, add_verbose, add_version, configure_logging, fail
+from ._cli import Parser, Progress, add_verbose, add_version, configure_logging, fail, guard_pipe
 from .figures import write_animation, write_figures
 from .risk.riskmap import SECTORS
 from .sim import HumanDriver, ReactController, list_scenarios, load_scenario, metrics, simulate
 from .sim.scenario import ScenarioError
 
 
-def timeline(log) -> list[str]:
-    """One line per change of the warning level."""
+def timeline(log, plans=None) -> list[str]:
+    """One line per change of the warning level the controller acts on (the planner holds a
+    level for a while after REACT lowers it; REACT's own level is then given beside it)."""
     lines, last = [], None
     for k, level in enumerate(log.level):
-        if level != last:
+        own = None if plans is None or plans[k] is None else plans[k].assessment.level
+        if (level, own) != last:
             who = "road" if log.dominant[k] < 0 else log.participant_ids[log.dominant[k]]
-            lines.append(f"  t = {log.time[k]:5.1f} s  level {level}  d* = {SECTORS[log.direction[k]]:<2}  "
+            react = "" if own is None or own == level else f" (REACT {own})"
+            lines.append(f"  t = {log.time[k]:5.1f} s  level {level}{react:<10} d* = {SECTORS[log.direction[k]]:<2}  "
                          f"dominant: {who:<10} {log.message[k]}")
-            last = level
+            last = (level, own)
     return lines
 
+
+@guard_pipe
 def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") -> int:
-    parser = argparse.ArgumentParser(prog=prog, description="REACT and its planner in closed loop on a scenario: the "
+    parser = Parser(prog=prog, description="REACT and its planner in closed loop on a scenario: the "
                                      "warning timeline, the run's metrics, figures and logs.")
     add_version(parser)
     add_verbose(parser)
@@ -91,14 +95,15 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") 
     print(f"{scenario.name}: {scenario.description}")
     for name, run in runs.items():
         m = results[name]
-        print(f"\n[{name}] warning timeline (REACT):")
-        print("\n".join(timeline(run.log)))
+        print(f"\n[{name}] warning timeline (the level acted on; REACT's message):")
+        print("\n".join(timeline(run.log, run.plans)))
         lead = "—" if m["lead_time"] is None else f"{m['lead_time']:+.1f} s"
         t_w = "none" if m["first_warning_time"] is None else f"{m['first_warning_time']:.1f} s"
         gap = "—" if m["min_gap"] is None else f"{m['min_gap']:.2f} m"
         print(f"[{name}] collision: {'yes, at %.1f m/s' % m['impact_speed'] if m['collision'] else 'no'};"
               f" first warning {t_w} (Δt_wf {lead}); min gap {gap}; peak deceleration"
-              f" {m['peak_deceleration']:.1f} m/s²; false alarm {m['false_alarm']}; miss {m['miss']};"
+              f" {m['peak_deceleration']:.1f} m/s²; false alarm {'yes' if m['false_alarm'] else 'no'};"
+              f" miss {'yes' if m['miss'] else 'no'};"
               f" step latency median {m['latency_ms']['median']:.1f} ms, p99 {m['latency_ms']['p99']:.1f} ms")
         print(f"[{name}] driving: {m['level_changes']} level changes, {m['quick_reversals']} quick reversals of the"
               f" acceleration, RMS jerk {m['rms_jerk']:.1f} m/s³, {m['time_hard_braking']:.1f} s below -3 m/s²,"

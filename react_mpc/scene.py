@@ -123,7 +123,9 @@ class Participant:
     def label(self) -> str:
         """A readable name: the kind and the id ("car B")."""
         name = self.kind.replace("_", " ")
-        return name if self.id is None else f"{name} {self.id}"
+        if self.id is None or str(self.id).replace("_", " ") in name.split(" "):  # no "static obstacle obstacle"
+            return name
+        return f"{name} {self.id}"
 
 
 @dataclass(frozen=True)

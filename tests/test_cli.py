@@ -151,3 +151,57 @@ def test_demo_progress_reaches_a_log_file(tmp_path):
     quiet = subprocess.run([sys.executable, "-m", "react_mpc.demo", "free_driving", "--no-figures", "--quiet",
                             "--out", str(tmp_path)], capture_output=True, text=True, check=True)
     assert "[free_driving" not in quiet.stderr
+
+
+def _family_file(tmp_path: Path, extra: str) -> Path:
+    text = SHIPPED.read_text(encoding="utf-8")
+    head, _, _ = text.partition("[family]")
+    path = tmp_path / "cut_in.toml"
+    path.write_text(head + "[family]\nvariations = 4\n" + extra, encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("extra, named", [
+    ('[family.choices]\n"participants.0.kind" = ["truck", "tank"]\n', ("family.choices", "participants.0.kind", "tank")),
+    ('[family.ranges]\n"participants.5.x" = [1.0, 2.0]\n', ("participants.5.x", "does not exist")),
+    ('[family.ranges]\n"participants.0.speed_kmh" = [40.0, 1e6]\n', ("family.ranges", "participants.0.speed_kmh", "at 1000000.0")),
+])
+def test_a_bad_family_is_refused_before_the_sweep_naming_its_key(tmp_path, capsys, extra, named):
+    path = _family_file(tmp_path, extra)
+    line = _usage_error(capsys, bench, ["sweep", "--controllers", "cruise", "--scenarios", str(path),
+                                        "--db", str(tmp_path / "bench.sqlite"), "--quiet"])
+    assert all(part in line for part in named), line
+    assert not (tmp_path / "bench.sqlite").exists()
+
+
+def test_more_bad_flags_of_the_sweep_and_the_report(tmp_path, capsys):
+    blocker = tmp_path / "plots"
+    blocker.write_text("")
+    db = str(tmp_path / "bench.sqlite")
+    common = ["sweep", "--controllers", "cruise", "--scenarios", "free_driving", "--variations", "1", "--db", db]
+    assert "--seed" in _usage_error(capsys, bench, [*common, "--seed", "-1"])
+    assert "--out" in _usage_error(capsys, bench, [*common, "--out", str(blocker)])
+    assert not Path(db).exists()  # refused before any run
+    line = _usage_error(capsys, bench, ["sweep", "--controllers", "os:path", "--db", db])
+    assert "os:path" in line and "not a class or factory" in line
+    assert "(see --help)" in _usage_error(capsys, bench, ["sweep", "--no-such-flag"])  # argparse's own, one line
+    assert "--grid 'beta=-1'" in _usage_error(capsys, bench, ["calibration", "--grid", "beta=-1"])
+
+
+def test_subcommands_tell_the_version_and_a_closed_pipe_is_quiet():
+    result = subprocess.run([sys.executable, "-m", "react_mpc.bench", "sweep", "--version"], capture_output=True,
+                            text=True, check=True)
+    assert result.stdout.split()[-1] == __version__
+    piped = subprocess.run(f"{sys.executable} -m react_mpc.demo --list | head -1", shell=True, capture_output=True,
+                           text=True)
+    assert len(piped.stdout.splitlines()) == 1 and "Traceback" not in piped.stderr and "Broken" not in piped.stderr
+
+
+def test_a_scenario_whose_name_differs_from_its_file_is_logged(tmp_path, caplog):
+    from react_mpc.sim import load_scenario
+
+    other = tmp_path / "my_copy.toml"
+    other.write_text(SHIPPED.read_text(encoding="utf-8"), encoding="utf-8")
+    with caplog.at_level("WARNING", logger="react_mpc"):
+        assert load_scenario(other).name == "cut_in"
+    assert any("differs from the file name" in r.getMessage() for r in caplog.records)

@@ -165,3 +165,13 @@ def test_a_risk_that_is_not_a_number_is_never_level_0():
 
     assert level_of(math.nan, 0.3, 0.7, 0.0) == 2
     assert level_of(math.inf, 0.3, 0.7, 0.0) == 2
+
+
+def test_a_participant_label_does_not_repeat_its_kind():
+    from react_mpc import Participant
+
+    def label(kind, id_):
+        return Participant(kind=kind, x=0.0, y=0.0, heading=0.0, speed=0.0, id=id_).label
+
+    assert label("static_obstacle", "obstacle") == "static obstacle" and label("car", "B") == "car B"
+    assert label("car", None) == "car" and label("truck", "truck_2") == "truck truck_2"

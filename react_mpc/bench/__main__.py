@@ -10,16 +10,18 @@ import sqlite3
 import sys
 from pathlib import Path
 
-from .._cli import Progress, add_verbose, add_version, configure_logging, fail
+from .._cli import Parser, Progress, add_verbose, add_version, configure_logging, fail, guard_pipe
 from .latency import PARTS, assessment_latency, deadline_study, planner_latency
 
 
+@guard_pipe
 def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench") -> int:
-    parser = argparse.ArgumentParser(prog=prog, description="Benchmarks of REACT and its planner: latency, "
+    parser = Parser(prog=prog, description="Benchmarks of REACT and its planner: latency, "
                                      "calibration, controller sweeps, fuzzing and reports.")
     add_version(parser)
-    common = argparse.ArgumentParser(add_help=False)
+    common = Parser(add_help=False)
     add_verbose(common)
+    add_version(common)
     sub = parser.add_subparsers(dest="command", required=True)
     latency = sub.add_parser("latency", parents=[common],
                           help="median / p99 / max wall time of one assessment and one planner step")
@@ -52,7 +54,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
                      help="comma-separated shipped scenario names, scenario files and folders of them, or 'all' "
                           "(default: every shipped scenario); each is a family of variations")
     run.add_argument("--variations", type=int, default=None, help="per family (default: each family's own)")
-    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--seed", type=int, default=0, help="seed of the families' variations (default 0)")
     run.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     run.add_argument("--time-limit", type=float, default=120.0, help="per run [s] (default 120)")
     run.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database")
@@ -65,7 +67,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     fz = sub.add_parser("fuzz", parents=[common],
                      help="random valid scenes, injected solver faults and mutated scenario files")
     fz.add_argument("--steps", type=int, default=3000, help="planner steps in all (default 3000; docs/robustness.md: 100000)")
-    fz.add_argument("--seed", type=int, default=0)
+    fz.add_argument("--seed", type=int, default=0, help="seed of the random scenes (default 0)")
     fz.add_argument("--backend", default="rti", choices=("rti", "ipopt"))
     fz.add_argument("--qp-solver", default="hpipm", choices=("hpipm", "osqp"), help="the rti backend's QP solver")
     fz.add_argument("--loop-steps", type=int, default=5, help="closed-loop steps after each isolated one (default 5)")
@@ -90,7 +92,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     rep = sub.add_parser("report", parents=[common],
                       help="summary of a results database")
     rep.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database")
-    rep.add_argument("--json", action="store_true")
+    rep.add_argument("--json", action="store_true", help="print the summary, machine-readable")
     rep.add_argument("--csv", type=Path, help="also export every row to this CSV file")
     rep.add_argument("--out", type=Path, default=Path("results"), help="folder for plots")
     args = parser.parse_args(argv)
@@ -171,6 +173,9 @@ def _sweep(args, parser) -> int:
         fail(parser, f"--time-limit must be > 0 seconds, got {args.time_limit}")
     if args.db.exists() and not args.db.is_file():
         fail(parser, f"--db {args.db}: is not a file")
+    if args.seed < 0:
+        fail(parser, f"--seed must be >= 0, got {args.seed}")
+    _check_folder(parser, "--out", args.out)
     try:
         cases = plan_cases(controllers, items, args.variations, args.seed)
     except (ScenarioError, ValueError) as error:
@@ -183,6 +188,8 @@ def _sweep(args, parser) -> int:
         fail(parser, f"--db {args.db}: not a results database ({error})")
     except (ValueError, DatabaseBusy) as error:
         fail(parser, str(error))
+    except (OSError, TimeoutError) as error:  # a Dask scheduler that cannot be reached
+        fail(parser, f"--scheduler {args.scheduler}: {type(error).__name__}: {str(error).splitlines()[0]}")
     print(f"{len(cases)} runs: " + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"; database {args.db}")
     return _report(argparse.Namespace(db=args.db, json=False, csv=None, out=args.out), parser)
 
@@ -193,6 +200,8 @@ def _fuzz(args, parser) -> int:
     for flag, value in (("--steps", args.steps), ("--jobs", args.jobs)):
         if value < 1:
             fail(parser, f"{flag} must be >= 1, got {value}")
+    if args.seed < 0:
+        fail(parser, f"--seed must be >= 0, got {args.seed}")
     for flag, value in (("--loop-steps", args.loop_steps), ("--fault-scenes", args.fault_scenes),
                         ("--mutations", args.mutations)):
         if value < 0:
@@ -243,6 +252,7 @@ def _warnings(args, parser) -> int:
         fail(parser, f"--ngsim {args.ngsim}: no folder of .csv chain files")
     if args.db.exists() and not args.db.is_file():
         fail(parser, f"--db {args.db}: is not a file")
+    _check_folder(parser, "--out", args.out)
     try:
         with Progress("warnings", unit="episodes", quiet=args.quiet or args.json) as progress:
             counts = study(args.db, risk_set=args.risk, variations=args.variations, ngsim=args.ngsim,
@@ -290,6 +300,16 @@ def _warnings(args, parser) -> int:
     return 0
 
 
+def _check_folder(parser, flag: str, folder: Path) -> None:
+    """An output folder must be a folder, or creatable: checked before the work, not after."""
+    if folder.exists() and not folder.is_dir():
+        fail(parser, f"{flag} {folder}: exists and is not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        fail(parser, f"{flag} {folder}: cannot create the folder ({error.strerror or error})")
+
+
 def _report(args, parser) -> int:
     from .report import export_csv, plot, quality_table, report, table
 
@@ -303,6 +323,7 @@ def _report(args, parser) -> int:
         fail(parser, f"--db {args.db}: {error}")
     if args.csv is not None and args.csv.is_dir():
         fail(parser, f"--csv {args.csv}: is a folder, give a file name")
+    _check_folder(parser, "--out", args.out)
     if args.csv:
         export_csv(args.db, args.csv)
     if args.json:
@@ -324,7 +345,7 @@ def _calibration(args, parser) -> int:
     try:
         grid = parse_grid(args.grid) if args.grid else None
     except ValueError as error:
-        fail(parser, f"--grid: {error}")
+        fail(parser, str(error))
     scenarios = [n.strip() for n in args.scenarios.split(",") if n.strip()] if args.scenarios else None
     ngsim = data_dir("scenarios") / "data" / "ngsim-i80" if args.ngsim is None else args.ngsim
     if not ngsim.is_dir():

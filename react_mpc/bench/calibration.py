@@ -203,6 +203,11 @@ def parse_grid(items: list[str]) -> dict:
             grid[key] = tuple(float(v) for v in values.split(","))
         except ValueError:
             raise ValueError(f"--grid {item!r}: the values must be numbers") from None
+        for value in grid[key]:
+            try:
+                risk_parameters().replace(**{key: value})
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"--grid {item!r}: {error}") from None
     return grid
 
 

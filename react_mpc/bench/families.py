@@ -45,12 +45,24 @@ class Family:
 def _walk(data, dotted: str, family: str):
     parts = dotted.split(".")
     node = data
+    missing = ScenarioError(f"{family}: family: key {dotted!r} does not exist in the scenario")
     for part in parts[:-1]:
-        node = node[int(part)] if isinstance(node, list) else node.get(part)
+        if isinstance(node, list):
+            if not (part.isdigit() and int(part) < len(node)):
+                raise missing
+            node = node[int(part)]
+        else:
+            node = node.get(part) if isinstance(node, dict) else None
         if node is None:
-            raise ScenarioError(f"{family}: family: key {dotted!r} does not exist in the scenario")
+            raise missing
     last = parts[-1]
-    return node, (int(last) if isinstance(node, list) else last)
+    if isinstance(node, list):
+        if not (last.isdigit() and int(last) < len(node)):
+            raise missing
+        return node, int(last)
+    if not isinstance(node, dict):
+        raise missing
+    return node, last
 
 
 def _set(data, dotted: str, value, family: str) -> None:
@@ -136,8 +148,31 @@ def load_family(name: str) -> Family:
     table.done()
     family = Family(name=data.get("name", name) if isinstance(data.get("name"), str) else str(name),
                     variations=variations, ranges=ranges, choices=choices, follow=follow, data=data, path=path)
+    _check_extremes(family)  # first: a bad bound is named, not met as a bad sampled value
     variation(family, 0, 0)  # every key must exist and every variation must validate
     return family
+
+
+def _check_extremes(family: Family) -> None:
+    """Each range at both its bounds and each choice at every option (the other ranges at
+    their midpoints, the other choices at their first option) must give a valid scenario:
+    a bad range or option is refused when the family is loaded, naming its key, not found
+    by the variations that happen to draw it."""
+    middle = {k: (lo + hi) / 2 for k, (lo, hi) in family.ranges.items()}
+    middle.update({k: options[0] for k, options in family.choices.items()})
+    for table, values in [("ranges", {k: bounds for k, bounds in family.ranges.items()}),
+                          ("choices", family.choices)]:
+        for key, options in values.items():
+            for value in options:
+                try:
+                    _variation(family, 0, 0, override={**middle, key: value})
+                except ScenarioError as error:
+                    shown = list(options) if table == "choices" else [options[0], options[1]]
+                    raise ScenarioError(f"{family.path.name}: family.{table} {key!r} = {shown!r}: at {value!r}: "
+                                        f"{str(error).removeprefix(family.path.name + ': ')}") from None
+                except (ValueError, TypeError, KeyError, IndexError, AttributeError, OverflowError) as error:
+                    raise ScenarioError(f"{family.path.name}: family.{table} {key!r}: at {value!r}: "
+                                        f"{type(error).__name__}: {error}") from None
 
 
 def variation(family: Family, index: int, seed: int) -> Scenario:
@@ -150,15 +185,20 @@ def variation(family: Family, index: int, seed: int) -> Scenario:
         raise ScenarioError(f"{family.path.name}: family: {type(error).__name__}: {error}") from None
 
 
-def _variation(family: Family, index: int, seed: int) -> Scenario:
+def _variation(family: Family, index: int, seed: int, override: dict | None = None) -> Scenario:
+    """Variation ``index``; ``override`` {key: value} sets range or choice keys instead of
+    drawing them (the draws of the other keys are unchanged)."""
+    override = override or {}
     rng = np.random.default_rng(np.random.SeedSequence([seed, index, zlib.crc32(family.name.encode())]))
     data = copy.deepcopy(family.data)
     for key in sorted(family.ranges):
         low, high = family.ranges[key]
-        _set(data, key, float(rng.uniform(low, high)), family.path.name)
+        drawn = float(rng.uniform(low, high))
+        _set(data, key, float(override[key]) if key in override else drawn, family.path.name)
     for key in sorted(family.choices):
         options = family.choices[key]
-        _set(data, key, options[int(rng.integers(len(options)))], family.path.name)
+        drawn = options[int(rng.integers(len(options)))]
+        _set(data, key, override[key] if key in override else drawn, family.path.name)
     for key in sorted(family.follow):
         source = family.follow[key]  # "other.key" or ["other.key", offset]
         other, offset = (source, 0.0) if isinstance(source, str) else (source[0], float(source[1]))

@@ -165,7 +165,12 @@ def make_controller(name: str):
             factory = getattr(importlib.import_module(module), attribute)
         except (ImportError, AttributeError) as error:
             raise ValueError(f"controller {name!r}: {error}") from None
-        controller = factory()
+        if not callable(factory):
+            raise ValueError(f"controller {name!r}: {attribute} is not a class or factory")
+        try:
+            controller = factory()
+        except Exception as error:  # the user's factory: say which one failed, and how
+            raise ValueError(f"controller {name!r}: {type(error).__name__}: {error}") from None
         for method in ("reset", "act"):
             if not callable(getattr(controller, method, None)):
                 raise ValueError(f"controller {name!r} has no {method}() method")
@@ -395,7 +400,7 @@ def _sweep_dask(todo: list[Case], connection, scheduler: str, time_limit: float,
         from distributed import Client, wait as dask_wait
     except ImportError:
         raise ValueError("--scheduler needs the 'dask' extra: pip install 'react-mpc[dask]'") from None
-    with Client(scheduler) as client:
+    with Client(scheduler, timeout=10) as client:  # an unreachable address fails in 10 s, not 30
         futures = {client.submit(_dask_run, case, pure=False): case for case in todo}
         started = time.monotonic()
         pending = set(futures)

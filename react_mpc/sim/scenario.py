@@ -7,6 +7,7 @@ immutable and knows nothing of controllers.
 
 from __future__ import annotations
 
+import logging
 import math
 import tomllib
 import warnings
@@ -21,6 +22,8 @@ from ..resources import data_dir
 from .._repr import num as _num, plural as _plural, summary as _summary, text as _text
 from ..scene import MARKINGS, MAX_ACCELERATION, MAX_COORDINATE, MAX_SPEED, EgoState, Participant, Road
 from .geometry import corners, overlap
+
+_log = logging.getLogger(__name__)
 
 KMH = 1 / 3.6
 BEHAVIOURS = ("constant", "speed_change", "lane_change", "path", "idm", "replay")
@@ -364,7 +367,11 @@ def load_scenario(source: str | Path) -> Scenario:
     """Load a scenario by name (a file of ``scenarios/``) or by path."""
     data, path = read_scenario_file(source)
     data.pop("family", None)  # variation ranges for the benchmark (react_mpc.bench.families)
-    return scenario_from_data(data, path)
+    scenario = scenario_from_data(data, path)
+    if scenario.name != path.stem:  # allowed, but outputs and results go by the name
+        _log.warning("%s: name = %r differs from the file name; outputs and results are named %r", path,
+                     scenario.name, scenario.name)
+    return scenario
 
 
 def read_scenario_file(source: str | Path) -> tuple[dict, Path]:
