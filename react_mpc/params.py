@@ -95,7 +95,9 @@ def vehicle_parameters(name: str = "sedan") -> VehicleParameters:
 class RiskParameters:
     """REACT field, risk-map and warning parameters (``models/risk.toml``).
 
-    Units: ``k_long`` [s]; lengths [m]; ``epsilon`` [m^2/s^2]; ``distance_eps`` [m^2];
+    ``axis_speed`` and ``energy`` choose the speed in eq. 3's ellipse axis and in eq. 4's
+    kinetic energy (the paper: the participant's own; "relative": relative to the ego,
+    see :mod:`react_mpc.risk.field`). Units: ``k_long`` [s]; lengths [m]; ``epsilon`` [m^2/s^2]; ``distance_eps`` [m^2];
     ``speed_floor`` [m/s]; ``preview_time``, ``preview_step`` [s]; ``dv_scale`` [km/h];
     everything else dimensionless.
     """
@@ -106,6 +108,8 @@ class RiskParameters:
     lateral_scale: float
     stationary_fix: bool
     cos_convention: str
+    axis_speed: str
+    energy: str
     road_field: str
     k_lane: float
     lambda_dashed: float
@@ -140,6 +144,8 @@ class RiskParameters:
             check.non_negative(f"{name}.{field}", getattr(self, field))
         check.boolean(f"{name}.stationary_fix", self.stationary_fix)
         check.one_of(f"{name}.cos_convention", self.cos_convention, ("closing", "paper"))
+        check.one_of(f"{name}.axis_speed", self.axis_speed, ("participant", "relative"))
+        check.one_of(f"{name}.energy", self.energy, ("absolute", "relative"))
         check.one_of(f"{name}.road_field", self.road_field, ("band", "paper"))
         check.positive_int(f"{name}.n_long", self.n_long)
         check.positive_int(f"{name}.n_lat", self.n_lat)

@@ -45,6 +45,7 @@ import numpy as np
 from .. import __version__
 from ..params import RiskParameters, risk_parameters
 from ..risk import assess
+from ..risk.assess import reference_energy
 from ..risk.baselines import baseline_parameters, drf, rss, thw, ttc
 from .calibration import ARTEFACTS, NGSIM_BRAKE, NGSIM_STRIDE, Episode, Scene, _on_lane, _Recorder
 
@@ -71,8 +72,8 @@ class Model:
 def _models() -> dict[str, Model]:
     b = baseline_parameters()
     return {
-        # R_t over REACT's own (speed-dependent) warning threshold T1' (eq. 11): 1 is level 1.
-        "REACT": Model("REACT", "R_t / T1'", 1.0, math.nan),
+        # R_t against REACT's own (speed-dependent) warning threshold T1' (eq. 11): 1 is level 1.
+        "REACT": Model("REACT", "ln(1 − R_t) / ln(1 − T1')", 1.0, math.nan),
         "TTC": Model("TTC", "1/TTC [1/s]", 1.0 / b.ttc.warning, 1.0 / b.ttc.emergency),
         "THW": Model("THW", "1/THW [1/s]", 1.0 / b.thw.warning, 1.0 / b.thw.emergency),
         "RSS": Model("RSS", "d_min / gap [-]", 1.0 / b.rss.warning_ratio, 1.0),
@@ -93,8 +94,11 @@ def scores(scene: Scene, params: RiskParameters) -> dict[str, tuple[float, int]]
     """(score, own level) of every model on one scene."""
     a = assess(scene.ego, scene.participants, scene.road, braking=scene.braking, desired_speed=scene.desired_speed,
                parameters=params)
+    # −ln(1 − R_t) = Ū / E_ref does not saturate where R_t rounds to 1, so scenes keep their
+    # order at every threshold; over −ln(1 − T1') it is ≥ 1 exactly when R_t ≥ T1' (level 1).
     t1 = a.thresholds[0]
-    out = {"REACT": (a.risk / t1 if t1 > 0 else math.inf, a.level)}
+    energy = a.raw_risk / reference_energy(scene.ego.speed, scene.ego.mass, params)
+    out = {"REACT": (energy / -math.log1p(-t1) if 0.0 < t1 < 1.0 else math.inf, a.level)}
     for name, model in (("TTC", ttc), ("THW", thw), ("RSS", rss)):
         result = model(scene.ego, scene.participants, scene.road)
         out[name] = (_inverse(result.value), result.level)

@@ -21,10 +21,18 @@ Deliberate deviations from the printed equations (each selectable, see
   relative-velocity term carries the risk of a stopped obstacle.
 * **Negative energy.** For a receding participant β cosθ |v_ij|² may exceed |v_j|²;
   the energy is clamped at zero (a receding car is harmless, not attractive).
-* **Road field (eq. 6–7).** As printed it is largest at the lane centre. ``road_field =
+* **Road field (eq. 6–7).** As printed it is a parabola over each lane, smallest at the
+  lane centre but far from zero there (½mv²·k_lane·(λ_r + λ_l)), and it jumps at every
+  marking where the next lane's parabola takes over; the text wants no cost inside the
+  lane. ``road_field =
   "band"`` makes it zero while the ego body is inside a lane and a spring
   ½ m v² k_lane λ (penetration / y_max)² when the body overlaps a marking or leaves the
   road (λ by marking type; unbounded beyond the road edge).
+* **Relative motion (selectable, not in the default set).** ``axis_speed = "relative"``
+  stretches the ellipse with the speed relative to the ego (a = k·|v_j − v_i|) and
+  ``energy = "relative"`` puts the relative speed in eq. 4's kinetic energy — the energy a
+  collision would dissipate — so a car moving with the ego carries little risk however
+  fast both go, and the field reaches further the faster a participant closes in.
 * **Regularisation.** |r| and |v_ij| in cos θ are √(·² + eps) so the field and its
   gradient are finite at coincident positions and zero relative speed.
 """
@@ -78,7 +86,9 @@ def participant_field(px, py, ego_vx, ego_vy, ego_length, ego_width, row, params
     # Elliptical distance (eq. 3, second), the ellipse aligned with the participant's heading.
     along = cos_h * dx + sin_h * dy
     across = -sin_h * dx + cos_h * dy
-    a = params.k_long * speed
+    rel_vx, rel_vy = vjx - ego_vx, vjy - ego_vy  # v_j - v_i
+    rel_speed_sq = rel_vx**2 + rel_vy**2 + params.epsilon
+    a = params.k_long * (ops.sqrt(rel_speed_sq) if params.axis_speed == "relative" else speed)
     b = params.lateral_scale + 0.0 * speed
     if params.stationary_fix:
         a = ops.fmax(a, 0.5 * (length + ego_length))
@@ -88,12 +98,10 @@ def participant_field(px, py, ego_vx, ego_vy, ego_length, ego_width, row, params
     r_tilde_sq = along**2 / a**2 + across**2 / b**2
 
     # Directional term (eq. 1, 3): cosθ·|v_ij|² = (r·v_rel)/(|r||v_rel|)·|v_rel|².
-    rel_vx, rel_vy = vjx - ego_vx, vjy - ego_vy  # v_j - v_i
-    rel_speed_sq = rel_vx**2 + rel_vy**2 + params.epsilon
     distance = ops.sqrt(dx**2 + dy**2 + params.distance_eps)
     closing = (dx * rel_vx + dy * rel_vy) / (distance * ops.sqrt(rel_speed_sq))
     cos_theta = closing if params.cos_convention == "closing" else -closing
-    speed_sq = speed**2
+    speed_sq = rel_speed_sq if params.energy == "relative" else speed**2
     directional = params.beta * cos_theta * rel_speed_sq
     if not params.stationary_fix:  # eq. 5 literally: U_j · β cosθ |v_ij|² / (|v_j|² + ε)
         directional = directional * speed_sq / (speed_sq + params.epsilon)

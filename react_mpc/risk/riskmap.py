@@ -305,7 +305,9 @@ def _near_omega(ego: EgoState, rows: np.ndarray, shift_x, shift_y, road: Road, p
     ahead, behind = reach(ego, params)
     gap_along = np.maximum(np.maximum(along - ahead, -behind - along), 0.0)
     gap_across = np.maximum(np.abs(across) - params.half_width, 0.0)
-    axis = np.maximum(params.k_long * rows[..., 3], params.lateral_scale)
+    # |v_j − v_i| ≤ |v_j| + |v_i| bounds the relative axis (axis_speed = "relative")
+    speed = rows[..., 3] + (ego.speed + math.sqrt(params.epsilon) if params.axis_speed == "relative" else 0.0)
+    axis = np.maximum(params.k_long * speed, params.lateral_scale)
     axis = np.maximum(axis, 0.5 * (np.maximum(rows[..., 6], rows[..., 7]) + max(ego.length, ego.width)))
     return ((gap_along**2 + gap_across**2) <= _FAR * axis**2).any(axis=0)
 

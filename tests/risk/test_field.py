@@ -165,7 +165,7 @@ def test_padded_boundaries_leave_the_road_field_unchanged_everywhere(parameters,
         padded_boundaries(offsets, weights, len(offsets) - 1, params)
 
 
-def test_road_field_solid_line_is_stiffer_than_dashed_and_the_paper_form_peaks_at_the_centre():
+def test_road_field_solid_line_is_stiffer_than_dashed_and_the_paper_form_is_not_zero_at_the_centre():
     dashed, solid = Road.straight(lanes=2, inner="dashed"), Road.straight(lanes=2, inner="solid")
 
     def at(road, lateral, params=DEFAULT):
@@ -179,6 +179,8 @@ def test_road_field_solid_line_is_stiffer_than_dashed_and_the_paper_form_peaks_a
     # ½ m v² k_lane (λ_r + λ_l) · (1.75 / y_max)², far from the zero the text asks for.
     expected = 0.5 * 1500.0 * 10.0**2 * literal.k_lane * (literal.lambda_solid + literal.lambda_dashed)
     assert at(dashed, 0.0, literal) == pytest.approx(expected)
+    # ... which is the lowest point of the lane's parabola: higher towards either marking.
+    assert at(dashed, 0.0, literal) < min(at(dashed, -1.0, literal), at(dashed, 1.0, literal))
 
 
 def exact_and_finite_difference(ego, others, road, params=DEFAULT, h=1e-5):
@@ -251,3 +253,43 @@ def test_no_nan_or_inf_in_degenerate_scenes(case):
         assert np.isfinite(grid.total).all()
         u, force = field_and_force(ego, others, Road.straight(lanes=2), parameters=params)
         assert math.isfinite(u) and np.isfinite(force).all()
+
+
+RELATIVE = DEFAULT.replace(axis_speed="relative", energy="relative", k_long=2.0)
+
+
+def test_relative_energy_leaves_a_car_moving_with_the_ego_nearly_harmless_at_any_speed():
+    for speed in (5.0, 30.0):
+        ego = EgoState(x=0.0, y=0.0, heading=0.0, speed=speed)
+        alongside = Participant(kind="car", x=8.0, y=0.0, heading=0.0, speed=speed)
+        closing = Participant(kind="car", x=8.0, y=0.0, heading=0.0, speed=speed - 5.0)
+        same = field_at((0.0, 0.0), ego.velocity, alongside, RELATIVE, ego)
+        assert same < 1e-3 * field_at((0.0, 0.0), ego.velocity, closing, RELATIVE, ego)
+        assert field_at((0.0, 0.0), ego.velocity, alongside, DEFAULT, ego) > 1e3 * max(same, 1e-9)  # absolute: not
+
+
+def test_relative_axis_reaches_further_the_faster_a_participant_closes():
+    ego = EgoState(x=0.0, y=0.0, heading=0.0, speed=10.0)
+    slow = field_at((0.0, 0.0), ego.velocity, Participant(kind="car", x=20.0, y=0.0, heading=0.0, speed=8.0), RELATIVE,
+                    ego)
+    stopped = field_at((0.0, 0.0), ego.velocity, Participant(kind="car", x=20.0, y=0.0, heading=0.0, speed=0.0),
+                       RELATIVE, ego)
+    assert stopped > 100 * slow  # closing at 10 m/s: a = 20 m; at 2 m/s: the footprint's 4.5 m
+
+
+def test_relative_sets_agree_between_the_grid_and_the_symbolic_backend_and_the_far_cut():
+    ego = EgoState(x=2.0, y=0.4, heading=0.05, speed=25.0)
+    others = (Participant(kind="car", x=60.0, y=0.3, heading=0.0, speed=0.0),  # far, but closing at 25 m/s
+              Participant(kind="truck", x=-9, y=3.4, heading=-0.1, speed=12.0))
+    grid = build_risk_map(ego, others, Road.straight(lanes=2), RELATIVE)
+    rows = participant_rows(others)
+    for i, k in ((3, 30), (6, 2), (0, 31)):
+        px, py = grid.world_x[i, k], grid.world_y[i, k]
+        for j in range(len(others)):
+            symbolic = participant_field(ca.DM(px), ca.DM(py), ego.velocity[0], ego.velocity[1], ego.length,
+                                         ego.width, [ca.DM(v) for v in rows[j]], RELATIVE, CASADI)
+            assert grid.participant_risk[j, i, k] == pytest.approx(float(symbolic), rel=1e-10, abs=1e-9)
+    from react_mpc.risk.riskmap import preview
+
+    batch = preview(ego, others, Road.straight(lanes=2), RELATIVE, np.array([0.0]))
+    assert batch.near[0]  # the stopped car 60 m ahead reaches Ω through its relative axis: not cut
