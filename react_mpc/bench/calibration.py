@@ -76,6 +76,9 @@ class _Recorder:
 
     def __init__(self, inner):
         self.inner, self.name, self.scenes = inner, inner.name, []
+        # a modelled driver's braking is REACT's S_brake (eq. 11): the simulator passes it
+        # only to a controller that says it has a pedal, so the recorder must say so too
+        self.driver_pedal = getattr(inner, "driver_pedal", False)
 
     def reset(self) -> None:
         self.inner.reset()

@@ -90,3 +90,10 @@ def test_the_command_line_prints_json_and_rejects_a_bad_grid(capsys, NGSIM):  # 
     assert exit_.value.code == 2 and "kappa" in capsys.readouterr().err
     with pytest.raises(ValueError, match="numbers"):
         parse_grid(["beta=fast"])
+
+
+def test_recorded_human_runs_carry_the_drivers_pedal():
+    # The human brakes in car-following braking: the recorded scenes must show it as S_brake,
+    # as the simulator's own monitor of the human does (eq. 11's T2' = T2 (1 − S_brake)).
+    braking = scenario_episodes(["car_following_braking"])[0]
+    assert max(s.braking for s in braking.scenes) > 0.3
