@@ -45,6 +45,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     calib.add_argument("--top", type=int, default=15, help="candidates printed, best first (default 15)")
     calib.add_argument("--json", action="store_true", help="print every candidate, machine-readable")
     calib.add_argument("--quiet", action="store_true", help="no progress display")
+    calib.add_argument("--held-out", action="store_true",
+                       help="calibrate on the warnings study's calibration split only (family variations and NGSIM "
+                            "views), leaving its test split unseen")
     run = sub.add_parser("sweep", parents=[common],
                       help="controllers × scenario families × variations into a results database")
     run.add_argument("--controllers", default="react,aeb,human",
@@ -358,14 +361,16 @@ def _calibration(args, parser) -> int:
         fail(parser, f"--top must be >= 1, got {args.top}")
     try:
         with Progress("calibration", unit="candidates", quiet=args.quiet or args.json) as progress:
-            rows = calibration(ngsim, grid, jobs=args.jobs, scenarios=scenarios, progress=progress)
+            rows = calibration(ngsim, grid, jobs=args.jobs, scenarios=scenarios, progress=progress,
+                               held_out=args.held_out)
     except ValueError as error:  # an unknown scenario, an unreadable chain file
         fail(parser, str(error))
     if args.json:
         json.dump(rows, sys.stdout, indent=2)
         print()
         return 0
-    names = list(rows[0]["result"]["episodes"])
+    # held out: 100-odd family variations, too many for one column each; their counts remain
+    names = [] if args.held_out else list(rows[0]["result"]["episodes"])
     keys = tuple(grid) if grid else ("reference_fraction", "beta", "ahead_min", "preview_time")
     print("REACT as a monitor: Δt_wf = t_w − t_f [s] per hazardous scenario, FA = false alarm, miss = no warning")
     labels = {"reference_fraction": "kappa", "ahead_min": "ahead", "preview_time": "prev"}

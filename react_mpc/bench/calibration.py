@@ -215,19 +215,31 @@ def parse_grid(items: list[str]) -> dict:
 
 
 def calibration(folder: Path, grid: dict | None = None, jobs: int = 1, scenarios=None,
-                progress: Callable[[int, int], None] | None = None) -> list[dict]:
+                progress: Callable[[int, int], None] | None = None, held_out: bool = False) -> list[dict]:
     """Every candidate of ``grid`` (default :data:`GRID`) evaluated on the labelled episodes, best first.
 
     ``scenarios`` restricts the shipped scenarios used (default: all; an unknown name is a
     ``ValueError``). The shipped ``default`` and ``paper`` sets are evaluated too and
-    flagged by ``name``. ``progress(done, total)`` is called after each candidate."""
+    flagged by ``name``. ``progress(done, total)`` is called after each candidate.
+
+    ``held_out``: calibrate on the warnings study's calibration split only
+    (:func:`react_mpc.bench.warnings.split_of`: family variations and NGSIM views whose
+    name's CRC-32 is even; ``scenarios`` then restricts the families), leaving its test
+    split — on which ``python -m react_mpc.bench warnings`` reports — unseen."""
     from ..sim import list_scenarios
 
     unknown = sorted(set(scenarios or ()) - set(list_scenarios()))
     if unknown:
         raise ValueError(f"--scenarios: unknown scenarios {', '.join(unknown)} "
                          f"(shipped: {', '.join(list_scenarios())})")
-    episodes = scenario_episodes(scenarios) + ngsim_episodes(folder)
+    if held_out:
+        from .warnings import build_episode, episode_names, split_of
+
+        names = [n for n in episode_names(ngsim=folder) if split_of(n) == "calibration"
+                 and (scenarios is None or n.startswith("ngsim:") or n.split(":")[1] in scenarios)]
+        episodes = [build_episode(n, folder) for n in names]
+    else:
+        episodes = scenario_episodes(scenarios) + ngsim_episodes(folder)
     tasks = candidates(grid)
     results = []
     if jobs > 1:

@@ -97,3 +97,23 @@ def test_recorded_human_runs_carry_the_drivers_pedal():
     # as the simulator's own monitor of the human does (eq. 11's T2' = T2 (1 − S_brake)).
     braking = scenario_episodes(["car_following_braking"])[0]
     assert max(s.braking for s in braking.scenes) > 0.3
+
+
+def test_held_out_calibration_sees_only_the_calibration_split(monkeypatch):
+    from react_mpc.bench import warnings as w
+
+    seen = []
+    original = w.build_episode
+
+    def recording(name, ngsim=None, seed=0):
+        seen.append(name)
+        return original(name, ngsim, seed)
+
+    monkeypatch.setattr(w, "build_episode", recording)
+    monkeypatch.setattr(w, "episode_names", lambda variations=10, ngsim=None: [
+        "scenario:car_following_braking", "family:car_following_braking:0", "family:car_following_braking:1",
+        "family:car_following_braking:2", "ngsim:213_222_234_252_253_254#5", "ngsim:1_11_24_44_55_54#5"])
+    rows = calibration(SHIPPED, {"beta": (128.0,)}, held_out=True)
+    assert seen and all(w.split_of(n) == "calibration" for n in seen)
+    assert "scenario:car_following_braking" not in seen  # the paper's cases are test data
+    assert {r["name"] for r in rows} == {None, "default", "paper"}
