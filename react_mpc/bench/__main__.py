@@ -263,7 +263,7 @@ def _warnings(args, parser) -> int:
         rows = load_episodes(args.db, args.risk)
     except sqlite3.DatabaseError as error:
         fail(parser, f"--db {args.db}: not a results database ({error})")
-    result = summary(rows, None if args.split == "all" else args.split)
+    result = {**summary(rows, None if args.split == "all" else args.split), "risk_set": args.risk}
     plot = plot_curves(result, args.out / f"warnings-{args.risk}-{args.split}.png")
     if args.json:
         json.dump({**result, "counts": counts, "plot": str(plot)}, sys.stdout, indent=2, default=float)

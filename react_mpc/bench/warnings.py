@@ -412,10 +412,10 @@ def plot_curves(result: dict, path: Path) -> Path:
     for model, points in result["curves"].items():
         if not points:
             continue
-        x = [max(p["real_events_per_hour"], floor) for p in points]
-        y = [p["in_time_rate"] for p in points]
-        order = np.argsort(x)
-        ax.plot(np.asarray(x)[order], np.asarray(y)[order], "-", color=colours[model], lw=1.8, label=model)
+        # the frontier: the best share in time any threshold gives within each false-alarm budget
+        x = np.unique([p["real_events_per_hour"] for p in points])
+        y = [in_time_at(points, budget) for budget in x]
+        ax.step(np.maximum(x, floor), y, where="post", color=colours[model], lw=1.8, label=model)
         own = operating_point_of(points, MODELS[model].warning)
         if own is not None:
             ax.plot(max(own["real_events_per_hour"], floor), own["in_time_rate"], "o", color=colours[model], ms=8,
@@ -424,10 +424,11 @@ def plot_curves(result: dict, path: Path) -> Path:
     ax.set(xlabel=f"false-alarm events per hour of real NGSIM I-80 driving (0 drawn at {floor})",
            ylabel=f"hazards warned in time (t_f … t_f + {IN_TIME:g} s)", ylim=(-0.02, 1.02),
            title=f"Warnings on the {result['split'] or 'whole'} split: {result['episodes']['hazard']} hazards, "
-                 f"{result['real_hours']:.1f} h of real traffic (dots: each model's own level 1)")
+                 f"{result['real_hours']:.1f} h of real traffic;\nREACT set {result.get('risk_set', 'default')!r}; "
+                 f"dots: each model at its own level 1")
     ax.title.set_fontsize(9)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper left")
     with atomic_path(path) as temporary:
         fig.savefig(temporary, dpi=100)
     plt.close(fig)
