@@ -111,6 +111,22 @@ def _on_lane(data, vehicle: int, k: int) -> dict:
             "speed": max(data[f"v{vehicle}"][k], 0.0), "acceleration": data[f"a{vehicle}"][k]}
 
 
+def ngsim_view(path: Path, ego_vehicle: int, name: str) -> Episode:
+    """One NGSIM chain file seen from its vehicle ``ego_vehicle`` (of 1–6, leader first): the
+    other five cars are the participants, every :data:`NGSIM_STRIDE`-th row a scene."""
+    if ego_vehicle not in range(1, 7):
+        raise ValueError(f"ego_vehicle must be one of 1..6, got {ego_vehicle!r}")
+    road = Road.straight(lanes=1, lane_width=3.7)
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    scenes = []
+    for k in range(0, len(data), NGSIM_STRIDE):
+        ego = EgoState(**_on_lane(data, ego_vehicle, k))
+        others = tuple(Participant(kind="car", **_on_lane(data, j, k)) for j in range(1, 7) if j != ego_vehicle)
+        braking = float(np.clip(-data[f"a{ego_vehicle}"][k] / NGSIM_BRAKE, 0.0, 0.999))
+        scenes.append(Scene(float(data["t1"][k]), ego, others, road, None, braking))
+    return Episode(name, tuple(scenes), False, None)
+
+
 def ngsim_episodes(folder: Path, ego_vehicle: int = 5) -> list[Episode]:
     """Each chain's vehicle ``ego_vehicle`` (of 1–6, leader first) as the ego, the other five as the participants.
 
@@ -118,21 +134,8 @@ def ngsim_episodes(folder: Path, ego_vehicle: int = 5) -> list[Episode]:
     behind, so real rear approaches are scored too, not only real leads."""
     if ego_vehicle not in range(1, 7):
         raise ValueError(f"ego_vehicle must be one of 1..6, got {ego_vehicle!r}")
-    road = Road.straight(lanes=1, lane_width=3.7)
-    others_k = [j for j in range(1, 7) if j != ego_vehicle]
-    episodes = []
-    for path in sorted(Path(folder).glob("*.csv")):
-        if path.stem in ARTEFACTS:
-            continue
-        data = np.genfromtxt(path, delimiter=",", names=True)
-        scenes = []
-        for k in range(0, len(data), NGSIM_STRIDE):
-            ego = EgoState(**_on_lane(data, ego_vehicle, k))
-            others = tuple(Participant(kind="car", **_on_lane(data, j, k)) for j in others_k)
-            braking = float(np.clip(-data[f"a{ego_vehicle}"][k] / NGSIM_BRAKE, 0.0, 0.999))
-            scenes.append(Scene(float(data["t1"][k]), ego, others, road, None, braking))
-        episodes.append(Episode(f"ngsim:{path.stem}", tuple(scenes), False, None))
-    return episodes
+    return [ngsim_view(path, ego_vehicle, f"ngsim:{path.stem}") for path in sorted(Path(folder).glob("*.csv"))
+            if path.stem not in ARTEFACTS]
 
 
 def first_warning(episode: Episode, params: RiskParameters) -> float | None:

@@ -47,7 +47,7 @@ from ..params import RiskParameters, risk_parameters
 from ..risk import assess
 from ..risk.assess import reference_energy
 from ..risk.baselines import baseline_parameters, drf, rss, thw, ttc
-from .calibration import ARTEFACTS, NGSIM_BRAKE, NGSIM_STRIDE, Episode, Scene, _on_lane, _Recorder
+from .calibration import ARTEFACTS, Episode, Scene, _Recorder, ngsim_view
 
 #: A warning counts as in time when it comes at or after t_f and within this [s].
 IN_TIME = 3.0
@@ -148,7 +148,7 @@ def build_episode(name: str, ngsim: Path | None = None, seed: int = 0) -> Episod
     kind, _, rest = name.partition(":")
     if kind == "ngsim":
         chain, _, follower = rest.partition("#")
-        return _ngsim_view(_ngsim_folder(ngsim) / f"{chain}.csv", int(follower), name)
+        return ngsim_view(_ngsim_folder(ngsim) / f"{chain}.csv", int(follower), name)
     from ..sim import HumanDriver, load_scenario, simulate
 
     from .families import load_family, variation
@@ -162,20 +162,6 @@ def build_episode(name: str, ngsim: Path | None = None, seed: int = 0) -> Episod
     simulate(scenario, recorder, monitor=False)
     notes = scenario.annotations
     return Episode(name, tuple(recorder.scenes), notes.hazardous, notes.t_f)
-
-
-def _ngsim_view(path: Path, ego_vehicle: int, name: str) -> Episode:
-    from ..scene import EgoState, Participant, Road
-
-    road = Road.straight(lanes=1, lane_width=3.7)
-    data = np.genfromtxt(path, delimiter=",", names=True)
-    scenes = []
-    for k in range(0, len(data), NGSIM_STRIDE):
-        ego = EgoState(**_on_lane(data, ego_vehicle, k))
-        others = tuple(Participant(kind="car", **_on_lane(data, j, k)) for j in range(1, 7) if j != ego_vehicle)
-        braking = float(np.clip(-data[f"a{ego_vehicle}"][k] / NGSIM_BRAKE, 0.0, 0.999))
-        scenes.append(Scene(float(data["t1"][k]), ego, others, road, None, braking))
-    return Episode(name, tuple(scenes), False, None)
 
 
 def score_episode(name: str, params_name: str = "default", ngsim: Path | None = None, seed: int = 0) -> dict:
