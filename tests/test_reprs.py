@@ -164,3 +164,13 @@ def test_a_solver_result_gives_its_status_not_its_decision_vector():
 
     text = repr(SolverResult(np.linspace(0.0, 1.0, 400), "deadline", "stopped at the deadline", 3, 0.0123))
     assert "'deadline'" in text and "400 values" in text and "12.30 ms" in text and "0.5" not in text
+
+
+def test_a_planner_and_its_controller_print_their_configuration():
+    from react_mpc import Planner
+    from react_mpc.sim import ReactController
+
+    planner = Planner(backend="ipopt", deadline=0.05, warm_up=False)
+    text = repr(planner)
+    assert text.startswith("Planner(ipopt,") and "deadline 50 ms" in text and "0 problem(s) built" in text
+    assert "0x" not in repr(ReactController(planner)) and repr(planner) in repr(ReactController(planner))

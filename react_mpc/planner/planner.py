@@ -127,6 +127,15 @@ class Planner:
                 self._problem(slots, count)
 
     # --- public API ---------------------------------------------------------------------
+    def __repr__(self) -> str:
+        p = self.parameters
+        solver = f"{self.backend}+{p.qp_solver}" if self.backend == "rti" else self.backend
+        deadline = "none" if self.deadline is None else f"{1e3 * self.deadline:g} ms"
+        return (f"Planner({solver}, horizon {p.horizon} × {p.dt:g} s, prediction {p.prediction!r}, "
+                f"risk model {p.risk_model!r}, mode selection {'on' if p.mode_selection else 'off'}, "
+                f"vehicle {self.vehicle.length:g} m × {self.vehicle.width:g} m, deadline {deadline}, "
+                f"{len(self._problems)} problem(s) built)")
+
     def reset(self) -> None:
         """Start a new episode: forget the warm start and the previous plan."""
         self._previous: Plan | None = None

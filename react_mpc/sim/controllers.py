@@ -52,6 +52,9 @@ class ReactController:
     def __init__(self, planner: Planner | None = None, **planner_options):
         self.planner = planner if planner is not None else Planner(**planner_options)
 
+    def __repr__(self) -> str:
+        return f"ReactController({self.planner!r})"
+
     def reset(self) -> None:
         self.planner.reset()
 
