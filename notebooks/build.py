@@ -289,7 +289,7 @@ print(f"risk map: {m.total.shape[1]} x {m.total.shape[0]} cells, R_t {a.risk:.3f
 The paper compares TTC, THW, RSS, DRF and REACT on two highD scenes. Here: `scenarios/highway_cut_in.toml` (three
 lanes, 100 km/h; the former lead leaves left while a car 25 km/h slower cuts in from the right at t_f = 1 s) and
 `scenarios/highway_chain_braking.toml` (90 km/h; the lead brakes hard to 30 km/h at t_f = 3 s, a follower behind the
-ego), driven by the human driver without warning. `react_mpc.bench.warnings.build_episode` records the scenes the
+ego), driven by the human driver without warning. `react_mpc.bench.warning_study.build_episode` records the scenes the
 driver saw and `scores(scene, params)` gives every model's (score, level) on each — the inputs of the project's
 warnings study (`python -m react_mpc.bench warnings`), with each model at its own thresholds
 (`models/baselines.toml`; REACT at T1'/T2' of eq. 11).
@@ -300,7 +300,7 @@ d_min/gap for RSS, DRF's perceived risk) and has its own level-1 threshold θ₁
 and for REACT n *is* its runtime risk R_t whenever T1' = T1 (Δv = 0). The bottom panel shows each model's level."""),
 ("code", '''from matplotlib.colors import ListedColormap
 
-from react_mpc.bench.warnings import MODELS, build_episode, scores
+from react_mpc.bench.warning_study import MODELS, build_episode, scores
 from react_mpc.figures import LEVEL_COLOURS
 
 MODEL_COLOURS = {"REACT": "tab:red", "TTC": "tab:blue", "THW": "tab:green", "RSS": "tab:purple", "DRF": "tab:orange"}
@@ -406,7 +406,7 @@ without warning (`HumanDriver`). REACT is also scored as a *monitor* of the huma
 study (`react_mpc.bench.calibration.scenario_episodes` + `first_warning`). The human's own Δt_df = t_d − t_f
 (t_d: first braking for the hazard, `response_lead_time`) is the paper's human row."""),
 ("code", '''from react_mpc.bench.calibration import first_warning, scenario_episodes
-from react_mpc.bench.warnings import build_episode
+from react_mpc.bench.warning_study import build_episode
 from react_mpc.sim import HumanDriver, ReactController, load_scenario, metrics, simulate
 
 HAZARDS = {"CF": "car_following_braking", "CI": "cut_in", "RV": "rear_approaching", "IC": "intersection"}

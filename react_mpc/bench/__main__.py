@@ -241,7 +241,7 @@ def _fuzz(args, parser) -> int:
 def _warnings(args, parser) -> int:
     from ..resources import parameter_set
     from .families import MAX_VARIATIONS
-    from .warnings import MODELS, load_episodes, plot_curves, study, summary
+    from .warning_study import MODELS, episode_names, load_episodes, plot_curves, study, summary
 
     try:
         parameter_set("risk.toml", args.risk)
@@ -260,9 +260,11 @@ def _warnings(args, parser) -> int:
         with Progress("warnings", unit="episodes", quiet=args.quiet or args.json) as progress:
             counts = study(args.db, risk_set=args.risk, variations=args.variations, ngsim=args.ngsim,
                            jobs=args.jobs, progress=progress)
-        rows = load_episodes(args.db, args.risk)
+        rows = load_episodes(args.db, args.risk, ngsim=args.ngsim, names=episode_names(args.variations, args.ngsim))
     except sqlite3.DatabaseError as error:
         fail(parser, f"--db {args.db}: not a results database ({error})")
+    except ValueError as error:  # a chain file that is not one
+        fail(parser, str(error))
     result = {**summary(rows, None if args.split == "all" else args.split), "risk_set": args.risk}
     plot = plot_curves(result, args.out / f"warnings-{args.risk}-{args.split}.png")
     if args.json:

@@ -117,7 +117,15 @@ def ngsim_view(path: Path, ego_vehicle: int, name: str) -> Episode:
     if ego_vehicle not in range(1, 7):
         raise ValueError(f"ego_vehicle must be one of 1..6, got {ego_vehicle!r}")
     road = Road.straight(lanes=1, lane_width=3.7)
-    data = np.genfromtxt(path, delimiter=",", names=True)
+    try:
+        data = np.atleast_1d(np.genfromtxt(path, delimiter=",", names=True))
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path}: not an NGSIM chain file ({error})") from None
+    needed = ["t1"] + [f"{c}{k}" for k in range(1, 7) for c in ("Y", "v", "a")]
+    missing = [c for c in needed if data.dtype.names is None or c not in data.dtype.names]
+    if missing or len(data) < 2 or not all(np.all(np.isfinite(data[c])) for c in needed):
+        problem = f"no column {', '.join(missing[:4])}" if missing else "fewer than 2 rows or non-finite values"
+        raise ValueError(f"{path}: not an NGSIM chain file ({problem})")
     scenes = []
     for k in range(0, len(data), NGSIM_STRIDE):
         ego = EgoState(**_on_lane(data, ego_vehicle, k))
@@ -226,7 +234,7 @@ def calibration(folder: Path, grid: dict | None = None, jobs: int = 1, scenarios
     flagged by ``name``. ``progress(done, total)`` is called after each candidate.
 
     ``held_out``: calibrate on the warnings study's calibration split only
-    (:func:`react_mpc.bench.warnings.split_of`: family variations and NGSIM views whose
+    (:func:`react_mpc.bench.warning_study.split_of`: family variations and NGSIM views whose
     name's CRC-32 is even; ``scenarios`` then restricts the families), leaving its test
     split — on which ``python -m react_mpc.bench warnings`` reports — unseen."""
     from ..sim import list_scenarios
@@ -236,7 +244,7 @@ def calibration(folder: Path, grid: dict | None = None, jobs: int = 1, scenarios
         raise ValueError(f"--scenarios: unknown scenarios {', '.join(unknown)} "
                          f"(shipped: {', '.join(list_scenarios())})")
     if held_out:
-        from .warnings import build_episode, episode_names, split_of
+        from .warning_study import build_episode, episode_names, split_of
 
         names = [n for n in episode_names(ngsim=folder) if split_of(n) == "calibration"
                  and (scenarios is None or n.startswith("ngsim:") or n.split(":")[1] in scenarios)]

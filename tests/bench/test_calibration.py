@@ -100,7 +100,7 @@ def test_recorded_human_runs_carry_the_drivers_pedal():
 
 
 def test_held_out_calibration_sees_only_the_calibration_split(monkeypatch):
-    from react_mpc.bench import warnings as w
+    from react_mpc.bench import warning_study as w
 
     seen = []
     original = w.build_episode

@@ -2,16 +2,18 @@
 
 import json
 import math
+import zlib
 
 import numpy as np
 import pytest
 
 from react_mpc import EgoState, Participant, Road
-from react_mpc.bench import warnings as w
+from react_mpc.bench import warning_study as w
 from react_mpc.bench.calibration import Scene
 from react_mpc.params import risk_parameters
 
 ROAD = Road.straight(lanes=2)
+NAMES = ["scenario:ccr_stationary", "scenario:steady_following", "ngsim:213_222_234_252_253_254#5"]
 
 
 def scene(gap: float | None, ego_speed: float = 13.9, lead_speed: float = 0.0) -> Scene:
@@ -26,7 +28,8 @@ def test_every_model_scores_the_same_scene_and_rises_with_danger():
     far = w.scores(scene(120.0), params)
     assert set(empty) == set(w.MODELS) == {"REACT", "TTC", "THW", "RSS", "DRF"}
     for model in w.MODELS:
-        assert empty[model] == (pytest.approx(empty[model][0]), 0) and empty[model][0] <= far[model][0] + 1e-12
+        assert empty[model][1] == 0 and empty[model][0] <= far[model][0] + 1e-12
+        assert empty[model][0] < w.MODELS[model].warning
         assert near[model][0] > far[model][0]
         # A stopped car 15 m ahead at 50 km/h (TTC 1.1 s) is above every model's own warning threshold.
         assert near[model][0] >= w.MODELS[model].warning and near[model][1] >= 1
@@ -43,20 +46,25 @@ def test_the_split_is_a_fixed_rule_that_keeps_a_chain_together():
     assert len(chains) == 72 and all(len(s) == 1 for s in chains.values())
     both = {s for n, s in splits.items() if not n.startswith("scenario:")}
     assert both == {"calibration", "test"}
-    assert splits == {n: w.split_of(n) for n in w.episode_names(variations=4)}  # the same every time
+    # The rule is CRC-32 parity of the name (a chain's), pinned here on names of each kind:
+    assert [w.split_of(n) for n in ("family:cut_in:0", "family:cut_in:1", "ngsim:1_11_24_44_55_54#3",
+                                    "ngsim:213_222_234_252_253_254#6")] == [
+        "calibration" if zlib.crc32(k.encode()) % 2 == 0 else "test"
+        for k in ("family:cut_in:0", "family:cut_in:1", "ngsim:1_11_24_44_55_54", "ngsim:213_222_234_252_253_254")]
 
 
-def _row(kind, scores, t_f=None, dt=0.5):
+def _row(kind, scores, t_f=None, dt=0.5, t_crit=None):
     times = list(np.arange(len(scores)) * dt)
-    return {"name": f"x{len(scores)}{kind}", "kind": kind, "split": "test", "t_f": t_f, "times": times,
+    return {"name": f"x{len(scores)}{kind}", "kind": kind, "split": "test", "t_f": t_f, "t_crit": t_crit,
+            "times": times,
             "duration": len(scores) * dt, "scores": {"TTC": scores}, "levels": {"TTC": [0] * len(scores)}}
 
 
 def test_an_operating_point_counts_warnings_in_time_early_missed_and_alarm_events():
     rows = [
-        _row("hazard", [0, 0, 0, 0, 5, 5], t_f=1.5),  # warned 0.5 s after t_f: in time
-        _row("hazard", [5, 0, 0, 0, 5, 5], t_f=1.5),  # warned before t_f: early
-        _row("hazard", [0] * 12 + [5], t_f=1.0),  # 5 s after t_f: missed
+        _row("hazard", [0, 0, 0, 0, 5, 5], t_f=1.5, t_crit=3.0),  # at 2.0 s, 1 s before the closest approach
+        _row("hazard", [5, 0, 0, 0, 5, 5], t_f=1.5, t_crit=3.0),  # warned before t_f: early
+        _row("hazard", [0] * 12 + [5], t_f=1.0, t_crit=6.0),  # at 6.0 s, at the closest approach: missed
         _row("normal", [0, 5, 0]),
         # real traffic, 1 hour at 0.3 s steps: alarms 0.6 s apart are one event, 1.2 s apart two
         {**_row("real", [0, 5, 0, 5, 0, 0, 0, 5] + [0] * 11992, dt=0.3), "duration": 3600.0},
@@ -77,10 +85,9 @@ def test_in_time_at_a_budget_takes_the_best_threshold_within_it():
 
 @pytest.fixture(scope="module")
 def small_study(tmp_path_factory):
-    names = ["scenario:ccr_stationary", "scenario:steady_following", "ngsim:213_222_234_252_253_254#5"]
     db = tmp_path_factory.mktemp("warnings") / "bench.sqlite"
     original = w.episode_names
-    w.episode_names = lambda variations=10, ngsim=None: names
+    w.episode_names = lambda variations=10, ngsim=None: NAMES
     try:
         first = w.study(db, jobs=1)
         again = w.study(db, jobs=2)
@@ -115,7 +122,7 @@ def test_the_command_prints_tables_and_writes_the_curves(small_study, tmp_path, 
     from react_mpc.bench.__main__ import main
 
     db, _, _ = small_study
-    monkeypatch.setattr(w, "episode_names", lambda variations=10, ngsim=None: [])
+    monkeypatch.setattr(w, "episode_names", lambda variations=10, ngsim=None: NAMES)
     assert main(["warnings", "--db", str(db), "--split", "all", "--out", str(tmp_path), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "NHTSA FCW criterion" in out and "REACT" in out and "DRF" in out
@@ -126,3 +133,27 @@ def test_the_command_prints_tables_and_writes_the_curves(small_study, tmp_path, 
     with pytest.raises(SystemExit) as exit_:
         main(["warnings", "--risk", "nonsense", "--db", str(db)])
     assert exit_.value.code == 2 and "--risk nonsense" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["scenario:cut_in", "scenario:rear_approaching", "ngsim:427_428_435_449_453_459#2"])
+def test_reacts_score_is_one_exactly_where_its_level_turns_one(name):
+    row = w.score_episode(name)
+    score, level = np.asarray(row["scores"]["REACT"]), np.asarray(row["levels"]["REACT"])
+    assert np.array_equal(score >= 1.0, level >= 1)
+    assert (level >= 1).any()  # each of these episodes has warnings to compare
+
+
+def test_the_due_time_is_the_closest_approach_of_the_unwarned_run(small_study):
+    db, _, _ = small_study
+    row = next(r for r in w.load_episodes(db) if r["name"] == "scenario:ccr_stationary")
+    # CCRs: 100 m to a stopped car from t = 0 (t_f = 0); the human stops behind it, so the
+    # closest approach comes seconds later and a warning at TTC 3 s is in time.
+    assert row["t_f"] == 0.0 and row["t_crit"] > 5.0
+    assert w.operating_point([row], "TTC", w.MODELS["TTC"].warning)["in_time"] == 1
+
+
+def test_stored_rows_belong_to_their_parameters(small_study):
+    db, _, _ = small_study
+    assert w.config_key("default") != w.config_key("relative")
+    assert w.load_episodes(db, "relative") == []  # nothing stored for that set: nothing reused
+    assert [r["name"] for r in w.load_episodes(db, names=NAMES[:1])] == NAMES[:1]

@@ -15,8 +15,10 @@ each scene is scored by every model:
 
 Each model is a *score* per scene that rises with danger, and a warning is "score ≥ θ";
 the model's own level-1 threshold is one θ (:data:`MODELS`). Sweeping θ gives each model a
-curve — the share of hazards warned in time (at or after t_f, within :data:`IN_TIME` s)
-against the false-alarm events per hour of real driving — so the models compare at equal
+curve — the share of hazards warned in time (at or after t_f, and :data:`REACTION` s or
+more before the closest approach of the ego to any participant in the unwarned run, when a
+warning still leaves the driver time to act) against the false-alarm events per hour of
+real driving — so the models compare at equal
 false-alarm rates, not at thresholds chosen one by one.
 
 Calibration and test are separated by a fixed rule (:func:`split_of`): the CRC-32 of an
@@ -45,39 +47,39 @@ import numpy as np
 from .. import __version__
 from ..params import RiskParameters, risk_parameters
 from ..risk import assess
-from ..risk.assess import reference_energy
 from ..risk.baselines import baseline_parameters, drf, rss, thw, ttc
 from .calibration import ARTEFACTS, Episode, Scene, _Recorder, ngsim_view
 
-#: A warning counts as in time when it comes at or after t_f and within this [s].
-IN_TIME = 3.0
+#: A warning counts as in time when it comes at or after t_f and at least this long before
+#: the closest approach of the unwarned run (the driver's perception–reaction time) [s].
+REACTION = 1.0
+#: Bump when the scores or the labels change: rows of another study version are not reused.
+STUDY_VERSION = 2
 #: Two alarms closer than this are one alarm event [s] (a flickering score is one warning).
 MERGE = 1.0
 #: Variations per family (each split by :func:`split_of`).
 VARIATIONS = 10
-#: Thresholds per curve.
-CURVE_POINTS = 60
+#: Quantiles of the scores among each curve's thresholds.
+CURVE_POINTS = 300
 
 
 @dataclass(frozen=True)
 class Model:
-    """One monitor: a score per scene (rising with danger) and its own thresholds."""
+    """One monitor: a score per scene (rising with danger) and its own level-1 threshold on it."""
 
     name: str
-    unit: str  # of the score
-    warning: float  # the model's own level-1 threshold on the score
-    emergency: float  # ... and level-2 threshold
+    score: str  # what the score is
+    warning: float
 
 
 def _models() -> dict[str, Model]:
     b = baseline_parameters()
     return {
-        # R_t against REACT's own (speed-dependent) warning threshold T1' (eq. 11): 1 is level 1.
-        "REACT": Model("REACT", "ln(1 − R_t) / ln(1 − T1')", 1.0, math.nan),
-        "TTC": Model("TTC", "1/TTC [1/s]", 1.0 / b.ttc.warning, 1.0 / b.ttc.emergency),
-        "THW": Model("THW", "1/THW [1/s]", 1.0 / b.thw.warning, 1.0 / b.thw.emergency),
-        "RSS": Model("RSS", "d_min / gap [-]", 1.0 / b.rss.warning_ratio, 1.0),
-        "DRF": Model("DRF", "perceived risk [m²]", b.drf.warning, b.drf.emergency),
+        "REACT": Model("REACT", "max over the preview of ln(1 − R_t) / ln(1 − T1')", 1.0),
+        "TTC": Model("TTC", "1/TTC [1/s]", 1.0 / b.ttc.warning),
+        "THW": Model("THW", "1/THW [1/s]", 1.0 / b.thw.warning),
+        "RSS": Model("RSS", "d_min / gap [-]", 1.0 / b.rss.warning_ratio),
+        "DRF": Model("DRF", "perceived risk [m²]", b.drf.warning),
     }
 
 
@@ -90,15 +92,26 @@ def _inverse(value: float) -> float:
     return math.inf if value <= 0.0 else 1.0 / value
 
 
+#: Largest R_t whose −ln(1 − R_t) is finite in floating point; R_t = 1.0 is scored as this.
+_R_MAX = 1.0 - 1e-16
+
+
 def scores(scene: Scene, params: RiskParameters) -> dict[str, tuple[float, int]]:
-    """(score, own level) of every model on one scene."""
-    a = assess(scene.ego, scene.participants, scene.road, braking=scene.braking, desired_speed=scene.desired_speed,
+    """(score, own level) of every model on one scene.
+
+    No model is told the driver's pedal: REACT's T2' = T2 (1 − S_brake) of eq. 11 would
+    otherwise raise an emergency *because* the modelled human brakes hard (with the pedal at
+    0.98, T2' is 0.014), which no baseline can do and which is not a warning of anything.
+    REACT's score is −ln(1 − R_t) = Ū / E_ref, which does not saturate where R_t rounds to 1,
+    taken at the riskiest scene of the preview (the level is the maximum over the preview)
+    and divided by −ln(1 − T1'): it is ≥ 1 exactly when REACT's level is ≥ 1.
+    """
+    a = assess(scene.ego, scene.participants, scene.road, braking=0.0, desired_speed=scene.desired_speed,
                parameters=params)
-    # −ln(1 − R_t) = Ū / E_ref does not saturate where R_t rounds to 1, so scenes keep their
-    # order at every threshold; over −ln(1 − T1') it is ≥ 1 exactly when R_t ≥ T1' (level 1).
-    t1 = a.thresholds[0]
-    energy = a.raw_risk / reference_energy(scene.ego.speed, scene.ego.mass, params)
-    out = {"REACT": (energy / -math.log1p(-t1) if 0.0 < t1 < 1.0 else math.inf, a.level)}
+    threshold = min(a.thresholds)  # level 1 from T1', or straight to 2 where T2' lies below it
+    peak = max(-math.log1p(-min(r, _R_MAX)) for _, r in a.preview)
+    score = 0.0 if threshold >= 1.0 else (math.inf if threshold <= 0.0 else peak / -math.log1p(-threshold))
+    out = {"REACT": (score, a.level)}
     for name, model in (("TTC", ttc), ("THW", thw), ("RSS", rss)):
         result = model(scene.ego, scene.participants, scene.road)
         out[name] = (_inverse(result.value), result.level)
@@ -176,8 +189,37 @@ def score_episode(name: str, params_name: str = "default", ngsim: Path | None = 
     times = [s.time for s in episode.scenes]
     kind = "real" if name.startswith("ngsim:") else ("hazard" if episode.hazardous else "normal")
     return {"name": name, "kind": kind, "split": split_of(name), "t_f": episode.t_f, "times": times,
+            "t_crit": closest_approach(episode) if kind == "hazard" else None,
             "duration": (times[-1] - times[0] + (times[1] - times[0] if len(times) > 1 else 0.0)) if times else 0.0,
             "scores": {m: v for m, (v, _) in series.items()}, "levels": {m: lv for m, (_, lv) in series.items()}}
+
+
+def closest_approach(episode: Episode) -> float:
+    """Time of the smallest clearance between the ego's body and any participant's in an
+    episode (the first contact when there is one): when a warning comes too late to help."""
+    from ..sim.geometry import clearance, corners
+
+    best, when = math.inf, episode.scenes[-1].time
+    for scene in episode.scenes:
+        ego = corners(scene.ego.x, scene.ego.y, scene.ego.heading, scene.ego.length, scene.ego.width)
+        for p in scene.participants:
+            gap = clearance(ego, corners(p.x, p.y, p.heading, p.length, p.width))
+            if gap < best - 1e-9:
+                best, when = gap, scene.time
+        if best <= 0.0:
+            break
+    return float(when)
+
+
+def config_key(risk_set: str, ngsim: Path | None = None) -> str:
+    """What the stored rows depend on besides the episode: the risk parameters' values (not
+    only the set's name), the NGSIM files and :data:`STUDY_VERSION`."""
+    import dataclasses
+    import hashlib
+
+    files = sorted((p.name, p.stat().st_size) for p in _ngsim_folder(ngsim).glob("*.csv"))
+    blob = json.dumps([dataclasses.asdict(risk_parameters(risk_set)), files, STUDY_VERSION], sort_keys=True)
+    return f"{risk_set}:{hashlib.sha256(blob.encode()).hexdigest()[:12]}"
 
 
 # --- the database ---------------------------------------------------------------------------
@@ -199,31 +241,34 @@ def _connect(database: Path) -> sqlite3.Connection:
     return connection
 
 
-def _stored(connection, risk_set: str, seed: int) -> set[str]:
+def _stored(connection, key: str, seed: int) -> set[str]:
     rows = connection.execute("SELECT name FROM warning_episodes WHERE risk_set = ? AND seed = ? AND version = ?",
-                              (risk_set, seed, __version__))
+                              (key, seed, __version__))
     return {r[0] for r in rows}
 
 
-def _store(connection, row: dict, risk_set: str, seed: int) -> None:
-    data = {k: row[k] for k in ("times", "scores", "levels")}
+def _store(connection, row: dict, key: str, seed: int) -> None:
+    data = {k: row[k] for k in ("times", "scores", "levels", "t_crit")}
     with connection:  # one transaction per finished episode
         connection.execute("INSERT OR REPLACE INTO warning_episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                           (row["name"], risk_set, seed, __version__, row["kind"], row["split"], row["t_f"],
+                           (row["name"], key, seed, __version__, row["kind"], row["split"], row["t_f"],
                             row["duration"], json.dumps(data)))
 
 
-def load_episodes(database: Path, risk_set: str = "default", seed: int = 0) -> list[dict]:
-    """The stored rows of a study, as :func:`score_episode` returns them."""
+def load_episodes(database: Path, risk_set: str = "default", seed: int = 0, *, ngsim: Path | None = None,
+                  names=None) -> list[dict]:
+    """The stored rows of a study with this configuration (:func:`config_key`), as
+    :func:`score_episode` returns them; only the episodes in ``names`` when given."""
     connection = _connect(database)
     try:
         rows = connection.execute("SELECT name, kind, split, t_f, duration, data FROM warning_episodes WHERE "
                                   "risk_set = ? AND seed = ? AND version = ? ORDER BY name",
-                                  (risk_set, seed, __version__)).fetchall()
+                                  (config_key(risk_set, ngsim), seed, __version__)).fetchall()
     finally:
         connection.close()
+    wanted = None if names is None else set(names)
     return [{"name": n, "kind": k, "split": s, "t_f": t, "duration": d, **json.loads(data)}
-            for n, k, s, t, d, data in rows]
+            for n, k, s, t, d, data in rows if wanted is None or n in wanted]
 
 
 def _score_task(task):
@@ -234,27 +279,23 @@ def _score_task(task):
 def study(database: Path, *, risk_set: str = "default", variations: int = VARIATIONS, ngsim: Path | None = None,
           seed: int = 0, jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> dict:
     """Score every episode not yet in ``database``; returns counts (stored now, skipped)."""
-    risk_parameters(risk_set)  # an unknown set fails here, before any work
+    key = config_key(risk_set, ngsim)  # an unknown set fails here, before any work
     connection = _connect(database)
     try:
         names = episode_names(variations, ngsim)
-        done = _stored(connection, risk_set, seed)
+        done = _stored(connection, key, seed)
         todo = [n for n in names if n not in done]
         tasks = [(n, risk_set, None if ngsim is None else str(ngsim), seed) for n in todo]
-        finished = 0
-        if jobs > 1 and len(tasks) > 1:
-            with ProcessPoolExecutor(jobs) as pool:
-                for row in pool.map(_score_task, tasks, chunksize=4):
-                    _store(connection, row, risk_set, seed)
-                    finished += 1
-                    if progress is not None:
-                        progress(finished, len(tasks))
-        else:
-            for task in tasks:
-                _store(connection, _score_task(task), risk_set, seed)
-                finished += 1
+        pool = ProcessPoolExecutor(jobs) if jobs > 1 and len(tasks) > 1 else None
+        try:
+            rows = pool.map(_score_task, tasks, chunksize=4) if pool is not None else map(_score_task, tasks)
+            for finished, row in enumerate(rows, 1):
+                _store(connection, row, key, seed)
                 if progress is not None:
                     progress(finished, len(tasks))
+        finally:
+            if pool is not None:
+                pool.shutdown()
     finally:
         connection.close()
     return {"episodes": len(names), "scored": len(todo), "skipped": len(names) - len(todo)}
@@ -290,8 +331,9 @@ def operating_point(rows: list[dict], model: str, threshold: float) -> dict:
             if alarm[times < t_f - 1e-9].any():
                 early += 1
                 continue
+            due = max(t_f, row["t_crit"] - REACTION)  # the last moment a warning still helps
             after = times[alarm & (times >= t_f - 1e-9)]
-            if after.size and after[0] - t_f <= IN_TIME + 1e-9:
+            if after.size and after[0] <= due + 1e-9:
                 in_time += 1
                 delays.append(float(after[0] - t_f))
             else:
@@ -304,13 +346,26 @@ def operating_point(rows: list[dict], model: str, threshold: float) -> dict:
 
 
 def curve(rows: list[dict], model: str, points: int = CURVE_POINTS) -> list[dict]:
-    """The model's operating points over thresholds spanning its observed scores."""
+    """The model's operating points over its thresholds: the thresholds where a hazard starts
+    or stops being warned in time (each hazard's peak score in its window, and just above
+    its peak before t_f), and quantiles of every score for the false alarms in between."""
     values = np.concatenate([np.asarray(r["scores"][model], float) for r in rows]) if rows else np.zeros(0)
     values = values[np.isfinite(values) & (values > 0) & (values < 1e9)]
     if values.size == 0:
         return []
-    quantiles = np.unique(np.quantile(values, np.linspace(0.5, 1.0, points)))
-    thresholds = np.unique(np.r_[quantiles, MODELS[model].warning])
+    candidates = [np.quantile(values, np.linspace(0.0, 1.0, points)), [MODELS[model].warning]]
+    for row in rows:
+        if row["kind"] != "hazard":
+            continue
+        times, score = np.asarray(row["times"]), np.asarray(row["scores"][model], float)
+        before = score[times < row["t_f"] - 1e-9]
+        window = score[(times >= row["t_f"] - 1e-9) & (times <= max(row["t_f"], row["t_crit"] - REACTION) + 1e-9)]
+        if window.size:
+            candidates.append([window.max()])
+        if before.size:
+            candidates.append([np.nextafter(before.max(), np.inf)])
+    thresholds = np.unique(np.concatenate(candidates))
+    thresholds = thresholds[np.isfinite(thresholds) & (thresholds > 0)]
     return [operating_point(rows, model, t) for t in thresholds]
 
 
@@ -375,7 +430,7 @@ def summary(rows: list[dict], split: str | None = "test") -> dict:
     chosen = [r for r in rows if split is None or r["split"] == split]
     curves = {m: curve(chosen, m) for m in MODELS}
     react_rate = operating_point(chosen, "REACT", MODELS["REACT"].warning)["real_events_per_hour"]
-    budgets = sorted({0.0, 1.0, 5.0, 20.0, react_rate} - {math.nan})
+    budgets = sorted({1.0, 5.0, 20.0, 30.0, 100.0} | ({react_rate} if math.isfinite(react_rate) else set()))
     return {"split": split, "episodes": {k: sum(r["kind"] == k for r in chosen) for k in ("hazard", "normal", "real")},
             "real_hours": sum(r["duration"] for r in chosen if r["kind"] == "real") / 3600.0,
             "curves": curves, "react_events_per_hour": react_rate,
@@ -408,7 +463,7 @@ def plot_curves(result: dict, path: Path) -> Path:
                     mec="k", zorder=5)
     ax.set_xscale("log")
     ax.set(xlabel=f"false-alarm events per hour of real NGSIM I-80 driving (0 drawn at {floor})",
-           ylabel=f"hazards warned in time (t_f … t_f + {IN_TIME:g} s)", ylim=(-0.02, 1.02),
+           ylabel=f"hazards warned in time (t_f … closest approach − {REACTION:g} s)", ylim=(-0.02, 1.02),
            title=f"Warnings on the {result['split'] or 'whole'} split: {result['episodes']['hazard']} hazards, "
                  f"{result['real_hours']:.1f} h of real traffic;\nREACT set {result.get('risk_set', 'default')!r}; "
                  f"dots: each model at its own level 1")
