@@ -161,5 +161,5 @@ class RiskParameters:
 
 @cache
 def risk_parameters(name: str = "default") -> RiskParameters:
-    """Load the risk parameter set ``name`` ("default" or "paper") from ``models/risk.toml``."""
+    """Load the risk parameter set ``name`` ("default", "paper" or "relative") from ``models/risk.toml``."""
     return from_table(RiskParameters, parameter_set("risk.toml", name), f"models/risk.toml [{name}]")

@@ -25,6 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from .. import _validate as check
+from .._repr import summary as _summary
 from ..ocp.problem import (COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem, disc_geometry,
                            grip_usage)
 from ..ocp.solvers import BACKENDS, SolverResult
@@ -127,6 +128,7 @@ class Planner:
                 self._problem(slots, count)
 
     # --- public API ---------------------------------------------------------------------
+    @_summary
     def __repr__(self) -> str:
         p = self.parameters
         solver = f"{self.backend}+{p.qp_solver}" if self.backend == "rti" else self.backend
