@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from .._files import atomic_path
 from .sweep import connect
 
@@ -25,7 +26,9 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 def _rows(connection: sqlite3.Connection) -> list[dict]:
     connection.row_factory = sqlite3.Row
-    return [dict(r) for r in connection.execute("SELECT * FROM runs ORDER BY controller, scenario, variation, seed")]
+    # this package version's runs only: another version's rows are other results
+    return [dict(r) for r in connection.execute("SELECT * FROM runs WHERE version = ? ORDER BY controller, scenario, "
+                                                "variation, seed", (__version__,))]
 
 
 def _finite(values) -> list[float]:

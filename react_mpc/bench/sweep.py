@@ -200,7 +200,10 @@ def run_case(case: Case, cache: dict) -> dict:
     """One run's database row (without the key columns)."""
     source = case.source or case.family
     if ("family", source) not in cache:
-        cache["family", source] = load_family(source)
+        family = load_family(source)
+        if case.digest and content_digest(family.path) != case.digest:  # its row would carry the wrong key
+            raise ValueError(f"{family.path}: the scenario file changed since the sweep was planned")
+        cache["family", source] = family
     scenario = variation(cache["family", source], case.variation, case.seed)
     key = ("controller", case.controller)
     if key not in cache:
@@ -360,9 +363,12 @@ def plan_cases(controllers, scenarios, variations: int | None, seed: int) -> lis
     for source in scenario_sources(scenarios):
         family = load_family(source)
         digest = content_digest(family.path)
-        if seen.setdefault(family.name, (source, digest))[1] != digest:
-            raise ValueError(f"two different scenario files are named {family.name!r}: {seen[family.name][0]} and "
-                             f"{source}; give one another name")
+        if family.name in seen:
+            if seen[family.name][1] != digest:
+                raise ValueError(f"two different scenario files are named {family.name!r}: {seen[family.name][0]} "
+                                 f"and {source}; give one another name")
+            continue  # the same file twice (a name and its path, a folder and a file in it): once
+        seen[family.name] = (source, digest)
         count = family.variations if variations is None else variations
         shipped = "" if source == family.name and "/" not in source else str(Path(source).resolve())
         cases += [Case(c, family.name, i, seed, shipped, digest) for c in controllers for i in range(count)]

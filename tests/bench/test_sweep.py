@@ -265,7 +265,11 @@ def test_user_scenario_files_and_folders_are_families_keyed_by_content(tmp_path)
     assert sorted({c.family for c in cases}) == ["free_driving", "my_other_road", "my_road"]
     assert sweep(cases, db, jobs=1, progress=False)["ok"] == 3
     # The same content again is the same runs; the shipped name and the shipped file are one family.
-    again = plan_cases(["cruise"], [str(path), "free_driving"], 1, seed=0)
+    from react_mpc.resources import data_dir
+
+    again = plan_cases(["cruise"], [str(path), "free_driving", str(data_dir("scenarios") / "free_driving.toml")], 1,
+                       seed=0)
+    assert len(again) == 2  # the shipped file given twice (name and path) is planned once
     assert sweep(again, db, jobs=1, progress=False)["skipped"] == 2
     # An edited file is another scenario: it runs again, and the report tells the versions apart.
     _user_scenario(folder, "my_road", speed_low=40.0)
@@ -311,3 +315,13 @@ def test_failed_runs_are_logged_as_warnings(tmp_path, caplog):
         assert sweep(cases, tmp_path / "bench.sqlite", jobs=1, progress=False)["error"] == 1
     records = [r for r in caplog.records if r.name == "react_mpc.bench.sweep"]
     assert len(records) == 1 and "free_driving" in records[0].getMessage() and "error" in records[0].getMessage()
+
+
+def test_a_file_edited_after_planning_is_an_error_row_not_a_mislabelled_one(tmp_path):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    path = _user_scenario(folder, "my_road")
+    cases = plan_cases(["cruise"], [str(path)], 1, seed=0)
+    _user_scenario(folder, "my_road", speed_low=45.0)  # edited before the run
+    assert sweep(cases, tmp_path / "bench.sqlite", jobs=1, progress=False)["error"] == 1
+    assert "changed since the sweep was planned" in rows(tmp_path / "bench.sqlite")[0]["detail"]
