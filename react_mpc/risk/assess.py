@@ -24,7 +24,9 @@ class Assessment:
 
     level: int  # 0 safe, 1 warning, 2 emergency (Table 2)
     direction: str  # dominant risk direction d*, one of SECTORS
-    risk: float  # normalised runtime risk R_t in [0, 1): the largest over the preview
+    # normalised runtime risk R_t in [0, 1) of the governing scene: the earliest scene of the
+    # preview that reaches ``level`` (a later scene may be riskier still; ``preview`` has them all)
+    risk: float
     raw_risk: float  # mean cell risk of eq. 9 in the governing scene [J]
     sector_risks: Mapping[str, float]  # mean cell risk per sector in that scene, eq. 10 [J]
     dominant: Participant | None  # participant contributing most to d* (None: the road)
