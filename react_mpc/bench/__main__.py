@@ -330,7 +330,7 @@ def _report(args, parser) -> int:
         fail(parser, f"--csv {args.csv}: is a folder, give a file name")
     _check_folder(parser, "--out", args.out)
     if args.csv:
-        export_csv(args.db, args.csv)
+        print(f"every row written to {export_csv(args.db, args.csv)}", file=sys.stderr)
     if args.json:
         json.dump(summary, sys.stdout, indent=2)
         print()
