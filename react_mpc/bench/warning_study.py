@@ -7,8 +7,8 @@ each scene is scored by every model:
 * **labelled hazards**: the shipped hazardous scenarios and variations of their families,
   driven by the modelled human without warning (the paper's "without warning" runs, so the
   hazard unfolds); a warning is due from t_f on;
-* **labelled normal driving**: the shipped normal-driving scenarios and their variations;
-  any warning there, or before t_f in a hazard, is a false alarm;
+* **labelled normal driving**: the shipped normal-driving scenarios and their variations:
+  any warning there is a false alarm (a warning before t_f in a hazard is counted as early);
 * **real crash-free traffic**: every NGSIM I-80 chain shipped in the package, seen from each
   of its five followers with the other five cars around it (the three chains the data
   README names as reconstruction artefacts left out): every warning is a false alarm.
@@ -18,8 +18,8 @@ the model's own level-1 threshold is one θ (:data:`MODELS`). Sweeping θ gives 
 curve — the share of hazards warned in time (at or after t_f, and :data:`REACTION` s or
 more before the closest approach of the ego to any participant in the unwarned run, when a
 warning still leaves the driver time to act) against the false-alarm events per hour of
-real driving — so the models compare at equal
-false-alarm rates, not at thresholds chosen one by one.
+real driving — so the models compare at equal false-alarm rates, not at thresholds chosen
+one by one.
 
 Calibration and test are separated by a fixed rule (:func:`split_of`): the CRC-32 of an
 episode's name, even → calibration, odd → test; a chain's five views share the chain's
