@@ -1,0 +1,1 @@
+"""Drop-in adapters to the simulators people use (optional extras): ``highway_env``."""
