@@ -27,9 +27,9 @@ speeds down to −:data:`REVERSE_TOLERANCE` m/s are read as standstill, faster r
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -77,6 +77,36 @@ def participants(road, ego) -> list[Participant]:
                                acceleration=float(action.get("acceleration", 0.0)), length=float(vehicle.LENGTH),
                                width=float(vehicle.WIDTH), id=index))
     return out
+
+
+#: The Kinematics observation features :func:`from_observation` reads (absolute, not normalised).
+OBSERVATION = {"type": "Kinematics", "features": ["presence", "x", "y", "vx", "vy", "heading"], "absolute": True,
+               "normalize": False, "vehicles_count": 15}
+
+
+def from_observation(observation, features=OBSERVATION["features"], length: float = 5.0,
+                     width: float = 2.0) -> tuple[EgoState, list[Participant]]:
+    """The ego and the participants from a highway-env ``Kinematics`` observation made with
+    :data:`OBSERVATION` (row 0 the ego; rows without ``presence`` skipped). A vehicle's speed
+    is the norm of (vx, vy); the bodies, which the observation does not carry, default to
+    highway-env's 5 m × 2 m."""
+    rows = np.asarray(observation, float)
+    needed = ("presence", "x", "y", "vx", "vy", "heading")
+    missing = [f for f in needed if f not in features]
+    if missing or rows.ndim != 2 or rows.shape[1] != len(features):
+        raise ValueError(f"observation: expected rows of the features {list(needed)}, absolute and not normalised "
+                         f"(OBSERVATION); got shape {rows.shape} with features {list(features)}")
+    col = {f: features.index(f) for f in needed}
+
+    def body(row, who):
+        speed = float(math.hypot(row[col["vx"]], row[col["vy"]]))
+        return dict(x=float(row[col["x"]]), y=-float(row[col["y"]]), heading=-float(row[col["heading"]]),
+                    speed=_speed(SimpleNamespace(speed=speed), who), length=length, width=width)
+
+    ego = EgoState(**body(rows[0], "ego"))
+    others = [Participant(kind="car", id=i, **body(row, f"vehicle {i}"))
+              for i, row in enumerate(rows[1:], 1) if row[col["presence"]] > 0.5]
+    return ego, others
 
 
 def _marking(line_type) -> str:

@@ -88,3 +88,18 @@ def test_the_planner_drives_highway_env_without_a_crash(env):
     assert not info["crashed"]
     # fallbacks happen (REACT's emergencies in dense traffic, docs/warnings.md), internal failures must not
     assert "ok" in statuses and not {"error", "non_finite", "defect"} & set(statuses)
+
+
+def test_an_observation_gives_the_same_scene_as_the_simulator_state():
+    environment = gym.make("highway-fast-v0", config={**adapter.CONFIG, "observation": adapter.OBSERVATION})
+    observation, _ = environment.reset(seed=5)
+    u = environment.unwrapped
+    ego, others = adapter.from_observation(observation)
+    truth = adapter.ego_state(u.vehicle)
+    assert (ego.x, ego.y, ego.heading, ego.speed) == pytest.approx((truth.x, truth.y, truth.heading, truth.speed),
+                                                                    abs=1e-4)
+    by_position = {(round(p.x, 2), round(p.y, 2)) for p in adapter.participants(u.road, u.vehicle)}
+    assert others and all((round(p.x, 2), round(p.y, 2)) in by_position for p in others)
+    with pytest.raises(ValueError, match="expected rows of the features"):
+        adapter.from_observation(observation[:, :3], features=["presence", "x", "y"])
+    environment.close()
