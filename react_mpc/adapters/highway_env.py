@@ -129,7 +129,9 @@ def road_of(network, lane_index) -> Road:
     offsets = [float(np.dot(np.asarray(lane.start, float), normal_env)) for lane in lanes]
     order = np.argsort(offsets)[::-1]  # rightmost first: lane 0 of the project's road
     rightmost = lanes[int(order[0])]
-    inner = _marking(lanes[int(order[1])].line_types[1]) if len(lanes) > 1 else "dashed"
+    # highway-env's line_types are (left, right) as the driver sees them; a shared line is
+    # drawn by one of its two lanes only (the other says NONE): read the rightmost lane's left
+    inner = _marking(rightmost.line_types[0]) if len(lanes) > 1 else "dashed"
     start = np.asarray(rightmost.start, float)
     return Road.straight(lanes=len(lanes), lane_width=widths.pop(), inner=inner, edges="solid",
                          origin=(float(start[0]), -float(start[1])), heading=-heading_env)

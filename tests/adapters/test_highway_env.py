@@ -25,6 +25,8 @@ def test_lanes_and_vehicles_keep_their_sides(env):
     road = adapter.road_of(u.road.network, u.vehicle.lane_index)
     lanes = u.road.network.graph[u.vehicle.lane_index[0]][u.vehicle.lane_index[1]]
     assert len(road.lanes) == len(lanes) and road.lanes[0].width == pytest.approx(lanes[0].width)
+    # highway-env draws striped lines between its lanes and continuous ones at the edges
+    assert road.lanes[0].left == "dashed" and road.lanes[0].right == "solid" and road.lanes[-1].left == "solid"
     ego = adapter.ego_state(u.vehicle)
     # highway-env's lane k counts from its left (smallest y); the project's lane 0 is the rightmost
     assert road.lane_index(ego.x, ego.y) == len(lanes) - 1 - u.vehicle.lane_index[2]
