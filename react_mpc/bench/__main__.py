@@ -14,6 +14,24 @@ from .._cli import Parser, Progress, add_verbose, add_version, configure_logging
 from .latency import PARTS, assessment_latency, deadline_study, planner_latency
 
 
+def _add_ngsim_and_jobs(command) -> None:
+    command.add_argument("--ngsim", type=Path, default=None,
+                         help="folder of NGSIM I-80 chain CSV files (default: the chains shipped in the package)")
+    command.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+
+
+def _ngsim_and_jobs(parser, args) -> Path:
+    """The NGSIM folder the command reads (checked), after checking ``--jobs``."""
+    from .calibration import ngsim_folder
+
+    if args.jobs < 1:
+        fail(parser, f"--jobs must be >= 1, got {args.jobs}")
+    folder = ngsim_folder(args.ngsim)
+    if not (folder.is_dir() and any(folder.glob("*.csv"))):
+        fail(parser, f"--ngsim {folder}: no folder of .csv chain files")
+    return folder
+
+
 @guard_pipe
 def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench") -> int:
     parser = Parser(prog=prog, description="Benchmarks of REACT and its planner: latency, "
@@ -36,9 +54,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     latency.add_argument("--quiet", action="store_true", help="no progress display")
     calib = sub.add_parser("calibration", parents=[common],
                         help="REACT's free parameters against labelled hazards and real traffic")
-    calib.add_argument("--ngsim", type=Path, default=None,
-                       help="folder of NGSIM I-80 chain CSV files (default: the chains shipped in the package)")
-    calib.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    _add_ngsim_and_jobs(calib)
     calib.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2",
                        help="search these values of a risk parameter (repeatable; default: the built-in grid)")
     calib.add_argument("--scenarios", default=None, help="comma-separated shipped scenarios (default: all)")
@@ -84,11 +100,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     warn.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database (resumable)")
     warn.add_argument("--risk", default="default", help="REACT's risk parameter set (default, paper, ...)")
     warn.add_argument("--variations", type=int, default=10, help="variations per scenario family (default 10)")
-    warn.add_argument("--ngsim", type=Path, default=None,
-                      help="folder of NGSIM I-80 chain CSV files (default: the chains shipped in the package)")
     warn.add_argument("--split", default="test", choices=("test", "calibration", "all"),
                       help="the episodes the tables and curves report (default: the held-out test split)")
-    warn.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    _add_ngsim_and_jobs(warn)
     warn.add_argument("--out", type=Path, default=Path("results"), help="folder for the curves' plot")
     warn.add_argument("--json", action="store_true", help="print the whole summary, machine-readable")
     warn.add_argument("--quiet", action="store_true", help="no progress display")
@@ -249,10 +263,7 @@ def _warnings(args, parser) -> int:
         fail(parser, f"--risk {args.risk}: {error}")
     if not 0 <= args.variations <= MAX_VARIATIONS:
         fail(parser, f"--variations must be in [0, {MAX_VARIATIONS}], got {args.variations}")
-    if args.jobs < 1:
-        fail(parser, f"--jobs must be >= 1, got {args.jobs}")
-    if args.ngsim is not None and not (args.ngsim.is_dir() and list(args.ngsim.glob("*.csv"))):
-        fail(parser, f"--ngsim {args.ngsim}: no folder of .csv chain files")
+    _ngsim_and_jobs(parser, args)
     if args.db.exists() and not args.db.is_file():
         fail(parser, f"--db {args.db}: is not a file")
     _check_folder(parser, "--out", args.out)
@@ -344,7 +355,6 @@ def _report(args, parser) -> int:
 
 
 def _calibration(args, parser) -> int:
-    from ..resources import data_dir
     from .calibration import calibration, parse_grid
 
     try:
@@ -352,13 +362,7 @@ def _calibration(args, parser) -> int:
     except ValueError as error:
         fail(parser, str(error))
     scenarios = [n.strip() for n in args.scenarios.split(",") if n.strip()] if args.scenarios else None
-    ngsim = data_dir("scenarios") / "data" / "ngsim-i80" if args.ngsim is None else args.ngsim
-    if not ngsim.is_dir():
-        fail(parser, f"--ngsim {ngsim}: no such folder")
-    if not list(ngsim.glob("*.csv")):
-        fail(parser, f"--ngsim {ngsim}: no .csv chain files in the folder")
-    if args.jobs < 1:
-        fail(parser, f"--jobs must be >= 1, got {args.jobs}")
+    ngsim = _ngsim_and_jobs(parser, args)
     if args.top < 1:
         fail(parser, f"--top must be >= 1, got {args.top}")
     try:

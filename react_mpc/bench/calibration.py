@@ -89,20 +89,29 @@ class _Recorder:
         return self.inner.act(t, ego, participants, road, desired_speed, braking)
 
 
+def human_episode(scenario, name: str) -> Episode:
+    """The scenes the modelled human is shown driving ``scenario`` without warning."""
+    from ..sim import HumanDriver, simulate
+
+    recorder = _Recorder(HumanDriver(scenario.ego.vehicle))
+    simulate(scenario, recorder, monitor=False)  # the recorded scenes are the product, not the simulator's monitor
+    notes = scenario.annotations
+    return Episode(name, tuple(recorder.scenes), notes.hazardous, notes.t_f)
+
+
 def scenario_episodes(names=None) -> list[Episode]:
     """The shipped scenarios (all but the NGSIM replay, which the chains cover) under the human driver."""
-    from ..sim import HumanDriver, list_scenarios, load_scenario, simulate
+    from ..sim import list_scenarios, load_scenario
 
-    episodes = []
-    for name in names or list_scenarios():
-        if name == "ngsim_following":
-            continue
-        scenario = load_scenario(name)
-        recorder = _Recorder(HumanDriver(scenario.ego.vehicle))
-        simulate(scenario, recorder)
-        notes = scenario.annotations
-        episodes.append(Episode(name, tuple(recorder.scenes), notes.hazardous, notes.t_f))
-    return episodes
+    return [human_episode(load_scenario(name), name) for name in names or list_scenarios()
+            if name != "ngsim_following"]
+
+
+def ngsim_folder(folder: Path | None = None) -> Path:
+    """``folder``, or the NGSIM I-80 chains shipped in the package when it is None."""
+    from ..resources import data_dir
+
+    return data_dir("scenarios") / "data" / "ngsim-i80" if folder is None else Path(folder)
 
 
 def _on_lane(data, vehicle: int, k: int) -> dict:
@@ -253,18 +262,17 @@ def calibration(folder: Path, grid: dict | None = None, jobs: int = 1, scenarios
         episodes = scenario_episodes(scenarios) + ngsim_episodes(folder)
     tasks = candidates(grid)
     results = []
-    if jobs > 1:
-        with ProcessPoolExecutor(jobs, initializer=_keep, initargs=(episodes,)) as pool:
-            for result in pool.map(_evaluate_candidate, tasks):
-                results.append(result)
-                if progress is not None:
-                    progress(len(results), len(tasks))
-    else:
+    pool = ProcessPoolExecutor(jobs, initializer=_keep, initargs=(episodes,)) if jobs > 1 else None
+    if pool is None:
         _keep(episodes)
-        for task in tasks:
-            results.append(_evaluate_candidate(task))
+    try:
+        for result in pool.map(_evaluate_candidate, tasks) if pool is not None else map(_evaluate_candidate, tasks):
+            results.append(result)
             if progress is not None:
                 progress(len(results), len(tasks))
+    finally:
+        if pool is not None:
+            pool.shutdown()
     rows = [{"name": None, "changes": c, "result": r} for c, r in results]
     for name in ("default", "paper"):
         rows.append({"name": name, "changes": {}, "result": evaluate(risk_parameters(name), episodes)})

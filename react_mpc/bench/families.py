@@ -160,8 +160,7 @@ def _check_extremes(family: Family) -> None:
     by the variations that happen to draw it."""
     middle = {k: (lo + hi) / 2 for k, (lo, hi) in family.ranges.items()}
     middle.update({k: options[0] for k, options in family.choices.items()})
-    for table, values in [("ranges", {k: bounds for k, bounds in family.ranges.items()}),
-                          ("choices", family.choices)]:
+    for table, values in (("ranges", family.ranges), ("choices", family.choices)):
         for key, options in values.items():
             for value in options:
                 try:

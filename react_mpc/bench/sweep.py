@@ -439,14 +439,14 @@ def _sweep_dask(todo: list[Case], connection, scheduler: str, time_limit: float,
 
 
 def sweep(cases: list[Case], database: Path, jobs: int = 2, time_limit: float = 120.0,
-          progress: Callable[[int, int], None] | bool | None = None, scheduler: str | None = None,
+          progress: Callable[[int, int], None] | None = None, scheduler: str | None = None,
           retry_failed: bool = False) -> dict:
     """Run every case not yet in ``database`` (with ``retry_failed``, also those that
     ended in error, timeout or a crash); returns counts by status. With ``scheduler`` (a
     Dask scheduler address) the runs go to that cluster instead of local worker
     processes. One sweep per database at a time: a second one raises
-    :class:`DatabaseBusy`. ``progress(done, total)`` is called as runs finish (``True``:
-    a progress display on standard error)."""
+    :class:`DatabaseBusy`. ``progress(done, total)`` is called as runs finish (the command
+    line passes its progress display)."""
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
     if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0):
@@ -466,20 +466,12 @@ def _sweep(cases, database, jobs, time_limit, progress, scheduler, retry_failed)
     done = done_cases(connection, retry_failed)
     todo = [c for c in cases if c.key not in done]
     counts = {"skipped": len(cases) - len(todo), "ok": 0, "error": 0, "timeout": 0, "crashed": 0}
-    owned = None  # a display made here, closed here
-    if progress is True:
-        from .._cli import Progress
-
-        progress = owned = Progress("sweep", len(todo), unit="runs")
-    elif not progress:
-        progress = _no_progress
+    progress = progress or _no_progress
     if scheduler is not None:
         try:
             _sweep_dask(todo, connection, scheduler, time_limit, counts, progress)
         finally:
             connection.close()
-            if owned is not None:
-                owned.close()
         return counts
     context = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
 
@@ -540,6 +532,4 @@ def _sweep(cases, database, jobs, time_limit, progress, scheduler, retry_failed)
             if process.is_alive():
                 process.kill()
         connection.close()
-        if owned is not None:
-            owned.close()
     return counts

@@ -48,7 +48,7 @@ from .. import __version__
 from ..params import RiskParameters, risk_parameters
 from ..risk import assess
 from ..risk.baselines import baseline_parameters, drf, rss, thw, ttc
-from .calibration import ARTEFACTS, Episode, Scene, _Recorder, ngsim_view
+from .calibration import ARTEFACTS, Episode, Scene, human_episode, ngsim_folder, ngsim_view
 
 #: A warning counts as in time when it comes at or after t_f and at least this long before
 #: the closest approach of the unwarned run (the driver's perception–reaction time) [s].
@@ -144,16 +144,10 @@ def episode_names(variations: int = VARIATIONS, ngsim: Path | None = None) -> li
         family = load_family(scenario)
         if family.ranges or family.choices:
             names += [f"family:{scenario}:{i}" for i in range(variations)]
-    for path in sorted(_ngsim_folder(ngsim).glob("*.csv")):
+    for path in sorted(ngsim_folder(ngsim).glob("*.csv")):
         if path.stem not in ARTEFACTS:
             names += [f"ngsim:{path.stem}#{k}" for k in range(2, 7)]
     return names
-
-
-def _ngsim_folder(folder: Path | None) -> Path:
-    from ..resources import data_dir
-
-    return data_dir("scenarios") / "data" / "ngsim-i80" if folder is None else Path(folder)
 
 
 def build_episode(name: str, ngsim: Path | None = None, seed: int = 0) -> Episode:
@@ -161,8 +155,8 @@ def build_episode(name: str, ngsim: Path | None = None, seed: int = 0) -> Episod
     kind, _, rest = name.partition(":")
     if kind == "ngsim":
         chain, _, follower = rest.partition("#")
-        return ngsim_view(_ngsim_folder(ngsim) / f"{chain}.csv", int(follower), name)
-    from ..sim import HumanDriver, load_scenario, simulate
+        return ngsim_view(ngsim_folder(ngsim) / f"{chain}.csv", int(follower), name)
+    from ..sim import load_scenario
 
     from .families import load_family, variation
 
@@ -171,10 +165,7 @@ def build_episode(name: str, ngsim: Path | None = None, seed: int = 0) -> Episod
     else:
         family_name, _, index = rest.partition(":")
         scenario = variation(load_family(family_name), int(index), seed)
-    recorder = _Recorder(HumanDriver(scenario.ego.vehicle))
-    simulate(scenario, recorder, monitor=False)
-    notes = scenario.annotations
-    return Episode(name, tuple(recorder.scenes), notes.hazardous, notes.t_f)
+    return human_episode(scenario, name)
 
 
 def score_episode(name: str, params_name: str = "default", ngsim: Path | None = None, seed: int = 0) -> dict:
@@ -217,7 +208,7 @@ def config_key(risk_set: str, ngsim: Path | None = None) -> str:
     import dataclasses
     import hashlib
 
-    files = sorted((p.name, p.stat().st_size) for p in _ngsim_folder(ngsim).glob("*.csv"))
+    files = sorted((p.name, p.stat().st_size) for p in ngsim_folder(ngsim).glob("*.csv"))
     blob = json.dumps([dataclasses.asdict(risk_parameters(risk_set)), files, STUDY_VERSION], sort_keys=True)
     return f"{risk_set}:{hashlib.sha256(blob.encode()).hexdigest()[:12]}"
 
