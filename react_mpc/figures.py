@@ -61,9 +61,8 @@ def _roads(scenario):
 
 def _road_points(road, s, l) -> np.ndarray:
     """World points (n, 2) of road-frame coordinates (s along the road, l to its left)."""
-    c, sn = math.cos(road.heading), math.sin(road.heading)
-    s, l = np.broadcast_arrays(np.asarray(s, float), np.asarray(l, float))
-    return np.stack([road.origin[0] + c * s - sn * l, road.origin[1] + sn * s + c * l], axis=-1).reshape(-1, 2)
+    x, y = road.from_frame(*np.broadcast_arrays(np.asarray(s, float), np.asarray(l, float)))
+    return np.stack([x, y], axis=-1).reshape(-1, 2)
 
 
 def _road_section(road, x, y) -> np.ndarray:

@@ -97,7 +97,9 @@ class RiskParameters:
 
     ``axis_speed`` and ``energy`` choose the speed in eq. 3's ellipse axis and in eq. 4's
     kinetic energy (the paper: the participant's own; "relative": relative to the ego,
-    see :mod:`react_mpc.risk.field`). Units: ``k_long`` [s]; lengths [m]; ``epsilon`` [m^2/s^2]; ``distance_eps`` [m^2];
+    see :mod:`react_mpc.risk.field`).
+
+    Units: ``k_long`` [s]; lengths [m]; ``epsilon`` [m^2/s^2]; ``distance_eps`` [m^2];
     ``speed_floor`` [m/s]; ``preview_time``, ``preview_step`` [s]; ``dv_scale`` [km/h];
     everything else dimensionless.
     """

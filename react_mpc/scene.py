@@ -224,6 +224,13 @@ class Road:
         dx, dy = np.asarray(x) - self.origin[0], np.asarray(y) - self.origin[1]
         return c * dx + s * dy, -s * dx + c * dy
 
+    def from_frame(self, s, l):
+        """(x, y) world points of road-frame coordinates (s along, l to the left; arrays broadcast):
+        the inverse of :meth:`to_frame`."""
+        c, sn = math.cos(self.heading), math.sin(self.heading)
+        s, l = np.asarray(s), np.asarray(l)
+        return self.origin[0] + c * s - sn * l, self.origin[1] + sn * s + c * l
+
     def lane_index(self, x: float, y: float) -> int | None:
         """Index of the lane that holds the point, or None when the point is off the road."""
         _, lateral = self.to_frame(x, y)

@@ -175,3 +175,16 @@ def test_a_participant_label_does_not_repeat_its_kind():
 
     assert label("static_obstacle", "obstacle") == "static obstacle" and label("car", "B") == "car B"
     assert label("car", None) == "car" and label("truck", "truck_2") == "truck truck_2"
+
+
+def test_from_frame_inverts_to_frame_on_a_turned_road():
+    import numpy as np
+
+    from react_mpc import Road
+
+    road = Road.straight(lanes=3, origin=(12.0, -4.0), heading=0.7)
+    s, l = np.array([-5.0, 0.0, 31.5]), np.array([2.0, -1.75, 6.0])
+    x, y = road.from_frame(s, l)
+    back = road.to_frame(x, y)
+    assert np.allclose(back[0], s) and np.allclose(back[1], l)
+    assert road.lane_index(*road.from_frame(10.0, road.lanes[2].offset)) == 2

@@ -93,10 +93,9 @@ def random_scene(rng: np.random.Generator, vehicle) -> tuple[EgoState, list[Part
     heading = float(rng.uniform(-math.pi, math.pi))
     origin = (float(rng.uniform(-1e4, 1e4)), float(rng.uniform(-1e4, 1e4)))
     road = Road.straight(lanes=lanes, lane_width=width, origin=origin, heading=heading)
-    c, s = math.cos(heading), math.sin(heading)
-
     def world(station: float, lateral: float) -> tuple[float, float]:
-        return origin[0] + c * station - s * lateral, origin[1] + s * station + c * lateral
+        x, y = road.from_frame(station, lateral)
+        return float(x), float(y)
 
     low, high = -width / 2, (lanes - 0.5) * width
     off_road = rng.random() < 0.1

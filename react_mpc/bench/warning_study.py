@@ -303,6 +303,12 @@ def _events(times: np.ndarray, alarm: np.ndarray) -> int:
     return int(1 + np.sum(gaps >= MERGE))
 
 
+def _due(row: dict) -> float:
+    """The last moment a warning of a hazard still helps: :data:`REACTION` before the closest
+    approach of the unwarned run, and never before the hazard begins."""
+    return max(row["t_f"], row["t_crit"] - REACTION)
+
+
 def operating_point(rows: list[dict], model: str, threshold: float) -> dict:
     """One model at one threshold: hazards warned in time, delays, false alarms."""
     hazards = in_time = early = missed = 0
@@ -322,9 +328,8 @@ def operating_point(rows: list[dict], model: str, threshold: float) -> dict:
             if alarm[times < t_f - 1e-9].any():
                 early += 1
                 continue
-            due = max(t_f, row["t_crit"] - REACTION)  # the last moment a warning still helps
             after = times[alarm & (times >= t_f - 1e-9)]
-            if after.size and after[0] <= due + 1e-9:
+            if after.size and after[0] <= _due(row) + 1e-9:
                 in_time += 1
                 delays.append(float(after[0] - t_f))
             else:
@@ -350,7 +355,7 @@ def curve(rows: list[dict], model: str, points: int = CURVE_POINTS) -> list[dict
             continue
         times, score = np.asarray(row["times"]), np.asarray(row["scores"][model], float)
         before = score[times < row["t_f"] - 1e-9]
-        window = score[(times >= row["t_f"] - 1e-9) & (times <= max(row["t_f"], row["t_crit"] - REACTION) + 1e-9)]
+        window = score[(times >= row["t_f"] - 1e-9) & (times <= _due(row) + 1e-9)]
         if window.size:
             candidates.append([window.max()])
         if before.size:
@@ -371,11 +376,11 @@ def native_levels(rows: list[dict]) -> dict[str, dict]:
     """Each model at its own levels: level-1 and level-2 steps and events per hour of real
     driving, false alarms and warnings in time on the labelled sets."""
     out = {}
+    real = [r for r in rows if r["kind"] == "real"]
+    hours = sum(r["duration"] for r in real) / 3600.0
     for model in MODELS:
         level1 = operating_point([{**r, "scores": {model: np.asarray(r["levels"][model]) >= 1}} for r in rows],
                                  model, 0.5)
-        real = [r for r in rows if r["kind"] == "real"]
-        hours = sum(r["duration"] for r in real) / 3600.0
         steps = {lv: sum(int(np.sum(np.asarray(r["levels"][model]) >= lv)) for r in real) for lv in (1, 2)}
         events2 = sum(_events(np.asarray(r["times"]), np.asarray(r["levels"][model]) >= 2) for r in real)
         out[model] = {**level1, "level1_steps_per_hour": steps[1] / hours if hours else math.nan,

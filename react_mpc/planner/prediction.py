@@ -80,13 +80,11 @@ def lane_following(participant: Participant, times: np.ndarray, road: Road) -> n
     arrive = (target - l0) / across
     lateral = l0 + across * np.minimum(times, arrive)
     station = s0 + along * times
-    c, sn = math.cos(road.heading), math.sin(road.heading)
     settled = road.heading if along >= 0.0 else road.heading + math.pi
     moving = (times < arrive) | (times <= 0.0)  # row 0 is the current state whatever follows
     heading = np.where(moving, participant.heading, settled)
     speed = np.where(moving, participant.speed, abs(along))
-    x = road.origin[0] + c * station - sn * lateral
-    y = road.origin[1] + sn * station + c * lateral
+    x, y = road.from_frame(station, lateral)
     return np.column_stack([x, y, heading, speed])
 
 

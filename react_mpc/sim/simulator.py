@@ -10,6 +10,7 @@ the controller, so warnings can be scored for every condition. A run is determin
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import time
 from dataclasses import dataclass
@@ -105,10 +106,8 @@ class Run:
         steps, planned = int(np.size(log.time)), int(self.scenario.steps)
         made = [plan for plan in self.plans if plan is not None]
         if made:
-            counts: dict[str, int] = {}
-            for plan in made:
-                counts[plan.status] = counts.get(plan.status, 0) + 1
-            statuses = ", ".join(f"{count} {status}" for status, count in sorted(counts.items(), key=lambda i: -i[1]))
+            statuses = ", ".join(f"{count} {status}" for status, count in
+                                 collections.Counter(plan.status for plan in made).most_common())
             fallbacks = sum(plan.fallback for plan in made)
             plans = f"{_plural(len(made), 'plan')}: {statuses} ({fallbacks} fallback)"
         else:
