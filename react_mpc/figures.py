@@ -56,7 +56,7 @@ def _halo(colour: str = "white", width: float = 3.0):
 # --- geometry of the scene ------------------------------------------------------------------------------------------
 
 def _roads(scenario):
-    return [road for road in (scenario.road.road, scenario.road.crossing) if road is not None]
+    return list(scenario.road.roads)
 
 
 def _road_points(road, s, l) -> np.ndarray:
@@ -80,6 +80,8 @@ def _draw_roads(ax, scenario, extent) -> None:
         s, _ = road.to_frame(np.array([xmin, xmax, xmin, xmax]), np.array([ymin, ymin, ymax, ymax]))
         margin = 0.1 * (s.max() - s.min()) + 10.0
         ends = np.array([s.min() - margin, s.max() + margin])
+        if not road.is_straight:  # a curve is drawn through a point per metre
+            ends = np.linspace(ends[0], ends[1], int(min(ends[1] - ends[0], 5000.0)) + 2)
         bounds = road.boundaries()
         low, high = bounds[0][0], bounds[-1][0]
         band = np.vstack([_road_points(road, ends, low), _road_points(road, ends[::-1], high)])

@@ -7,6 +7,7 @@ planning logic; the risk model and the planner consume them.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -14,6 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from . import _validate as check
+from .lanes import ReferencePath
 from .params import PARTICIPANT_KINDS, participant_type, vehicle_parameters
 
 MARKINGS = ("dashed", "solid", "road_edge")
@@ -130,9 +132,9 @@ class Participant:
 
 @dataclass(frozen=True)
 class Lane:
-    """A straight lane: its centre line's lateral offset in the road frame, width and markings."""
+    """A lane: its centre line's lateral offset d from the road's reference path, width and markings."""
 
-    offset: float  # lateral offset of the centre line from the road's reference line [m]
+    offset: float  # lateral offset of the centre line from the road's reference path [m]
     width: float  # [m]
     left: str  # marking on the lane's left boundary (one of MARKINGS)
     right: str  # marking on the lane's right boundary
@@ -146,17 +148,22 @@ class Lane:
 
 @dataclass(frozen=True)
 class Road:
-    """A straight multi-lane road along ``heading`` through ``origin``.
+    """A multi-lane road along a reference path (``react_mpc/lanes.py``).
 
-    Lanes are ordered right to left and must be contiguous. The road frame has its
-    s axis along ``heading`` and its l axis to the left; the outermost boundaries are
-    the road's limits (the ego never plans beyond them). A crossing is two such roads
-    at an angle; everything above asks a road only for ``to_frame`` and ``boundaries``.
+    Lanes are ordered right to left, contiguous, and parallel to the path at their
+    offsets d. The road frame has its s axis along the path and its d axis to the left;
+    the outermost boundaries are the road's limits (the ego never plans beyond them). A
+    straight road is the path through ``origin`` along ``heading`` (give ``path`` for a
+    curved one; ``origin`` and ``heading`` are then its start). Everything above asks a
+    road only for its frame (``to_frame``, ``from_frame``, ``heading_at``,
+    ``frame_at``, ``curvature_at``) and ``boundaries``.
     """
 
     lanes: tuple[Lane, ...]
     origin: tuple[float, float] = (0.0, 0.0)
     heading: float = 0.0
+    path: ReferencePath | None = None  # None: the straight line through origin along heading
+    _reference: ReferencePath = dataclasses.field(init=False, repr=False, compare=False, hash=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.lanes, (tuple, list)):
@@ -179,12 +186,26 @@ class Road:
                     "a shared boundary has one marking"
                 )
         object.__setattr__(self, "lanes", lanes)
+        if self.path is not None:
+            if not isinstance(self.path, ReferencePath):
+                raise ValueError(f"Road.path must be a ReferencePath, got {self.path!r}")
+            start = self.path.segments[0]
+            object.__setattr__(self, "origin", (start.x, start.y))
+            object.__setattr__(self, "heading", start.heading)
+            reach = max(abs(lanes[0].offset - lanes[0].width / 2), abs(lanes[-1].offset + lanes[-1].width / 2))
+            kappa = self.path.max_curvature()
+            if reach * kappa >= 0.95:  # the parallel curves must not fold over the centre of a curve
+                raise ValueError(f"Road.path curves with radius {1 / kappa:.3g} m, too tight for lanes reaching "
+                                 f"{reach:.3g} m from it")
+            object.__setattr__(self, "_reference", self.path)
+            return
         if not isinstance(self.origin, (tuple, list)) or len(self.origin) != 2:
             raise ValueError(f"Road.origin must be (x, y), got {self.origin!r}")
         origin = (check.bounded("Road.origin[0]", self.origin[0], MAX_COORDINATE),
                   check.bounded("Road.origin[1]", self.origin[1], MAX_COORDINATE))
         object.__setattr__(self, "origin", origin)
         object.__setattr__(self, "heading", check.finite("Road.heading", self.heading))
+        object.__setattr__(self, "_reference", ReferencePath.straight(origin, self.heading))
 
     @classmethod
     def straight(
@@ -218,18 +239,51 @@ class Road:
         out += [(lane.offset + lane.width / 2, lane.left) for lane in self.lanes]
         return tuple(out)
 
+    @property
+    def reference(self) -> ReferencePath:
+        """The reference path the lane offsets are measured from (a straight line unless ``path``)."""
+        return self._reference
+
+    @property
+    def is_straight(self) -> bool:
+        return self._reference.is_straight
+
     def to_frame(self, x, y):
-        """(s, l) road-frame coordinates of world points (arrays broadcast)."""
-        c, s = math.cos(self.heading), math.sin(self.heading)
-        dx, dy = np.asarray(x) - self.origin[0], np.asarray(y) - self.origin[1]
-        return c * dx + s * dy, -s * dx + c * dy
+        """(s, d) road-frame coordinates of world points (arrays broadcast)."""
+        return self._reference.to_frame(x, y)
 
     def from_frame(self, s, l):
         """(x, y) world points of road-frame coordinates (s along, l to the left; arrays broadcast):
         the inverse of :meth:`to_frame`."""
-        c, sn = math.cos(self.heading), math.sin(self.heading)
-        s, l = np.asarray(s), np.asarray(l)
-        return self.origin[0] + c * s - sn * l, self.origin[1] + sn * s + c * l
+        return self._reference.from_frame(s, l)
+
+    def heading_at(self, x, y):
+        """The road's direction [rad] beside world points (its s axis there)."""
+        if self._reference.is_straight:
+            return self.heading if not np.ndim(x) else np.full(np.shape(x), self.heading)
+        return self._reference.heading_at(self.to_frame(x, y)[0])
+
+    def curvature_at(self, x, y):
+        """The reference path's curvature [1/m] beside world points (left +)."""
+        if self._reference.is_straight:
+            return 0.0 if not np.ndim(x) else np.zeros(np.shape(x))
+        return self._reference.curvature_at(self.to_frame(x, y)[0])
+
+    def frame_at(self, x, y) -> tuple[float, float, float]:
+        """The frame (x0, y0, heading) tangent to the road beside a world point, in which
+        :func:`react_mpc.lanes.frame_lateral` gives the road's d (exact on straight roads)."""
+        if self._reference.is_straight:
+            return (self.origin[0], self.origin[1], self.heading)
+        frame = self._reference.tangent_frames(self.to_frame(x, y)[0])
+        return float(frame[0]), float(frame[1]), float(frame[2])
+
+    def direction_at(self, x: float, y: float, heading: float) -> float:
+        """The road's direction of travel beside a point nearest ``heading``, unwrapped to it
+        (the s axis, or its reverse for a vehicle facing against it)."""
+        difference = math.remainder(float(self.heading_at(x, y)) - heading, 2 * math.pi)
+        if abs(difference) > math.pi / 2:
+            difference = math.remainder(difference + math.pi, 2 * math.pi)
+        return heading + difference
 
     def lane_index(self, x: float, y: float) -> int | None:
         """Index of the lane that holds the point, or None when the point is off the road."""

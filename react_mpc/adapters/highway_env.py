@@ -21,8 +21,15 @@ project's (``models/vehicles.toml``), which the closed loop corrects at every st
 speeds down to −:data:`REVERSE_TOLERANCE` m/s are read as standstill, faster reversing is a
 ``ValueError`` naming the vehicle (neither the risk model nor the planner models reversing).
 
-**Roads.** Only straight, parallel lanes of one width (highway-env's highways) become a
-:class:`~react_mpc.scene.Road`; any other road network is refused with a ``ValueError``.
+**Roads.** A road edge of straight, parallel lanes of one width (highway-env's highways)
+becomes a multi-lane :class:`~react_mpc.scene.Road` (:func:`road_of`). On any other network
+(the intersection, roundabouts, merges) the ego's road is its route (:func:`route_road`):
+the centre line of its lane and of the lanes it will take — along its planned route to
+``destination``, or else each lane's next — sampled every metre into a curved
+:class:`~react_mpc.lanes.ReferencePath`, one lane of the lane's width.
+
+``python -m react_mpc.adapters.highway_env --env intersection-v1`` runs the intersection
+(the ego turning left to ``o1``, highway-env's default destination).
 """
 
 from __future__ import annotations
@@ -137,6 +144,88 @@ def road_of(network, lane_index) -> Road:
                          origin=(float(start[0]), -float(start[1])), heading=-heading_env)
 
 
+#: How far the route road reaches behind the ego and ahead of it along its lanes [m].
+ROUTE_BEHIND, ROUTE_AHEAD = 30.0, 200.0
+
+
+def route_lanes(network, lane_index, destination: str | None = None) -> list:
+    """The lane indices the ego drives from ``lane_index``: its planned route to
+    ``destination`` (highway-env's shortest path, the same lane id where there is one),
+    or else each lane's next lane (no U-turns) until :data:`ROUTE_AHEAD` metres are covered."""
+    lanes, length = [tuple(lane_index)], network.get_lane(lane_index).length
+    if destination is not None and destination != lane_index[1]:
+        try:
+            nodes = network.shortest_path(lane_index[1], destination)
+        except (KeyError, ValueError):
+            nodes = []
+        if nodes and nodes[0] == lane_index[1]:  # the path starts at the lane's end node
+            nodes = nodes[1:]
+        previous = lane_index[1]
+        for node in nodes:
+            choices = network.graph[previous][node]
+            lanes.append((previous, node, min(lane_index[2], len(choices) - 1)))
+            length += network.get_lane(lanes[-1]).length
+            previous = node
+        return lanes  # the path extends beyond its end along the last lane's direction
+    while length < ROUTE_AHEAD:
+        try:
+            end = network.get_lane(lanes[-1])
+            following = network.next_lane(lanes[-1], position=end.position(end.length, 0.0))
+        except (KeyError, IndexError, ValueError):
+            break
+        if following is None or tuple(following) in lanes:
+            break
+        turn = math.remainder(network.get_lane(following).heading_at(0.0) - end.heading_at(end.length), 2 * math.pi)
+        if abs(turn) > math.pi / 2:  # a U-turn back into the network is no way on
+            break
+        lanes.append(tuple(following))
+        length += network.get_lane(following).length
+    return lanes
+
+
+def route_road(network, lane_index, destination: str | None = None, position=None) -> Road:
+    """A one-lane :class:`Road` along the ego's route (:func:`route_lanes`): the lanes'
+    centre lines sampled every metre (mirrored into this project's frame), from
+    :data:`ROUTE_BEHIND` metres behind ``position`` (highway-env's frame; default the lane's
+    start) to :data:`ROUTE_AHEAD` ahead. Width: the current lane's; markings: its own
+    (continuous: solid, else dashed)."""
+    from ..lanes import ReferencePath
+    from ..scene import Lane
+
+    lanes = route_lanes(network, lane_index, destination)
+    first = network.get_lane(lanes[0])
+    start = 0.0 if position is None else max(float(first.local_coordinates(np.asarray(position, float))[0])
+                                             - ROUTE_BEHIND, 0.0)
+    points, covered = [], 0.0
+    for i, index in enumerate(lanes):
+        lane = network.get_lane(index)
+        s = np.arange(start if i == 0 else 0.0, float(lane.length), 1.0)
+        if i == len(lanes) - 1 or not s.size:
+            s = np.append(s, float(lane.length))
+        points += [lane.position(float(v), 0.0) for v in s]
+        covered += float(lane.length) - (start if i == 0 else 0.0)
+        if covered > ROUTE_BEHIND + ROUTE_AHEAD:
+            break
+    xy = np.array(points, float) * np.array([1.0, -1.0])  # highway-env's y points right: mirrored
+    # A lane's end and the next one's start, a metre grid's last step: points closer than
+    # half a metre make chords too short to carry a heading (a kink of 0.5 m radius).
+    kept = [0]
+    for i in range(1, len(xy)):
+        if np.hypot(*(xy[i] - xy[kept[-1]])) >= 0.5:
+            kept.append(i)
+    xy = xy[kept]
+    left, right = (_marking(t) for t in first.line_types)
+    width = float(first.width_at(0.0))
+    return Road(lanes=(Lane(0.0, width, left if left == "solid" else "dashed", right),),
+                path=ReferencePath.through(xy))
+
+
+def _all_straight(network) -> bool:
+    """Is every lane of the network straight (a highway, whose edges are roads of their own)?"""
+    return all(type(lane).__name__ == "StraightLane"
+               for ends in network.graph.values() for lanes in ends.values() for lane in lanes)
+
+
 def action_of(plan: Plan, action_type) -> np.ndarray:
     """highway-env's continuous action ([-1, 1]²) for the plan's first control."""
     acceleration, steering = (float(v) for v in plan.controls[0])
@@ -159,56 +248,94 @@ class ReactDriver:
 
     planner: Planner
     desired_speed: float = 25.0
+    destination: str | None = None  # a node of the network; default the environment's "destination"
 
     def __post_init__(self) -> None:
         self._applied: tuple[float, float] | None = None
         self.last_plan: Plan | None = None
+        self._route: Road | None = None  # the route road of a network with curves (see road())
 
     def reset(self) -> None:
         self.planner.reset()
-        self._applied, self.last_plan = None, None
+        self._applied, self.last_plan, self._route = None, None, None
+
+    def road(self, env) -> Road:
+        """The ego's road: its straight multi-lane edge (:func:`road_of`), or its route
+        (:func:`route_road`), planned once from the lane it starts in — highway-env's
+        ``lane_index`` is the lane nearest the vehicle, which inside a crossing may be a
+        crossing lane — and planned again only when the ego is more than two lane widths
+        off it."""
+        u = env.unwrapped
+        network, index = u.road.network, u.vehicle.lane_index
+        if self._route is None and _all_straight(network):
+            try:
+                return road_of(network, index)
+            except ValueError:  # straight but not parallel lanes of one width (a merge): the route
+                pass
+        if self._route is not None:
+            x, y = float(u.vehicle.position[0]), -float(u.vehicle.position[1])
+            _, d = self._route.to_frame(x, y)
+            if abs(float(d)) <= 2.0 * self._route.lanes[0].width:
+                return self._route
+        destination = self.destination if self.destination is not None else u.config.get("destination")
+        self._route = route_road(network, index, destination, u.vehicle.position)
+        return self._route
 
     def act(self, env) -> np.ndarray:
         u = env.unwrapped
         plan = self.planner.step(ego_state(u.vehicle, self._applied), participants(u.road, u.vehicle),
-                                 road_of(u.road.network, u.vehicle.lane_index), desired_speed=self.desired_speed)
+                                 self.road(env), desired_speed=self.desired_speed)
         self.last_plan = plan
         self._applied = (float(plan.controls[0][0]), float(plan.controls[0][1]))
         return action_of(plan, u.action_type)
 
 
 def run(episodes: int = 10, env_id: str = "highway-fast-v0", seed: int = 0, ego: str = "react",
-        desired_speed: float = 25.0) -> dict:
+        desired_speed: float | None = 25.0) -> dict:
     """``episodes`` of ``env_id`` with the REACT planner (``ego="react"``) or highway-env's
-    IDM/MOBIL vehicle (``ego="idm"``) as the ego; collision rate and mean speed."""
+    IDM/MOBIL vehicle (``ego="idm"``) as the ego; collision rate and mean speed (and, on an
+    environment with a destination, the share of episodes that arrive). ``desired_speed``
+    None: the speed limit of the ego's lane."""
     import gymnasium as gym
     import highway_env  # noqa: F401 - registers the environments
     from highway_env.vehicle.behavior import IDMVehicle
 
     env = gym.make(env_id, config=CONFIG)
+    if desired_speed is None:  # the road's: highway-env's speed limit of the ego's lane at the start
+        env.reset(seed=seed)
+        u = env.unwrapped
+        desired_speed = float(u.road.network.get_lane(u.vehicle.lane_index).speed_limit or 25.0)
     driver = ReactDriver(Planner(), desired_speed) if ego == "react" else None
-    crashes, speeds, steps = 0, [], 0
+    crashes, arrivals, speeds, steps = 0, 0, [], 0
     for episode in range(episodes):
         env.reset(seed=seed + episode)
         u = env.unwrapped
         if driver is None:  # highway-env's own driver model in the ego's place
             idm = IDMVehicle(u.road, u.vehicle.position.copy(), u.vehicle.heading, u.vehicle.speed,
                              target_speed=desired_speed)
+            destination = u.config.get("destination")
+            if destination is not None:
+                idm.plan_route_to(destination)
             u.road.vehicles[u.road.vehicles.index(u.vehicle)] = idm
             u.vehicle = u.controlled_vehicles[0] = u.action_type.controlled_vehicle = idm
         else:
             driver.reset()
-        done = False
+        done, info = False, {}
         while not done:
             action = driver.act(env) if driver is not None else np.zeros(2)
             _, _, terminated, truncated, info = env.step(action)
             speeds.append(float(u.vehicle.speed))
             steps += 1
             done = terminated or truncated
-        crashes += bool(info["crashed"])
+        crashes += bool(info.get("crashed", u.vehicle.crashed))
+        arrived = getattr(u, "has_arrived", None)  # environments with a destination (the intersection)
+        arrivals += bool(arrived is not None and arrived(u.vehicle))
     env.close()
-    return {"ego": ego, "env": env_id, "episodes": episodes, "collision_rate": crashes / episodes,
-            "mean_speed": float(np.mean(speeds)) if speeds else math.nan, "steps": steps}
+    out = {"ego": ego, "env": env_id, "episodes": episodes, "collision_rate": crashes / episodes,
+           "mean_speed": float(np.mean(speeds)) if speeds else math.nan, "steps": steps}
+    if hasattr(env.unwrapped, "has_arrived"):
+        out["arrival_rate"] = arrivals / episodes
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -218,8 +345,8 @@ def main(argv: list[str] | None = None) -> int:
                     description="The REACT planner and highway-env's IDM vehicle as the ego of highway-fast-v0.")
     add_version(parser)
     parser.add_argument("--episodes", type=int, default=10, help="episodes per ego (default 10)")
-    parser.add_argument("--env", default="highway-fast-v0", help="a straight-road highway-env id (default "
-                        "highway-fast-v0)")
+    parser.add_argument("--env", default="highway-fast-v0", help="a highway-env id with continuous actions, e.g. "
+                        "highway-fast-v0 (default), intersection-v1")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     args = parser.parse_args(argv)
     if args.episodes < 1:
@@ -228,13 +355,20 @@ def main(argv: list[str] | None = None) -> int:
         import highway_env  # noqa: F401
     except ImportError:
         fail(parser, 'needs the highway-env extra: pip install "react-mpc[highway-env]"')
+    import gymnasium as gym
+
+    if args.env not in gym.registry:
+        fail(parser, f"--env {args.env}: not a registered environment (highway-env's include highway-fast-v0, "
+                     "intersection-v1)")
+    desired = 25.0 if args.env.startswith("highway") else None  # elsewhere: the lane's speed limit
     for ego in ("react", "idm"):
         try:
-            r = run(args.episodes, args.env, args.seed, ego)
+            r = run(args.episodes, args.env, args.seed, ego, desired)
         except ValueError as error:
             fail(parser, f"--env {args.env}: {error}")
-        print(f"{r['env']}, ego {ego:<5}: collision rate {r['collision_rate']:.2f} over {r['episodes']} episodes, "
-              f"mean speed {r['mean_speed']:.1f} m/s ({r['steps']} steps)")
+        arrival = f", arrived {r['arrival_rate']:.2f}" if "arrival_rate" in r else ""
+        print(f"{r['env']}, ego {ego:<5}: collision rate {r['collision_rate']:.2f} over {r['episodes']} episodes"
+              f"{arrival}, mean speed {r['mean_speed']:.1f} m/s ({r['steps']} steps)")
     return 0
 
 

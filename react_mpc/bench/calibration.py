@@ -99,11 +99,23 @@ def human_episode(scenario, name: str) -> Episode:
     return Episode(name, tuple(recorder.scenes), notes.hazardous, notes.t_f)
 
 
-def scenario_episodes(names=None) -> list[Episode]:
-    """The shipped scenarios (all but the NGSIM replay, which the chains cover) under the human driver."""
+def study_scenarios() -> list[str]:
+    """The shipped scenarios the calibration and the warnings study use: all but the NGSIM
+    replay (the chains cover real traffic) and those on curved roads or turning routes,
+    which came with issue 13 after REACT was calibrated — kept out so that the studies'
+    figures (docs/calibration.md, docs/warnings.md) stay the ones measured, and two curved
+    hazards do not move a calibration made on straight roads."""
     from ..sim import list_scenarios, load_scenario
 
-    return [human_episode(load_scenario(name), name) for name in names or list_scenarios()
+    return [name for name in list_scenarios()
+            if name != "ngsim_following" and load_scenario(name).road.road.is_straight]
+
+
+def scenario_episodes(names=None) -> list[Episode]:
+    """The study's scenarios (:func:`study_scenarios`, or ``names``) under the human driver."""
+    from ..sim import load_scenario
+
+    return [human_episode(load_scenario(name), name) for name in names or study_scenarios()
             if name != "ngsim_following"]
 
 

@@ -78,7 +78,7 @@ class _Oracle(CruiseController):
         if t < self.start:
             return super().act(t, ego, participants, road, desired_speed, braking)
         accel = self.vehicle.max_accel if self.accelerate else -self.vehicle.max_brake
-        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle.max_steer)]))
+        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle)]))
 
 
 def avoidable(scenario) -> bool | None:
@@ -121,7 +121,7 @@ class _CarefulDriver(CruiseController):
         if self.braking_from is None or t < self.braking_from:
             return super().act(t, ego, participants, road, desired_speed, braking)
         accel = -self.max_brake * min((t - self.braking_from) / self.build_up, 1.0)
-        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle.max_steer)]), note="careful")
+        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle)]), note="careful")
 
 
 def preventable(scenario) -> bool | None:

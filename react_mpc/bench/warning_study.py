@@ -132,14 +132,11 @@ def split_of(name: str) -> str:
 def episode_names(variations: int = VARIATIONS, ngsim: Path | None = None) -> list[str]:
     """Every episode of the study, by name: ``scenario:<name>``, ``family:<name>:<i>``,
     ``ngsim:<chain>#<follower>``."""
-    from ..sim import list_scenarios
-
+    from .calibration import study_scenarios
     from .families import load_family
 
     names = []
-    for scenario in list_scenarios():
-        if scenario == "ngsim_following":  # the chains cover real traffic
-            continue
+    for scenario in study_scenarios():  # the chains cover real traffic; no curved roads (see there)
         names.append(f"scenario:{scenario}")
         family = load_family(scenario)
         if family.ranges or family.choices:

@@ -33,7 +33,7 @@ collision or road rows (its slack would have no stage input to live in); it keep
 friction circle, which needs no slack.
 
 Everything that changes between steps — initial state, references, weights, predicted
-participants, road frame, and through the bounds the constraint mode — is a parameter
+participants, the road's frame at each stage, and through the bounds the constraint mode — is a parameter
 or a bound, so the three modes of the planner share one compiled problem.
 """
 
@@ -47,6 +47,7 @@ import casadi as ca
 import numpy as np
 
 from .._casadi import NumpyFunction
+from ..lanes import frame_lateral
 from ..params import RiskParameters
 from ..risk.baselines import DRFParameters, drf_height
 from ..risk.field import CASADI, N_ROW, total_field_expression
@@ -132,12 +133,6 @@ def _grip_function(vehicle):
     return ca.Function("grip", [v, a, d], [grip_usage(v, a, d, vehicle)])
 
 
-def _lateral_function(road_x, road_y, road_heading):
-    """l(x, y): the road-frame lateral coordinate of a world point (left of the road's axis +)."""
-    n_x, n_y = -ca.sin(road_heading), ca.cos(road_heading)  # the road's left normal
-    return lambda px, py: n_x * (px - road_x) + n_y * (py - road_y)
-
-
 class AvoidanceProblem:
     """Symbols, functions and index layout of the OCP for one :class:`ProblemSize`."""
 
@@ -163,8 +158,13 @@ class AvoidanceProblem:
         W = [z[self.ix_inputs[k]] for k in range(N)]
 
         # --- parameters ---------------------------------------------------------------
-        blocks = {"reference": 3, "weights": len(WEIGHTS), "slack": 2, "body": 3,
-                  "road": 3, "offsets": B, "lambdas": B, "agents": N_ROW * S * N}
+        # The road enters stage by stage: the frame tangent to the lanes at the stage's
+        # planned position, the heading of the lane there, the steering that holds its
+        # curvature and the speed its curvature allows (``react_mpc/lanes.py``); on a
+        # straight road every stage has the same.
+        blocks = {"reference": 1, "speed_ref": N, "weights": len(WEIGHTS), "slack": 2, "body": 3,
+                  "road": 3 * N, "heading_ref": N, "steer_ref": N, "offsets": B, "lambdas": B,
+                  "agents": N_ROW * S * N}
         self.parameter_slices: dict[str, slice] = {}
         start = 0
         for name, length in blocks.items():
@@ -174,17 +174,15 @@ class AvoidanceProblem:
         p = ca.SX.sym("p", self.np)
         P = {name: p[sl] for name, sl in self.parameter_slices.items()}
         w = dict(zip(WEIGHTS, (P["weights"][i] for i in range(len(WEIGHTS)))))
-        l_ref, psi_ref, v_ref = P["reference"][0], P["reference"][1], P["reference"][2]
-        road_x, road_y, road_heading = P["road"][0], P["road"][1], P["road"][2]
+        l_ref = P["reference"][0]
+        frames = ca.reshape(P["road"], 3, N)
         agents = ca.reshape(P["agents"], N_ROW, S * N)
-        lateral = _lateral_function(road_x, road_y, road_heading)
 
         # The field and the collision rows of one stage are written once, as functions of
         # that stage's symbols, and called for each stage: a call on SX arguments inlines
         # the same expression graph in C++, so the problem is built in a fraction of the
         # time the Python-level scalar operations took stage by stage (nothing else changes).
         stage_field, stage_rows = self._stage_functions(risk, size, drf, P, D)
-        road_args = (P["body"], P["road"], P["offsets"], P["lambdas"])
 
         tracking, comfort, risk_terms, slack = [], [], [], []
         g_stages, ng = [], []
@@ -202,10 +200,12 @@ class AvoidanceProblem:
                 continue
             px, py, psi, v = x[0], x[1], x[2], x[3]
             factor = w["terminal"] if k == N else 1.0
-            tracking += [ca.sqrt(w["lateral"] * factor) * (lateral(px, py) - l_ref),
-                         ca.sqrt(w["heading"] * factor) * (psi - psi_ref),
-                         ca.sqrt(w["speed"] * factor) * (v - v_ref)]
-            comfort += [ca.sqrt(w["accel"]) * x[4], ca.sqrt(w["steer"]) * x[5]]
+            frame = frames[:, k - 1]
+            road_args = (P["body"], frame, P["offsets"], P["lambdas"])
+            tracking += [ca.sqrt(w["lateral"] * factor) * (frame_lateral(frame, px, py) - l_ref),
+                         ca.sqrt(w["heading"] * factor) * (psi - P["heading_ref"][k - 1]),
+                         ca.sqrt(w["speed"] * factor) * (v - P["speed_ref"][k - 1])]
+            comfort += [ca.sqrt(w["accel"]) * x[4], ca.sqrt(w["steer"]) * (x[5] - P["steer_ref"][k - 1])]
             agents_k = agents[:, (k - 1) * S:k * S]
             risk_terms.append(w["risk"] * stage_field(x[0:4], agents_k, *road_args))
             lincon = []
@@ -286,7 +286,6 @@ class AvoidanceProblem:
             field = total_field_expression(ca.vertcat(px, py), velocity, body, rows, frame,
                                            [offsets[i] for i in range(B)], [lambdas[i] for i in range(B)], risk)
         disc_offsets, radius = disc_geometry(body[0], body[1], discs)
-        lateral = _lateral_function(frame[0], frame[1], frame[2])
         c, s = ca.cos(psi), ca.sin(psi)
         lincon = []
         for row in rows:
@@ -297,7 +296,7 @@ class AvoidanceProblem:
                 along, across = cj * dx + sj * dy, -sj * dx + cj * dy
                 lincon.append(ca.sqrt((along / a) ** 2 + (across / b) ** 2 + 1e-9) + s_col)
         for d in disc_offsets:
-            l_disc = lateral(px + d * c, py + d * s)
+            l_disc = frame_lateral(frame, px + d * c, py + d * s)
             lincon += [l_disc + s_road, l_disc - s_road]
         road_inputs = [body, frame, offsets, lambdas]
         return (ca.Function("stage_field", [pose, agents, *road_inputs], [field]),
@@ -394,7 +393,8 @@ class AvoidanceProblem:
         S, N, D = self.size.slots, self.size.horizon, self.size.discs
         sl = self.parameter_slices
         agents = p[sl["agents"]].reshape(N_ROW, S * N, order="F")[:, (N - 1) * S:]
-        rows = self._stage_rows_numpy(pose, 0.0, 0.0, agents, p[sl["body"]], p[sl["road"]], p[sl["offsets"]],
+        frame = p[sl["road"]][-3:]  # stage N's
+        rows = self._stage_rows_numpy(pose, 0.0, 0.0, agents, p[sl["body"]], frame, p[sl["offsets"]],
                                       p[sl["lambdas"]])[0]
         return rows[:S * D]
 

@@ -92,6 +92,8 @@ class ControllerParameters:
     cut_in_time: float
     follower_time: float
     move_off_time: float
+    curve_lateral_accel: float
+    curve_decel: float
     nominal: ModeParameters
     decelerate: ModeParameters
     emergency: ModeParameters
@@ -107,7 +109,7 @@ class ControllerParameters:
                       "qp_max_iterations", "osqp_max_iter", "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))
         for field in ("dt", "tolerance", "osqp_eps", "ipopt_tolerance", "defect_tolerance", "terminal",
-                      "escalation_slack", "road_tolerance"):
+                      "escalation_slack", "road_tolerance", "curve_lateral_accel", "curve_decel"):
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
                       "slack_linear", "slack_quadratic", "level_hold", "deadline", "receding_speed",

@@ -15,8 +15,10 @@ import math
 
 import numpy as np
 
+from ..lanes import frame_lateral
+from ..scene import Road
 from ..vehicle.bicycle import KinematicBicycle, lateral_acceleration, lateral_steer_limit
-from ..vehicle.lane_keeping import lane_keeping_steer
+from ..vehicle.lane_keeping import curve_feedforward, lane_keeping_steer
 
 
 
@@ -26,28 +28,42 @@ def shifted_controls(controls: np.ndarray) -> np.ndarray:
 
 
 def lane_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, acceleration: float,
-              road_frame: tuple[float, float, float], lateral_reference: float,
+              road: Road, lateral_reference: float,
               heading_reference: float, applied: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """States (N+1, 4) and controls (N, 2) that reach a constant acceleration (negative:
     braking) and hold the lane centre. From the inputs in force ``applied`` (a, δ) the
     acceleration and the steering move at most at the vehicle's jerk and steering-rate
     limits — the limits the OCP respects — so a fallback is a plan the actuators can
     follow. The recorded accelerations are the ones that take effect: braking ends at
-    standstill, acceleration at the vehicle's top speed."""
-    x_road, y_road, road_heading = road_frame
+    standstill, acceleration at the vehicle's top speed.
+
+    ``lateral_reference`` is the lane's offset d; ``heading_reference`` the road's direction
+    of travel at ``x0`` (unwrapped to its heading). On a curve the frame, the heading to
+    hold and the curvature's feed-forward steering follow the road at each state."""
     vehicle = model.parameters
+    frame = road.frame_at(x0[0], x0[1])
+    road_heading = float(road.heading_at(x0[0], x0[1]))
+    against = math.cos(heading_reference - road_heading) < 0.0
+    feedforward = 0.0
     jerk, steer_rate = vehicle.max_jerk * model.dt, vehicle.max_steer_rate * model.dt
     previous = np.zeros(2) if applied is None else np.asarray(applied, float)
     states = [np.asarray(x0, float)]
     controls = []
     for _ in range(horizon):
         x, y, psi, v = states[-1]
-        lateral = -math.sin(road_heading) * (x - x_road) + math.cos(road_heading) * (y - y_road)
+        if not road.is_straight:
+            frame = road.frame_at(x, y)
+            heading = float(road.heading_at(x, y))
+            heading_reference += math.remainder(heading - road_heading, 2 * math.pi)
+            road_heading = heading
+            feedforward = curve_feedforward(road, x, y, lateral_reference, vehicle, against)
+        lateral = frame_lateral(frame, x, y)
         # Within the tyres: the steering of the lateral limit at this speed, and braking
         # on what the friction ellipse leaves (the fallback broke both at speed) — as far
         # as the rate limits let the inputs in force get there.
         lock = float(lateral_steer_limit(v, vehicle.max_lateral_accel, vehicle))
-        steer = lane_keeping_steer(psi - heading_reference, lateral - lateral_reference, v, lock)
+        steer = lane_keeping_steer(psi - heading_reference, lateral - lateral_reference, v, lock,
+                                   feedforward=feedforward)
         steer = float(np.clip(steer, previous[1] - steer_rate, previous[1] + steer_rate))
         accel = float(np.clip(max(acceleration, -_braking_left(v, steer, vehicle)), previous[0] - jerk,
                               previous[0] + jerk))

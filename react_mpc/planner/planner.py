@@ -37,7 +37,7 @@ from ..risk.field import N_ROW, boundary_weights, padded_boundaries
 from ..risk.riskmap import SECTORS
 from ..risk.inputs import resolve_scene
 from ..scene import EgoState, Participant, Road
-from ..vehicle.bicycle import KinematicBicycle, lateral_acceleration, lateral_steer_limit
+from ..vehicle.bicycle import KinematicBicycle, lateral_acceleration, lateral_steer_limit, steer_for_curvature
 from .config import ControllerParameters, controller_parameters
 from .fallback import braking_with_steering, lane_plan, shifted_controls
 from .modes import ConstraintMode, current_lane, select_mode
@@ -67,6 +67,13 @@ def _slots_for(n: int, cap: int) -> int:
 def slot_counts(cap: int) -> tuple[int, ...]:
     """Every slot count :func:`_slots_for` can return for a cap: 1, 2, 4, …, cap."""
     return tuple(sorted({_slots_for(n, cap) for n in range(cap + 1)}))
+
+
+#: On curves: a plan more than this far along the road from the guess its frames were taken
+#: at [m] is solved again about itself (the tangent frames' error grows as δ²/(2R)) …
+_FRAME_SHIFT = 1.0
+#: … at most this many times per solve.
+_RELINEARISATIONS = 2
 
 
 class Planner:
@@ -146,6 +153,8 @@ class Planner:
         self._warm = False
         self._late: tuple[np.ndarray, np.ndarray] | None = None  # this step's too-late solution
         self._commanded = np.zeros(2)  # the first control of the last plan: the actuators' state if not given
+        self._curve = None  # this step's curve speed profile (_curve_profile), None on a straight road
+        self._curve_caps = None  # … at the stages of the problem in hand (N,)
         for _, solver in self._problems.values():
             solver.reset()
 
@@ -175,6 +184,9 @@ class Planner:
         braking = check.in_range("braking", braking, 0.0, 1.0)
         # A desired speed above the vehicle's top speed is capped by the mode, not refused.
         desired = ego.speed if desired_speed is None else check.non_negative("desired_speed", desired_speed)
+        self._curve = None if road.is_straight else self._curve_profile(road, ego)
+        curve_speed = math.inf if self._curve is None else float(self._curve[3][0])
+        desired = min(desired, curve_speed)
         predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions,
                             road)
         predicted_at = time.perf_counter()
@@ -186,11 +198,13 @@ class Planner:
         self._step_level = decision.warning  # the warning level of the step in progress, for its Plan
         self._step_ignored = max(len(others) - self.parameters.max_participants, 0)
         lane = current_lane(road, ego.x, ego.y)
-        heading_ref = self._heading_reference(road, ego.heading)
-        against = abs(math.remainder(heading_ref - road.heading, 2 * math.pi)) > math.pi / 2
+        heading_ref = road.direction_at(ego.x, ego.y, ego.heading)
+        against = abs(math.remainder(heading_ref - float(road.heading_at(ego.x, ego.y)), 2 * math.pi)) > math.pi / 2
         mode = select_mode(decision.level, direction, ego.speed, desired, lane, road, self.parameters, self.vehicle,
                            against, target=decision.target_speed, max_accel=decision.max_accel,
                            name=decision.state)
+        if mode.target_speed > curve_speed:  # whatever the state (a rear escape too): no faster than the curve allows
+            mode = dataclasses.replace(mode, target_speed=curve_speed)
         x0 = np.array([ego.x, ego.y, ego.heading, ego.speed])
         try:
             plan = self._optimise(ego, others, predicted, road, mode, assessment, x0, heading_ref, start, deadline)
@@ -278,13 +292,46 @@ class Planner:
         return (self.parameters.mode_selection and plan.limits.level < 2 and not plan.fallback
                 and plan.max_collision_slack > self.parameters.escalation_slack)
 
-    @staticmethod
-    def _heading_reference(road: Road, heading: float) -> float:
-        """The road's direction of travel nearest the ego's heading, unwrapped to it."""
-        difference = math.remainder(road.heading - heading, 2 * math.pi)
-        if abs(difference) > math.pi / 2:  # driving against the road's s axis
-            difference = math.remainder(difference + math.pi, 2 * math.pi)
-        return heading + difference
+    def _curve_profile(self, road: Road, ego: EgoState):
+        """The curve speed along the ego's lane ahead: (s (M,), v (M,)), v(s) the highest
+        speed from which the lane beyond s can be driven within ``curve_lateral_accel``,
+        braking for its tighter parts at ``curve_decel`` — v(s) = min over s' ≥ s of
+        √(a_lat / |κ_lane(s')| + 2·b·(s' − s)) [m/s], on a 1 m grid; s counts in the ego's
+        direction of travel from its position."""
+        c = self.parameters
+        s0, _ = (float(v) for v in road.to_frame(ego.x, ego.y))
+        lane = road.lanes[current_lane(road, ego.x, ego.y)].offset
+        sign = 1.0 if math.cos(ego.heading - float(road.reference.heading_at(s0))) >= 0.0 else -1.0
+        travel = max(ego.speed, self.vehicle.max_speed * 0.5) * self.horizon * self.parameters.dt
+        reach = travel + self.vehicle.max_speed**2 / (2 * c.curve_decel)
+        ahead = np.arange(0.0, reach + 1.0, 1.0)
+        kappa = road.reference.curvature_at(s0 + sign * ahead)
+        lane_kappa = np.abs(kappa / np.maximum(1.0 - kappa * lane, 0.05))  # the parallel curve's
+        with np.errstate(divide="ignore"):
+            squared = np.where(lane_kappa > 1e-9, c.curve_lateral_accel / np.maximum(lane_kappa, 1e-9), np.inf)
+        for i in range(len(squared) - 2, -1, -1):  # braking for what comes: backwards at curve_decel
+            squared[i] = min(squared[i], squared[i + 1] + 2 * c.curve_decel * (ahead[i + 1] - ahead[i]))
+        return s0, sign, ahead, np.sqrt(squared)
+
+    def _road_stages(self, road: Road, states: np.ndarray, heading_ref: float, lane_offset: float):
+        """Per stage 1..N: the road's tangent frame beside the planned position (N, 3), the
+        direction of travel to hold there (N,) and the steering of the lane's curvature
+        (N,) — constant on a straight road (``react_mpc/lanes.py``). The positions are the
+        guess's: the frames are the road's linearisation about the plan being improved."""
+        N = self.horizon
+        if road.is_straight:
+            return (np.tile([road.origin[0], road.origin[1], road.heading], (N, 1)), np.full(N, heading_ref),
+                    np.zeros(N), None)
+        x, y = states[1:, 0], states[1:, 1]
+        s, _ = road.to_frame(np.r_[states[0, 0], x], np.r_[states[0, 1], y])
+        reference = road.reference
+        frames = reference.tangent_frames(s[1:])
+        headings = np.unwrap(reference.heading_at(s))
+        heading_refs = heading_ref + (headings[1:] - headings[0])
+        against = math.cos(heading_ref - headings[0]) < 0.0
+        kappa = reference.curvature_at(s[1:])
+        lane = kappa / (1.0 - kappa * lane_offset)
+        return frames, heading_refs, steer_for_curvature(-lane if against else lane, self.vehicle), s[1:]
 
     def _boundaries(self, road: Road) -> int:
         """The boundary count of the problem for ``road`` (see :func:`padded_boundaries`)."""
@@ -337,19 +384,19 @@ class Planner:
         if best_clearance >= 1.0:
             return best
         lane = road.lanes[mode.lane]
-        frame = (road.origin[0], road.origin[1], road.heading)
         for acceleration in (-self.vehicle.max_brake, mode.max_accel):
             if acceleration == 0.0:
                 continue
-            candidate = lane_plan(self.model, x0, self.horizon, acceleration, frame, lane.offset, heading_ref, applied)
+            candidate = lane_plan(self.model, x0, self.horizon, acceleration, road, lane.offset, heading_ref, applied)
             value = clearance(candidate)
             if value > best_clearance:
                 best, best_clearance = candidate, value
         return best
 
     def _parameters(self, problem: AvoidanceProblem, ego: EgoState, predicted: np.ndarray, others, road: Road,
-                    mode: ConstraintMode, x0: np.ndarray, heading_ref: float, slots: int) -> tuple[np.ndarray, np.ndarray]:
-        """The parameter vector and the (N, slots) mask of real participants."""
+                    mode: ConstraintMode, stages, slots: int) -> tuple[np.ndarray, np.ndarray]:
+        """The parameter vector and the (N, slots) mask of real participants; ``stages`` are
+        the road's per-stage frames and references (:meth:`_road_stages`)."""
         c = self.parameters
         N = self.horizon
         agents = np.zeros((N_ROW, slots, N))
@@ -371,16 +418,23 @@ class Planner:
         offsets, markings = zip(*road.boundaries())
         offsets, lambdas = padded_boundaries(offsets, boundary_weights(markings, self.risk),
                                              problem.size.boundaries, self.risk)
-        frame = (road.origin[0], road.origin[1], road.heading)
+        frames, heading_refs, steer_refs, stage_s = stages
+        speed_refs = np.full(N, mode.target_speed)
+        self._curve_caps = None
+        if self._curve is not None:  # no faster at a stage than the curve speed where it is planned to be
+            s0, sign, ahead, cap = self._curve
+            self._curve_caps = np.interp(sign * (stage_s - s0), ahead, cap)
+            speed_refs = np.minimum(speed_refs, self._curve_caps)
         weights = dict(lateral=mode.lateral_weight, heading=c.heading, speed=c.speed, accel=c.accel,
                        steer=c.steer, accel_rate=c.accel_rate, steer_rate=c.steer_rate,
                        risk=mode.risk_weight / (reference_energy(ego.speed, ego.mass, self.risk)
                                                 if self.parameters.risk_model == "react" else self.baselines.drf.emergency),
                        terminal=c.terminal)
         p = problem.pack(
-            reference=[road.lanes[mode.lane].offset, heading_ref, mode.target_speed],
+            reference=[road.lanes[mode.lane].offset], speed_ref=speed_refs,
             weights=[weights[name] for name in WEIGHTS], slack=[c.slack_linear, c.slack_quadratic],
-            body=[ego.length, ego.width, ego.mass], road=frame, offsets=offsets,
+            body=[ego.length, ego.width, ego.mass], road=frames, heading_ref=heading_refs, steer_ref=steer_refs,
+            offsets=offsets,
             lambdas=lambdas, agents=agents.reshape(N_ROW, slots * N, order="F"),
         )
         return p, active
@@ -398,6 +452,13 @@ class Planner:
         lowest, highest = applied - reach, applied + reach
         speed_bounds = self._speed_bounds(x0[3], applied[0])
         self._speed_limit = speed_bounds[1]  # v_max, or above it while the jerk limit keeps accelerating
+        if self._curve_caps is not None:
+            # The curve speed as a bound, not only a reference: no stage faster than its lane's
+            # curvature allows — or than braking gently from now reaches, so the bound never
+            # asks for more braking than the mode's half (the QP stays feasible).
+            ramp = np.maximum(applied[0] - v.max_jerk * dt * np.arange(1, N + 1), 0.5 * mode.min_accel)
+            floor = x0[3] + dt * np.cumsum(ramp)
+            speed_bounds = (speed_bounds[0], np.minimum(speed_bounds[1], np.maximum(self._curve_caps, floor)))
         lower = np.minimum(np.maximum(lower, lowest[:, 0]), highest[:, 0])
         upper = np.maximum(np.minimum(upper, highest[:, 0]), lowest[:, 0])
         ceiling = self._speed_ceiling(x0[3], upper, speed_bounds[1])
@@ -459,11 +520,16 @@ class Planner:
         slots = _slots_for(len(others), self.parameters.max_participants)
         problem, solver = self._problem(slots, self._boundaries(road))
         applied = self._applied(ego)
-        p, active = self._parameters(problem, ego, predicted, others, road, mode, x0, heading_ref, slots)
         guess_states, guess_controls = self._initial_guess(x0, applied) if guess is None else guess
+        lane_offset = road.lanes[mode.lane].offset
+        stages = self._road_stages(road, guess_states, heading_ref, lane_offset)
+        p, active = self._parameters(problem, ego, predicted, others, road, mode, stages, slots)
         if guess is None and not self._warm:
             guess_states, guess_controls = self._safer_guess(problem, p, guess_states, guess_controls, applied,
                                                              x0, road, mode, heading_ref)
+            if not road.is_straight:  # the road linearised about the guess actually taken
+                stages = self._road_stages(road, guess_states, heading_ref, lane_offset)
+                p, active = self._parameters(problem, ego, predicted, others, road, mode, stages, slots)
         bounds = self._bounds(problem, ego, mode, guess_states, x0, applied, active)
         # A cold start, and an escalation (the same step under far wider bounds), get the
         # cold iterations; a warm step continues from the shifted solution.
@@ -472,6 +538,23 @@ class Planner:
         try:
             result = solver.solve(problem.assemble(guess_states, guess_controls, applied), p, bounds, iterations,
                                   deadline)
+            for _ in range(_RELINEARISATIONS if not road.is_straight else 0):
+                # On a curve the road's frames are tangent where the guess was; a plan that
+                # ends far from it along the road (a cold start coasting where the plan
+                # brakes) is solved again about itself, so the lane and road rows hold it
+                # within δ²/(2R) of the curved lanes.
+                if not (result.ok and np.all(np.isfinite(result.z))):
+                    break
+                planned = problem.states(np.clip(result.z, bounds[0], bounds[1]))
+                moved = np.abs(road.to_frame(planned[1:, 0], planned[1:, 1])[0]
+                               - road.to_frame(guess_states[1:, 0], guess_states[1:, 1])[0])
+                if moved.max() <= _FRAME_SHIFT:
+                    break
+                guess_states = planned
+                stages = self._road_stages(road, guess_states, heading_ref, lane_offset)
+                p, active = self._parameters(problem, ego, predicted, others, road, mode, stages, slots)
+                result = solver.solve(np.clip(result.z, bounds[0], bounds[1]), p, bounds,
+                                      self.parameters.cold_iterations, deadline)
         except Exception as error:  # a crashing solver: fall back with the problem at hand
             result = SolverResult(np.zeros(problem.nz), "error", f"{type(error).__name__}: {error}", 0, 0.0)
         timings = (result.solve_time, result.linearisation_time, result.qp_time)
@@ -652,9 +735,8 @@ class Planner:
         if previous is not None and not previous.fallback:
             yield (*self._driven(x0, shifted_controls(np.asarray(previous.controls))), "shifted previous plan")
         lane = road.lanes[mode.lane]
-        states, controls = lane_plan(self.model, x0, self.horizon, -self.vehicle.max_brake,
-                                     (road.origin[0], road.origin[1], road.heading), lane.offset, heading_ref,
-                                     self._commanded if applied is None else applied)
+        states, controls = lane_plan(self.model, x0, self.horizon, -self.vehicle.max_brake, road, lane.offset,
+                                     heading_ref, self._commanded if applied is None else applied)
         yield states, controls, f"full braking in lane {mode.lane}"
 
     def _fallback(self, result: SolverResult, context, solver, x0, road, mode: ConstraintMode,

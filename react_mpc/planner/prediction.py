@@ -68,21 +68,30 @@ def lane_following(participant: Participant, times: np.ndarray, road: Road) -> n
     drifting on across the road, as the constant-velocity model has it. Anyone else —
     crossing, turning, off the road — moves at constant velocity.
     """
-    relative = math.remainder(participant.heading - road.heading, 2 * math.pi)
+    road_heading = float(road.heading_at(participant.x, participant.y))  # the lane's beside it, on curves too
+    relative = math.remainder(participant.heading - road_heading, 2 * math.pi)
     along, across = participant.speed * math.cos(relative), participant.speed * math.sin(relative)
     s0, l0 = (float(v) for v in road.to_frame(participant.x, participant.y))
     centres = [lane.offset for lane in road.lanes]
-    if abs(math.cos(relative)) < math.cos(LANE_ALIGNED) or abs(across) < _LATERAL_DEADBAND \
-            or not centres[0] - road.lanes[0].width / 2 <= l0 <= centres[-1] + road.lanes[-1].width / 2:
+    on_road = centres[0] - road.lanes[0].width / 2 <= l0 <= centres[-1] + road.lanes[-1].width / 2
+    keeping = abs(across) < _LATERAL_DEADBAND
+    if abs(math.cos(relative)) < math.cos(LANE_ALIGNED) or not on_road or (keeping and road.is_straight):
         return constant_velocity(participant, times)
-    ahead = [c for c in centres if (c - l0) * across > 0.0]
-    target = min(ahead, key=lambda c: abs(c - l0)) if ahead else l0
-    arrive = (target - l0) / across
-    lateral = l0 + across * np.minimum(times, arrive)
+    if keeping:  # on a curve: round it in its lane (a straight line would leave the road)
+        lateral, arrive = np.full_like(times, l0), math.inf
+    else:
+        ahead = [c for c in centres if (c - l0) * across > 0.0]
+        target = min(ahead, key=lambda c: abs(c - l0)) if ahead else l0
+        arrive = (target - l0) / across
+        lateral = l0 + across * np.minimum(times, arrive)
     station = s0 + along * times
-    settled = road.heading if along >= 0.0 else road.heading + math.pi
+    own, settled = participant.heading, road_heading if along >= 0.0 else road_heading + math.pi
+    if not road.is_straight:  # round the curve: its heading turns with the lane's
+        lane_headings = np.unwrap(road.reference.heading_at(np.r_[s0, station]))
+        turned = lane_headings[1:] - lane_headings[0]
+        own, settled = own + turned, settled + turned
     moving = (times < arrive) | (times <= 0.0)  # row 0 is the current state whatever follows
-    heading = np.where(moving, participant.heading, settled)
+    heading = np.where(moving, own, settled)
     speed = np.where(moving, participant.speed, abs(along))
     x, y = road.from_frame(station, lateral)
     return np.column_stack([x, y, heading, speed])
@@ -165,11 +174,16 @@ def predict(
         out[:, :, 1] = state[:, 1:2] + np.sin(state[:, 2:3]) * travelled
         out[:, :, 2] = state[:, 2:3]
         out[:, :, 3] = state[:, 3:4]
+    # On a curved road a straight line is no prediction of anyone driving along it: there the
+    # constant-velocity model means constant speed in the lane frame (lane_following, which
+    # sends crossing and off-road participants straight on as before).
+    along_lanes = model == "lane_following" or (model == "constant_velocity" and road is not None
+                                                 and not road.is_straight)
     for i, participant in enumerate(participants):
         given = None if supplied is None else supplied[i]
         if given is not None:
             out[i] = external_prediction(given, horizon + 1, dt, f"predictions[{i}]", participant.heading)
-        elif model == "lane_following":
+        elif along_lanes:
             out[i] = lane_following(participant, times, road)
         elif model != "constant_velocity":
             out[i] = MODELS[model](participant, times)

@@ -141,7 +141,7 @@ def _entering_lane(ego: EgoState, others: Sequence[Participant], road: Road, wit
     c, s = math.cos(ego.heading), math.sin(ego.heading)
     for other in others:
         ahead = c * (other.x - ego.x) + s * (other.y - ego.y)
-        relative = other.heading - road.heading
+        relative = other.heading - float(road.heading_at(other.x, other.y))
         if ahead <= 0.0 or (not crossing and math.cos(relative) < math.cos(LANE_ALIGNED)):
             continue
         _, lateral = road.to_frame(other.x, other.y)
@@ -258,8 +258,12 @@ class Supervisor:
         elif closing < -p.receding_speed:
             self._receding = True
         receding = self._receding
-        if receding and level == 1:
-            level = 0  # a warning about a threat that is already pulling away is resolved
+        if receding and (level == 1 or (direction in REAR and along_speed(ego, threat) < 0.0)):
+            # A warning about a threat that is already pulling away is resolved; so is one
+            # behind driving the other way at any level (an oncoming car gone by): escaping
+            # forward from it would only speed the ego up. (A follower the ego has outrun
+            # still is one: it stays rear until the escape rules let it go.)
+            level = 0
         # The backstop under REACT: a lead in the lane that needs more braking than the
         # mode allows raises the level, whatever REACT's field says yet (a lead braking at
         # 6 m/s² 12 m ahead at 72 km/h was warned of 1.1 s late, and the constant-velocity

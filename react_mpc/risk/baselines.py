@@ -159,8 +159,10 @@ def _footprint_sl(road: Road, x: float, y: float, heading: float, length: float,
     return along.min(), along.max(), across.min(), across.max()
 
 
-def _along(road: Road, velocity: np.ndarray) -> float:
-    return float(velocity[0] * math.cos(road.heading) + velocity[1] * math.sin(road.heading))
+def _along(road: Road, velocity: np.ndarray, x: float, y: float) -> float:
+    """The speed along the road beside (x, y)."""
+    heading = float(road.heading_at(x, y))
+    return float(velocity[0] * math.cos(heading) + velocity[1] * math.sin(heading))
 
 
 def find_lead(ego: EgoState, participants: Sequence[Participant], road: Road) -> tuple[int, float] | None:
@@ -198,7 +200,8 @@ def _lead_scene(ego, participants, road, parameters):
     if lead is None:
         return params, None, 0.0, 0.0, 0.0
     index, gap = lead
-    return params, index, gap, _along(road, ego.velocity), _along(road, participants[index].velocity)
+    return params, index, gap, _along(road, ego.velocity, ego.x, ego.y), \
+        _along(road, participants[index].velocity, participants[index].x, participants[index].y)
 
 
 def _checked(ego, participants, road, parameters):

@@ -45,6 +45,7 @@ from typing import Any, Callable
 import casadi as ca
 import numpy as np
 
+from ..lanes import frame_lateral
 from ..params import RiskParameters
 
 #: Layout of one participant's parameter row, shared by the grid and the MPC.
@@ -179,15 +180,15 @@ def total_field_expression(point, ego_velocity, ego_body, rows, road_frame, offs
 
     ``point`` (2,) and ``ego_velocity`` (2,) are the ego's; ``ego_body`` is (length,
     width, mass); ``rows`` a list of participant rows; ``road_frame`` (x0, y0, heading)
-    of the road whose boundary ``offsets``/``weights`` are given.
+    of the road's frame tangent beside the point (``react_mpc/lanes.py``), in which its
+    boundary ``offsets``/``weights`` are given.
     """
     px, py = point[0], point[1]
     length, width, mass = ego_body[0], ego_body[1], ego_body[2]
     total = 0
     for row in rows:
         total = total + participant_field(px, py, ego_velocity[0], ego_velocity[1], length, width, row, params, CASADI)
-    x0, y0, heading = road_frame[0], road_frame[1], road_frame[2]
-    lateral = -ca.sin(heading) * (px - x0) + ca.cos(heading) * (py - y0)
+    lateral = frame_lateral(road_frame, px, py)
     speed = ca.sqrt(ego_velocity[0] ** 2 + ego_velocity[1] ** 2 + params.epsilon)
     return total + road_field(lateral, speed, mass, width, offsets, weights, params, CASADI)
 

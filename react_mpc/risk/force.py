@@ -38,7 +38,7 @@ def field_and_force(
     rows = participant_rows(others).T
     u, force = function(
         np.array([ego.x, ego.y]), ego.velocity, np.array([ego.length, ego.width, ego.mass]), rows,
-        np.array([road.origin[0], road.origin[1], road.heading]), np.array(offsets),
+        np.array(road.frame_at(ego.x, ego.y)), np.array(offsets),
         np.array(boundary_weights(markings, params)),
     )
     return float(u), np.asarray(force).ravel()

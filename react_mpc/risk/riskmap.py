@@ -125,8 +125,10 @@ def sector_of(dx, dy, heading: float):
 
 
 def frame_heading(ego: EgoState, road: Road) -> float:
-    """Heading of Ω's frame: the road's direction, or its reverse when the ego faces against it."""
-    return road.heading if math.cos(ego.heading - road.heading) >= 0.0 else road.heading + math.pi
+    """Heading of Ω's frame: the road's direction beside the ego (its lane's tangent on a
+    curve), or its reverse when the ego faces against it."""
+    heading = float(road.heading_at(ego.x, ego.y))
+    return heading if math.cos(ego.heading - heading) >= 0.0 else heading + math.pi
 
 
 @functools.lru_cache(maxsize=64)
@@ -153,13 +155,17 @@ def _cells(ego: EgoState, params: RiskParameters, heading: float):
     return along, across, ego.x + c * grid_along - s * grid_across, ego.y + s * grid_along + c * grid_across
 
 
-def _field_on(world_x, world_y, ego: EgoState, rows: np.ndarray, road: Road, params: RiskParameters):
+def _field_on(world_x, world_y, ego: EgoState, rows: np.ndarray, road: Road, params: RiskParameters,
+              ego_velocity=None):
     """Participant fields (..., P, n_lat, n_long), road field and reachability on Ω's cells.
 
     ``world_x``/``world_y`` are (..., n_lat, n_long) and ``rows`` (..., P, 8) with the same
-    leading shape (one scene, or one per preview time).
+    leading shape (one scene, or one per preview time); ``ego_velocity`` (vx, vy), each of
+    the leading shape, replaces the ego's own (its course turning along a curve).
     """
     ego_vx, ego_vy = ego.velocity
+    if ego_velocity is not None:
+        ego_vx, ego_vy = (np.asarray(v, float)[..., None, None, None] for v in ego_velocity)
     if rows.shape[-2]:
         columns = np.moveaxis(rows, -1, 0)[..., None, None]  # (8, ..., P, 1, 1)
         per_participant = participant_field(world_x[..., None, :, :], world_y[..., None, :, :], ego_vx, ego_vy,
@@ -235,20 +241,59 @@ def preview(ego: EgoState, participants: tuple[Participant, ...], road: Road, pa
     participant its velocity; the ego's speed, hence Ω's shape, is the same at every τ.
     """
     heading = frame_heading(ego, road)
-    _, _, world_x, world_y = _cells(ego, params, heading)
-    vx, vy = ego.speed * ego_course(ego, road)
     t = np.asarray(times, float)
     rows = np.broadcast_to(participant_rows(participants), (len(t), len(participants), N_ROW)).copy()
-    near = np.zeros(len(participants), bool)
     if len(participants):
         speed, course = rows[..., 3], rows[..., 2]
         rows[..., 0] += speed * np.cos(course) * t[:, None]
         rows[..., 1] += speed * np.sin(course) * t[:, None]
-        near = _near_omega(ego, rows, vx * t[:, None], vy * t[:, None], road, params)
+    if not road.is_straight:
+        return _curved_preview(ego, rows, road, params, t, heading)
+    _, _, world_x, world_y = _cells(ego, params, heading)
+    vx, vy = ego.speed * ego_course(ego, road)
+    near = np.zeros(len(participants), bool)
+    if len(participants):
+        near = _near_omega(ego, rows, vx * t[:, None], vy * t[:, None], heading, params)
         rows = rows[:, near]
     world_x = world_x + vx * t[:, None, None]
     world_y = world_y + vy * t[:, None, None]
     field, road_risk, reachable = _field_on(world_x, world_y, ego, rows, road, params)
+    return PreviewBatch(ego, t, heading, world_x, world_y, near, field, road_risk, reachable, params)
+
+
+def ego_track(ego: EgoState, road: Road, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x, y, Ω heading) of the ego predicted at ``times``: at its speed along its road, at its
+    offset d — round the curves of a curved road, along the straight line of a straight
+    one — with Ω turning with the lane (:func:`frame_heading` at each point)."""
+    t = np.asarray(times, float)
+    heading = frame_heading(ego, road)
+    if road.is_straight:
+        vx, vy = ego.speed * ego_course(ego, road)
+        return ego.x + vx * t, ego.y + vy * t, np.full(t.shape, heading)
+    s0, d0 = (float(v) for v in road.to_frame(ego.x, ego.y))
+    reference = road.reference
+    sign = 1.0 if math.cos(heading - float(reference.heading_at(s0))) >= 0.0 else -1.0
+    kappa = float(reference.curvature_at(s0))
+    s = s0 + sign * ego.speed * t / max(1.0 - kappa * d0, 0.1)  # at the ego's speed along its own lane
+    x, y = road.from_frame(s, np.full(t.shape, d0))
+    return np.asarray(x, float), np.asarray(y, float), reference.heading_at(s) + (0.0 if sign > 0 else math.pi)
+
+
+def _curved_preview(ego: EgoState, rows: np.ndarray, road: Road, params: RiskParameters, t: np.ndarray,
+                    heading: float) -> PreviewBatch:
+    """The preview on a curved road: Ω travels along the ego's lane and turns with it."""
+    x, y, headings = ego_track(ego, road, t)
+    _, _, grid_along, grid_across, _, _ = _geometry(params, *reach(ego, params))
+    c, s = np.cos(headings)[:, None, None], np.sin(headings)[:, None, None]
+    world_x = x[:, None, None] + c * grid_along - s * grid_across
+    world_y = y[:, None, None] + s * grid_along + c * grid_across
+    near = np.zeros(rows.shape[1], bool)
+    if rows.shape[1]:
+        near = _near_omega(ego, rows, (x - ego.x)[:, None], (y - ego.y)[:, None], headings[:, None], params)
+        rows = rows[:, near]
+    turned = ego.heading + (headings - heading)  # the ego keeps its heading relative to the lane
+    velocity = (ego.speed * np.cos(turned), ego.speed * np.sin(turned))
+    field, road_risk, reachable = _field_on(world_x, world_y, ego, rows, road, params, velocity)
     return PreviewBatch(ego, t, heading, world_x, world_y, near, field, road_risk, reachable, params)
 
 
@@ -278,8 +323,12 @@ def predicted(ego: EgoState, participants: tuple[Participant, ...], road: Road, 
     """The scene τ seconds ahead: the ego keeps its speed along its road, every participant its velocity."""
     if tau == 0.0:
         return ego, tuple(participants)
-    dx, dy = ego.speed * tau * ego_course(ego, road)
-    ahead = dataclasses.replace(ego, x=ego.x + dx, y=ego.y + dy)
+    if road.is_straight:
+        dx, dy = ego.speed * tau * ego_course(ego, road)
+        ahead = dataclasses.replace(ego, x=ego.x + dx, y=ego.y + dy)
+    else:
+        x, y, heading = (float(v[0]) for v in ego_track(ego, road, [tau]))
+        ahead = dataclasses.replace(ego, x=x, y=y, heading=ego.heading + heading - frame_heading(ego, road))
     moved = tuple(dataclasses.replace(p, x=p.x + p.velocity[0] * tau, y=p.y + p.velocity[1] * tau)
                   for p in participants)
     return ahead, moved
@@ -291,14 +340,17 @@ def predicted(ego: EgoState, participants: tuple[Participant, ...], road: Road, 
 _FAR = 60.0
 
 
-def _near_omega(ego: EgoState, rows: np.ndarray, shift_x, shift_y, road: Road, params: RiskParameters) -> np.ndarray:
-    """Mask (P,) of the participants that come within r̃² ≤ :data:`_FAR` of Ω at some preview time.
+def _near_omega(ego: EgoState, rows: np.ndarray, shift_x, shift_y, heading, params: RiskParameters) -> np.ndarray:
+    """Mask (P,) of the participants that come within r̃² ≤ :data:`_FAR` of Ω at some preview time
+    (Ω's frame ``heading``: one, or one per preview time).
 
     r̃² ≥ |p − p_j|² / max(a, b)², and |p − p_j| is at least the distance from the
     participant to Ω's box, so the test never drops a participant that matters.
     """
-    heading = frame_heading(ego, road)
-    c, s = math.cos(heading), math.sin(heading)
+    if np.ndim(heading):
+        c, s = np.cos(heading), np.sin(heading)
+    else:
+        c, s = math.cos(heading), math.sin(heading)
     dx = rows[..., 0] - (ego.x + shift_x)
     dy = rows[..., 1] - (ego.y + shift_y)
     along, across = c * dx + s * dy, -s * dx + c * dy

@@ -121,6 +121,48 @@ class LaneChange:
         return dataclasses.replace(state, x=x, y=y, heading=heading, speed=speed, acceleration=accel)
 
 
+class LaneFollow:
+    """Along the ego's road in its lane frame (``react_mpc/lanes.py``): on curves too, at
+    the participant's offset d, with an optional lane change of ``lateral`` metres over
+    ``duration`` seconds from ``at`` (the quintic profile of :class:`LaneChange`) and an
+    optional speed change to ``target`` from ``at``. The participant drives in the road's
+    direction it faces; its speed is its own lane's (ds/dt = v / (1 − κ·d))."""
+
+    def __init__(self, spec: ParticipantSpec, road):
+        if road is None:
+            raise ValueError("the lane behaviour needs the scenario's road")
+        self.p, self.road = spec.behaviour.params, road
+        start = spec.initial
+        s, d = road.to_frame(start.x, start.y)
+        self.s, self.d0 = float(s), float(d)
+        self.sign = 1.0 if math.cos(start.heading - float(road.heading_at(start.x, start.y))) >= 0.0 else -1.0
+        self.offset = 0.0
+
+    def _offset(self, t: float) -> float:
+        p = self.p
+        tau = float(np.clip((t - p["at"]) / p["duration"], 0.0, 1.0))
+        return p["lateral"] * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+
+    def step(self, state, t, dt, world):
+        p = self.p
+        speed, accel = state.speed, 0.0
+        if p["target"] is not None and t >= p["at"] - 1e-9:
+            speed, accel = _towards(state.speed, p["target"], p["accel"], dt)
+        d = self.d0 + self.sign * self.offset
+        kappa = float(self.road.reference.curvature_at(self.s))
+        self.s += self.sign * 0.5 * (state.speed + speed) * dt / max(1.0 - kappa * d, 0.1)
+        offset = self._offset(t + dt)
+        rate = (offset - self.offset) / dt
+        self.offset = offset
+        d = self.d0 + self.sign * offset
+        along = float(self.road.reference.heading_at(self.s)) + (0.0 if self.sign > 0 else math.pi)
+        heading = along + math.atan2(rate, max(speed, 0.1))
+        x, y = self.road.from_frame(self.s, d)
+        yaw_rate = math.remainder(heading - state.heading, 2 * math.pi) / dt
+        return dataclasses.replace(state, x=float(x), y=float(y), heading=heading, speed=speed, acceleration=accel,
+                                   yaw_rate=yaw_rate)
+
+
 class Path:
     """Along a polyline of waypoints at constant speed (turning or crossing), then straight on."""
 
@@ -186,10 +228,13 @@ class Replay:
 
 
 BEHAVIOUR_CLASSES = {"constant": Constant, "speed_change": SpeedChange, "lane_change": LaneChange,
-                     "path": Path, "idm": IDM, "replay": Replay}
+                     "path": Path, "idm": IDM, "replay": Replay, "lane": LaneFollow}
 
 
-def behaviour_for(spec: ParticipantSpec):
+def behaviour_for(spec: ParticipantSpec, road=None):
+    """The behaviour of a participant; ``road`` is the ego's road (the lane behaviour follows it)."""
+    if spec.behaviour.type == "lane":
+        return LaneFollow(spec, road)
     return BEHAVIOUR_CLASSES[spec.behaviour.type](spec)
 
 

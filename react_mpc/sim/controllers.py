@@ -15,12 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import vehicle_parameters
+from ..params import VehicleParameters, vehicle_parameters
 from ..planner import Plan, Planner
 from ..resources import parameter_set
 from ..risk.baselines import find_lead
 from ..scene import EgoState, Road
-from ..vehicle.lane_keeping import lane_keeping_steer as steer_law
+from ..vehicle.lane_keeping import curve_feedforward, lane_keeping_steer as steer_law
 from .behaviours import idm_acceleration, idm_parameters
 from .geometry import corners, overlap
 
@@ -35,13 +35,15 @@ class Action:
     responding: bool = False
 
 
-def lane_keeping_steer(ego: EgoState, road: Road, max_steer: float) -> float:
-    """Steering that holds the centre of the current lane (``vehicle/lane_keeping.py``)."""
+def lane_keeping_steer(ego: EgoState, road: Road, vehicle: VehicleParameters) -> float:
+    """Steering that holds the centre of the current lane, on curves with the feed-forward
+    of its curvature (``vehicle/lane_keeping.py``)."""
     _, lateral = road.to_frame(ego.x, ego.y)
     lane = road.lane_index(ego.x, ego.y)
     centre = road.lanes[lane if lane is not None else 0].offset
-    return steer_law(math.remainder(ego.heading - road.heading, 2 * math.pi), float(lateral) - centre, ego.speed,
-                     max_steer)
+    heading_error = math.remainder(ego.heading - float(road.heading_at(ego.x, ego.y)), 2 * math.pi)
+    return steer_law(heading_error, float(lateral) - centre, ego.speed, vehicle.max_steer,
+                     feedforward=curve_feedforward(road, ego.x, ego.y, centre, vehicle))
 
 
 class ReactController:
@@ -83,7 +85,7 @@ class CruiseController:
 
     def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
         accel = float(np.clip(self.gain * (desired_speed - ego.speed), -self.limit, self.limit))
-        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle.max_steer)]), note="cruise")
+        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle)]), note="cruise")
 
 
 class ACCController(CruiseController):
@@ -107,7 +109,7 @@ class ACCController(CruiseController):
     def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
         accel = float(np.clip(self.longitudinal(ego, participants, road, desired_speed),
                               -self.vehicle.max_brake, self.vehicle.max_accel))
-        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle.max_steer)]), note="acc")
+        return Action(np.array([accel, lane_keeping_steer(ego, road, self.vehicle)]), note="acc")
 
 
 class HumanDriver(ACCController):
@@ -150,7 +152,7 @@ class HumanDriver(ACCController):
     def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
         if self.perceived_at is None and self._conflict(ego, participants):
             self.perceived_at = t
-        steer = lane_keeping_steer(ego, road, self.vehicle.max_steer)
+        steer = lane_keeping_steer(ego, road, self.vehicle)
         if self.perceived_at is not None and t >= self.perceived_at + self.reaction_time:
             if not self._conflict(ego, participants) and ego.speed > 0.5:
                 self.perceived_at = None  # the conflict is over

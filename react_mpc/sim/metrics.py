@@ -109,7 +109,7 @@ def _ahead_in_lane(log: Log, road, k: int, bodies: bool = False) -> tuple[np.nda
     if bodies and lane is not None:
         here = road.lanes[lane]
         _, lateral = road.to_frame(others[:, 0], others[:, 1])
-        relative = others[:, 2] - road.heading
+        relative = others[:, 2] - road.heading_at(others[:, 0], others[:, 1])
         half = 0.5 * (log.participant_sizes[:, 1] * np.abs(np.cos(relative))
                       + log.participant_sizes[:, 0] * np.abs(np.sin(relative)))
         same |= np.abs(lateral - here.offset) < here.width / 2 + half

@@ -20,14 +20,16 @@ import numpy as np
 from ..params import PARTICIPANT_KINDS, participant_type, vehicle_parameters
 from ..resources import data_dir
 from .._repr import num as _num, plural as _plural, summary as _summary, text as _text
+from ..lanes import ReferencePath
 from ..scene import MARKINGS, MAX_ACCELERATION, MAX_COORDINATE, MAX_SPEED, EgoState, Participant, Road
 from .geometry import corners, overlap
 
 _log = logging.getLogger(__name__)
 
 KMH = 1 / 3.6
-BEHAVIOURS = ("constant", "speed_change", "lane_change", "path", "idm", "replay")
-ROAD_TYPES = ("straight", "intersection")
+BEHAVIOURS = ("constant", "speed_change", "lane_change", "path", "idm", "replay", "lane")
+ROAD_TYPES = ("straight", "curved", "intersection")
+ROUTES = ("straight", "left", "right")
 
 #: What a scenario file may ask for, checked before any work is done (scenarios/README.md):
 #: beyond these a value has no meaning for a road vehicle, or the run would not end.
@@ -148,14 +150,27 @@ class _Table:
 
 @dataclass(frozen=True)
 class RoadSpec:
-    kind: str  # "straight" or "intersection"
-    road: Road  # the ego's road (what the planner and REACT see)
+    """The roads of a scenario. ``road`` is the ego's: what the planner and REACT see —
+    on a turn at an intersection, its route, whose lanes follow the turn from the
+    approach road's lanes to the crossing road's."""
+
+    kind: str  # "straight", "curved" or "intersection"
+    road: Road  # the ego's road or route (what the planner and REACT see)
     crossing: Road | None = None  # the crossing road of an intersection (drawn; participants use it)
+    approach: Road | None = None  # the road the ego arrives on, when its route turns off it
+    route: str = "straight"  # through an intersection: "straight", "left" or "right"
+
+    @property
+    def roads(self) -> tuple[Road, ...]:
+        """Every road of the scene, the ego's first (what a figure draws)."""
+        return tuple(road for road in (self.road, self.approach, self.crossing) if road is not None)
 
     @_summary
     def __repr__(self) -> str:
         crossing = "" if self.crossing is None else f", crossing {_lanes(self.crossing)}"
-        return f"RoadSpec({self.kind!r}, {_lanes(self.road)}{crossing})"
+        route = "" if self.route == "straight" else f", turning {self.route}"
+        curved = "" if self.road.is_straight or self.route != "straight" else ", curved"
+        return f"RoadSpec({self.kind!r}, {_lanes(self.road)}{curved}{crossing}{route})"
 
 
 def _lanes(road: Road) -> str:
@@ -270,22 +285,90 @@ def _road(table: _Table) -> RoadSpec:
     inner = table.string("inner", "dashed", choices=MARKINGS)
     edges = table.string("edges", "solid", choices=MARKINGS)
     road = Road.straight(lanes=lanes, lane_width=width, inner=inner, edges=edges)
-    crossing = None
+    if kind == "curved":
+        path = _pieces(table)
+        road = Road(lanes=road.lanes, path=path)
+        table.done()
+        return RoadSpec(kind, road)
+    crossing, approach, route = None, None, "straight"
     if kind == "intersection":
         at = table.number("crossing_x", 0.0, maximum=LIMITS["coordinate"])
         crossing_lanes = table.integer("crossing_lanes", 2, minimum=1, maximum=LIMITS["lanes"])
         # The crossing road runs north through x = crossing_x, its lane 0 east of that line.
         crossing = Road.straight(lanes=crossing_lanes, lane_width=width, inner=inner, edges=edges,
                                  origin=(at + width / 2, 0.0), heading=math.pi / 2)
+        route = table.string("route", "straight", choices=ROUTES)
+        if route != "straight":
+            approach = road
+            road = _turn(table, road, crossing, route, at, width)
     table.done()
-    return RoadSpec(kind, road, crossing)
+    return RoadSpec(kind, road, crossing, approach, route)
 
 
-def _pose(table: _Table) -> dict:
+def _pieces(table: _Table) -> ReferencePath:
+    """The reference path of a curved road: its start pose and [[road.pieces]] of a
+    ``length`` each, straight or, with a signed ``radius`` (positive: turning left), an arc."""
+    start = table._get("start", [0.0, 0.0])
+    if not (isinstance(start, list) and len(start) == 2 and all(
+            isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+            and abs(c) <= LIMITS["coordinate"] for c in start)):
+        table.fail("start", f"must be [x, y] in metres, got {start!r}")
+    heading = math.radians(table.number("heading_deg", 0.0, maximum=3600.0))
+    raw = table._get("pieces", _MISSING)
+    if not isinstance(raw, list) or not raw or len(raw) > LIMITS["waypoints"]:
+        table.fail("pieces", f"must be an array of 1 to {LIMITS['waypoints']} tables [[road.pieces]], got {raw!r}")
+    pieces = []
+    for i, entry in enumerate(raw):
+        piece = _Table(entry, table.file, f"{table.where}.pieces[{i}]")
+        length = piece.number("length", positive=True, maximum=LIMITS["distance"])
+        radius = piece.number("radius", None, maximum=1e6)
+        if radius is not None and abs(radius) < 1.0:
+            piece.fail("radius", f"must be at least 1 m in magnitude (positive turns left), got {radius!r}")
+        piece.done()
+        pieces.append((length, 0.0 if radius is None else 1.0 / radius))
+    return ReferencePath.from_pieces((float(start[0]), float(start[1])), heading, pieces)
+
+
+#: How far before the crossing a turn's route starts, and how far past it it runs [m].
+_ROUTE_APPROACH, _ROUTE_EXIT = 500.0, 500.0
+
+
+def _turn(table: _Table, approach: Road, crossing: Road, route: str, at: float, width: float) -> Road:
+    """The ego's route through the crossing: along lane 0 of its road, a quarter circle of
+    ``turn_radius``, and on along the crossing road's lane of its direction (left: lane 0,
+    northbound; right: the outermost lane, southbound) — the approach road's lanes carried
+    round the turn, so the lanes beside the ego stay the lanes beside it."""
+    default = 10.0 if route == "left" else 6.0
+    radius = table.number("turn_radius", default, positive=True, maximum=100.0)
+    left = route == "left"
+    # Lane i of the northbound crossing road is offset_i to its left, west: x = x0 − offset_i.
+    exit_x = crossing.origin[0] - (crossing.lanes[0].offset if left else crossing.lanes[-1].offset)
+    arc_start = exit_x - radius  # either way the quarter circle ends radius metres further east
+    path = ReferencePath.from_pieces((arc_start - _ROUTE_APPROACH, 0.0), 0.0,
+                                     [(_ROUTE_APPROACH, 0.0), (radius * math.pi / 2, (1.0 if left else -1.0) / radius),
+                                      (_ROUTE_EXIT, 0.0)])
+    try:
+        return Road(lanes=approach.lanes, path=path)
+    except ValueError as error:
+        table.fail("turn_radius", str(error))
+
+
+def _pose(table: _Table, road: Road) -> dict:
+    """x, y, heading, speed (and the body) of a [ego] or [[participants]] table: in the
+    world (``x``, ``y``, ``heading_deg`` from the x axis) or in the road's lane frame (``s``
+    along the road, ``d`` to its left, ``heading_deg`` from the road's direction there) —
+    the natural way to place a car in a lane of a curved road."""
     c = LIMITS["coordinate"]
-    pose = dict(x=table.number("x", maximum=c), y=table.number("y", maximum=c),
-                heading=math.radians(table.number("heading_deg", 0.0, maximum=3600.0)),
-                speed=table.number("speed_kmh", minimum=0.0, maximum=LIMITS["speed_kmh"]) * KMH)
+    if "s" in table.data or "d" in table.data:
+        if "x" in table.data or "y" in table.data:
+            table.fail("s", "give a position as x, y (world) or as s, d (lane frame), not both")
+        s, d = table.number("s", maximum=c), table.number("d", 0.0, maximum=c)
+        x, y = (float(v) for v in road.from_frame(s, d))
+        heading = float(road.reference.heading_at(s)) + math.radians(table.number("heading_deg", 0.0, maximum=3600.0))
+    else:
+        x, y = table.number("x", maximum=c), table.number("y", maximum=c)
+        heading = math.radians(table.number("heading_deg", 0.0, maximum=3600.0))
+    pose = dict(x=x, y=y, heading=heading, speed=table.number("speed_kmh", minimum=0.0, maximum=LIMITS["speed_kmh"]) * KMH)
     for key in ("length", "width", "mass"):
         value = table.number(key, None, positive=True, maximum=LIMITS["mass" if key == "mass" else "size"])
         if value is not None:
@@ -308,6 +391,13 @@ def _behaviour(table: _Table, base: Path) -> Behaviour:
         p["at"] = table.number("at", minimum=0.0, maximum=time)
         p["duration"] = table.number("duration", positive=True, maximum=time)
         p["lateral"] = table.number("lateral", maximum=distance)
+        target = table.number("target_kmh", None, minimum=0.0, maximum=speed)
+        p["target"] = None if target is None else target * KMH
+        p["accel"] = table.number("accel", 1.0, positive=True, maximum=accel)
+    elif kind == "lane":  # along the ego's road, on curves too; an optional lane and speed change
+        p["at"] = table.number("at", 0.0, minimum=0.0, maximum=time)
+        p["duration"] = table.number("duration", 4.0, positive=True, maximum=time)
+        p["lateral"] = table.number("lateral", 0.0, maximum=distance)
         target = table.number("target_kmh", None, minimum=0.0, maximum=speed)
         p["target"] = None if target is None else target * KMH
         p["accel"] = table.number("accel", 1.0, positive=True, maximum=accel)
@@ -426,7 +516,7 @@ def _scenario(data: dict, path: Path) -> Scenario:
         vehicle_parameters(vehicle)
     except ValueError as error:
         ego_table.fail("vehicle", str(error))
-    pose = _pose(ego_table)
+    pose = _pose(ego_table, road.road)
     desired = ego_table.number("desired_kmh", pose["speed"] / KMH, minimum=0.0, maximum=LIMITS["speed_kmh"]) * KMH
     ego_table.done()
     ego = EgoState(vehicle=vehicle, **pose)
@@ -446,7 +536,7 @@ def _scenario(data: dict, path: Path) -> Scenario:
             table.fail("id", f"must be unique and not 'ego', got {ident!r}")
         ids.add(ident)
         participant_type(kind)
-        pose = _pose(table)
+        pose = _pose(table, road.road)
         behaviour = _behaviour(table.table("behaviour", {"type": "constant"}), path.parent)
         table.done()
         specs.append(ParticipantSpec(Participant(kind=kind, id=ident, **pose), behaviour))

@@ -103,3 +103,12 @@ def lateral_acceleration(speed, steering, vehicle: VehicleParameters):
         return speed**2 * ca.sin(ca.atan(vehicle.lr / vehicle.wheelbase * ca.tan(steering))) / vehicle.lr
     beta = np.arctan(vehicle.lr / vehicle.wheelbase * np.tan(np.asarray(steering, float)))
     return np.asarray(speed, float) ** 2 * np.sin(beta) / vehicle.lr
+
+
+def steer_for_curvature(curvature, vehicle: VehicleParameters):
+    """The steering angle δ [rad] whose steady circle has path curvature κ [1/m] (left +) in
+    the bicycle above: κ = sin β / l_r, δ = atan(L / l_r · tan β) — the feed-forward that
+    holds a curved lane, capped at the steering limit."""
+    sin_beta = np.clip(np.asarray(curvature, float) * vehicle.lr, -0.99, 0.99)
+    delta = np.arctan(vehicle.wheelbase / vehicle.lr * np.tan(np.arcsin(sin_beta)))
+    return np.clip(delta, -vehicle.max_steer, vehicle.max_steer)

@@ -13,8 +13,10 @@ from functools import cache
 
 import numpy as np
 
-from ..params import from_table
+from ..params import VehicleParameters, from_table
 from ..resources import parameter_set
+from ..scene import Road
+from .bicycle import steer_for_curvature
 
 
 @dataclass(frozen=True)
@@ -31,8 +33,25 @@ def lane_keeping_gains() -> LaneKeepingGains:
 
 
 def lane_keeping_steer(heading_error: float, lateral_error: float, speed: float, max_steer: float,
-                       gains: LaneKeepingGains | None = None) -> float:
-    """Steering angle [rad] from the heading error [rad] and the lateral error [m] (left +)."""
+                       gains: LaneKeepingGains | None = None, feedforward: float = 0.0) -> float:
+    """Steering angle [rad] from the heading error [rad] and the lateral error [m] (left +),
+    plus the ``feedforward`` that holds the lane's curvature (:func:`curve_feedforward`)."""
     g = gains or lane_keeping_gains()
     steer = -g.heading_gain * heading_error - g.lateral_gain * lateral_error / max(speed, g.min_speed)
+    if feedforward:
+        steer = steer + feedforward
     return float(np.clip(steer, -max_steer, max_steer))
+
+
+def curve_feedforward(road: Road, x: float, y: float, lane_offset: float, vehicle: VehicleParameters,
+                      against: bool = False) -> float:
+    """The steering [rad] of the steady circle of the lane at offset d = ``lane_offset``
+    beside (x, y): that lane's curvature κ / (1 − κ·d), mirrored for a vehicle driving
+    against the road's direction; 0 on a straight road."""
+    if road.is_straight:
+        return 0.0
+    kappa = float(road.curvature_at(x, y))
+    if kappa == 0.0:
+        return 0.0
+    lane = kappa / (1.0 - kappa * lane_offset)
+    return float(steer_for_curvature(-lane if against else lane, vehicle))

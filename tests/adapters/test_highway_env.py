@@ -64,7 +64,7 @@ def test_small_negative_speeds_are_standstill_and_reversing_is_named():
         adapter.ego_state(vehicle)
 
 
-def test_a_road_network_with_curves_is_refused():
+def test_road_of_refuses_an_edge_with_curves():
     environment = gym.make("intersection-v1")
     environment.reset(seed=0)
     u = environment.unwrapped
@@ -105,3 +105,47 @@ def test_an_observation_gives_the_same_scene_as_the_simulator_state():
     with pytest.raises(ValueError, match="expected rows of the features"):
         adapter.from_observation(observation[:, :3], features=["presence", "x", "y"])
     environment.close()
+
+
+@pytest.fixture()
+def crossing():
+    environment = gym.make("intersection-v1", config=adapter.CONFIG)
+    environment.reset(seed=0)
+    yield environment
+    environment.close()
+
+
+def test_at_the_intersection_the_road_is_the_egos_route_through_the_turn(crossing):
+    u = crossing.unwrapped
+    network = u.road.network
+    lanes = adapter.route_lanes(network, u.vehicle.lane_index, u.config["destination"])
+    assert lanes[0] == tuple(u.vehicle.lane_index) and lanes[-1][1] == u.config["destination"]
+    road = adapter.route_road(network, u.vehicle.lane_index, u.config["destination"], u.vehicle.position)
+    assert not road.is_straight and len(road.lanes) == 1
+    # every lane of the route lies on the road's reference path, in the project's frame
+    for index in lanes:
+        lane = network.get_lane(index)
+        points = np.array([lane.position(s, 0.0) for s in np.linspace(0.0, lane.length, 9)])
+        _, d = road.to_frame(points[:, 0], -points[:, 1])
+        assert np.max(np.abs(d)) < 0.05, index
+    # the turn to o1 is a left turn here (highway-env's screen turns right: its y is mirrored)
+    start, end = road.reference.heading_at(0.0), road.reference.heading_at(road.reference.length)
+    assert math.remainder(end - start, 2 * math.pi) == pytest.approx(math.pi / 2, abs=0.05)
+    ego = adapter.ego_state(u.vehicle)
+    assert road.lane_index(ego.x, ego.y) == 0
+
+
+def test_the_route_is_kept_through_the_crossing_where_highway_envs_nearest_lane_jumps(crossing):
+    from react_mpc import Planner
+
+    driver = adapter.ReactDriver(Planner(), desired_speed=10.0)
+    driver.act(crossing)
+    route = driver.road(crossing)
+    u = crossing.unwrapped
+    u.vehicle.lane_index = ("ir3", "il2", 0)  # a crossing lane, as highway-env may report inside the box
+    assert driver.road(crossing) is route  # the ego is still on its route: no new road
+    for _ in range(30):
+        _, _, terminated, truncated, info = crossing.step(driver.act(crossing))
+        if terminated or truncated:
+            break
+    assert not info["crashed"] and driver.last_plan.status not in ("error", "non_finite", "defect")

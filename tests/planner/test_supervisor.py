@@ -209,3 +209,16 @@ def test_a_held_emergency_does_not_brake_for_a_threat_the_ego_has_passed():
     beside = car(-1.0, 19.0, y=-3.0)  # swerved past it: now beside and behind the ego's front
     d = decide(s, 2, "F", beside, ego(26.0), desired=27.0)
     assert d.state == "emergency" and d.target_speed == pytest.approx(26.0)
+
+
+def test_an_oncoming_car_gone_by_is_no_rear_threat_but_a_follower_outrun_still_is():
+    gone_by = Participant(kind="car", x=-15.0, y=3.5, heading=math.pi, speed=14.0)  # westbound, behind
+    s = Supervisor(P)
+    d = decide(s, 2, "RL", gone_by, ego(2.0), desired=8.0)
+    assert d.state == "nominal" and d.level == 0  # no escape forward from a car driving away
+    follower = car(-15.0, 5.0)  # behind, same direction, slower than the ego: the range opens too
+    s = Supervisor(P)
+    decide(s, 0, "F", None, ego(8.0), others=[follower], desired=8.0)
+    for _ in range(3):  # the hysteresis of "receding" needs the range to open on successive steps
+        d = decide(s, 2, "B", follower, ego(8.0), desired=8.0)
+    assert d.state == "rear"

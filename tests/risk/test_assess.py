@@ -243,7 +243,7 @@ def test_leaving_out_far_participants_changes_nothing_measurable(monkeypatch):
     params = risk_parameters()
     times = riskmap.preview_times(params)
     rows = riskmap.participant_rows(others)[None]
-    near = riskmap._near_omega(ego, rows, 0.0, 0.0, road, params)
+    near = riskmap._near_omega(ego, rows, 0.0, 0.0, riskmap.frame_heading(ego, road), params)
     assert near.tolist() == [True, True, False, False, False]
     culled = riskmap.preview_mean_risks(ego, others, road, params, times)
     map_culled = riskmap.build_risk_map(ego, others, road, params)

@@ -1,0 +1,381 @@
+"""The lane frame: a road's reference path, and world points in its (s, d) coordinates.
+
+A :class:`ReferencePath` is a G0-continuous chain of straight and circular segments — the
+centre line a road's lanes are offset from. It extends beyond both ends along its end
+tangents, so every world point has a frame position. Its frame has s, the arc length
+along the path, and d, the signed offset to its left (a lane at offset d of a curve of
+curvature κ is the parallel curve of curvature κ / (1 − κ·d)).
+
+Every module that needs a lateral coordinate asks this one: the grid of the risk map
+(exact projection, vectorised: :meth:`ReferencePath.to_frame`), and the optimal-control
+problem, which takes the path's tangent frame at each stage's planned position
+(:meth:`ReferencePath.tangent_frames`) and the lateral coordinate in it
+(:func:`frame_lateral`, numpy or CasADi). On a straight segment the tangent frame is
+exact everywhere; on an arc of radius R its error for a point δ along the frame's axis
+is ≈ δ²/(2R) — for the few metres a plan's stage moves between two steps, millimetres.
+
+A straight path is one segment of length zero through its origin: its frame is the plane's
+rotation, computed with the same formula the straight roads used before curves existed,
+so straight-road results are bit for bit what they were (``tests/test_lanes.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from . import _validate as check
+
+#: |x|, |y| of a path above this are refused [m] (as for every position of the scene).
+MAX_COORDINATE = 1e8
+#: Joints further apart than this are refused as a broken path [m].
+JOINT_TOLERANCE = 1e-6
+#: Points × segments projected in one array operation; above it, in chunks of _CHUNK points
+#: against the segments near them (:meth:`ReferencePath.to_frame`).
+_DIRECT, _CHUNK = 20_000, 256
+#: A path of more segments than this is refused (a lanelet of 10⁴ vertices is a map, not a lane).
+MAX_SEGMENTS = 10_000
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A straight (``curvature`` 0) or circular piece of a path, from its start pose."""
+
+    x: float
+    y: float
+    heading: float  # at the start [rad]
+    length: float  # [m]
+    curvature: float = 0.0  # [1/m], positive turning left
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y"):
+            object.__setattr__(self, name, check.bounded(f"Segment.{name}", getattr(self, name), MAX_COORDINATE))
+        object.__setattr__(self, "heading", check.finite("Segment.heading", self.heading))
+        object.__setattr__(self, "length", check.in_range("Segment.length", self.length, 0.0, MAX_COORDINATE))
+        object.__setattr__(self, "curvature", check.bounded("Segment.curvature", self.curvature, 10.0))
+
+    def end(self) -> tuple[float, float, float]:
+        """(x, y, heading) at the segment's end."""
+        x, y, h = _pose_on(self.x, self.y, self.heading, self.curvature, self.length)
+        return float(x), float(y), float(h)
+
+
+def _pose_on(x0, y0, h0, kappa, u):
+    """(x, y, heading) at arc length u along a segment (arrays broadcast)."""
+    h = h0 + kappa * u
+    small = np.abs(kappa) < 1e-12
+    safe = np.where(small, 1.0, kappa)
+    x = np.where(small, x0 + u * np.cos(h0), x0 + (np.sin(h) - np.sin(h0)) / safe)
+    y = np.where(small, y0 + u * np.sin(h0), y0 - (np.cos(h) - np.cos(h0)) / safe)
+    return x, y, h
+
+
+@dataclass(frozen=True)
+class ReferencePath:
+    """A road's centre line: contiguous segments (see the module docstring)."""
+
+    segments: tuple[Segment, ...]
+    _arrays: dict = field(init=False, repr=False, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.segments, (tuple, list)) or not self.segments:
+            raise ValueError(f"ReferencePath.segments must be a non-empty sequence of Segment, got {self.segments!r}")
+        segments = tuple(self.segments)
+        if len(segments) > MAX_SEGMENTS:
+            raise ValueError(f"ReferencePath.segments must hold at most {MAX_SEGMENTS}, got {len(segments)}")
+        for i, seg in enumerate(segments):
+            if not isinstance(seg, Segment):
+                raise ValueError(f"ReferencePath.segments[{i}] must be a Segment, got {seg!r}")
+        for i, (a, b) in enumerate(zip(segments, segments[1:])):
+            x, y, _ = a.end()
+            gap = math.hypot(b.x - x, b.y - y)
+            if gap > JOINT_TOLERANCE * max(1.0, abs(x), abs(y)):
+                raise ValueError(f"ReferencePath.segments[{i + 1}] must start where segment {i} ends, "
+                                 f"gap {gap!r} m")
+        object.__setattr__(self, "segments", segments)
+        columns = np.array([(s.x, s.y, s.heading, s.length, s.curvature) for s in segments], float)
+        starts = np.concatenate([[0.0], np.cumsum(columns[:, 3])[:-1]])
+        arrays = dict(x=columns[:, 0], y=columns[:, 1], heading=columns[:, 2], length=columns[:, 3],
+                      curvature=columns[:, 4], start=starts)
+        for value in arrays.values():
+            value.flags.writeable = False
+        object.__setattr__(self, "_arrays", arrays)
+
+    # --- construction -------------------------------------------------------------------
+    @classmethod
+    def straight(cls, origin: tuple[float, float] = (0.0, 0.0), heading: float = 0.0) -> "ReferencePath":
+        """The straight line through ``origin`` along ``heading``, s = 0 at the origin."""
+        return cls((Segment(origin[0], origin[1], heading, 0.0),))
+
+    @classmethod
+    def from_pieces(cls, start: tuple[float, float], heading: float,
+                    pieces: Sequence[tuple[float, float]]) -> "ReferencePath":
+        """A path from its start pose and ``(length, curvature)`` pieces, each continuing the last."""
+        if not pieces:
+            raise ValueError("ReferencePath.from_pieces pieces must hold at least one (length, curvature)")
+        segments, (x, y, h) = [], (start[0], start[1], heading)
+        for i, piece in enumerate(pieces):
+            if len(piece) != 2:
+                raise ValueError(f"ReferencePath.from_pieces pieces[{i}] must be (length, curvature), got {piece!r}")
+            seg = Segment(x, y, h, piece[0], piece[1])
+            segments.append(seg)
+            x, y, h = seg.end()
+        return cls(tuple(segments))
+
+    @classmethod
+    def through(cls, points, tolerance: float = 0.02) -> "ReferencePath":
+        """A smooth path through ``points`` (M, 2) — a sampled centre line: a lanelet's, a SUMO
+        lane's shape — made of circular arcs, so it keeps the line's curvature, not the
+        kinks of a polyline. Each arc leaves a point along the tangent of the circle through
+        it and its neighbours and ends on a later point; it spans as many points as it
+        passes within ``tolerance`` [m] of, ending within 0.01 rad of the next point's
+        tangent, so a line sampled every metre is a few segments, not hundreds (the risk
+        map projects its grid on every segment near Ω), and centimetre noise in map data
+        is smoothed over instead of becoming curvature."""
+        pts = np.asarray(points, float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
+            raise ValueError(f"ReferencePath.through points must be (M >= 2, 2), got shape {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("ReferencePath.through points must be finite")
+        tolerance = check.in_range("ReferencePath.through tolerance", tolerance, 0.0, 1.0)
+        keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-6])
+        pts = pts[keep]
+        if len(pts) < 2:
+            raise ValueError("ReferencePath.through points must hold two distinct points")
+        chords = np.diff(pts, axis=0)
+        if len(pts) == 2:
+            tangents = np.arctan2(chords[:, 1], chords[:, 0])
+            return cls((Segment(pts[0, 0], pts[0, 1], tangents[0], float(np.hypot(*chords[0]))),))
+        # The tangent at a point, of the circle through it and its neighbours: a chord of arc
+        # length a leaves at θ + κa/2, so θ_i = φ_prev + (φ_next − φ_prev)·a_prev/(a_prev + a_next)
+        # — the chords' mean only where the points are evenly spaced. The end points: the
+        # mirror of their neighbour's tangent about their chord (θ_0 = 2φ_0 − θ_1).
+        direction = np.arctan2(chords[:, 1], chords[:, 0])
+        lengths = np.hypot(chords[:, 0], chords[:, 1])
+        turn = np.remainder(direction[1:] - direction[:-1] + math.pi, 2 * math.pi) - math.pi
+        inner = direction[:-1] + turn * lengths[:-1] / (lengths[:-1] + lengths[1:])
+        first = 2 * direction[0] - inner[0]
+        headings = np.concatenate([[first], inner])  # at points 0..M−2
+        last = len(pts) - 1
+        segments, i = [], 0
+        while i < last:
+            j, arc = i + 1, _arc_to(pts[i], headings[i], pts[i + 1])
+            while j < last and j - i < _MAX_RUN:
+                candidate = _arc_to(pts[i], headings[i], pts[j + 1])
+                kappa, length = candidate
+                if j + 1 < last and abs(math.remainder(headings[i] + kappa * length - headings[j + 1], 2 * math.pi)) \
+                        > _HEADING_TOLERANCE:
+                    break
+                if _off_arc(pts[i + 1:j + 1], pts[i], headings[i], kappa) > tolerance:
+                    break
+                j, arc = j + 1, candidate
+            segments.append(Segment(pts[i, 0], pts[i, 1], float(headings[i]), arc[1], arc[0]))
+            i = j
+        return cls(tuple(segments))
+
+    # --- queries ------------------------------------------------------------------------
+    @property
+    def length(self) -> float:
+        """Arc length of the segments [m] (the path extends beyond it both ways)."""
+        return float(self._arrays["start"][-1] + self._arrays["length"][-1])
+
+    @property
+    def is_straight(self) -> bool:
+        return len(self.segments) == 1 and self.segments[0].curvature == 0.0
+
+    def to_frame(self, x, y):
+        """(s, d) of world points (arrays broadcast): arc length along the path and offset
+        to its left, from the nearest point of the path (or of its end extensions)."""
+        a = self._arrays
+        if len(self.segments) == 1 and a["curvature"][0] == 0.0:
+            return _line_frame(a["x"][0], a["y"][0], a["heading"][0], x, y)
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        shape = x.shape
+        x, y = x.ravel(), y.ravel()
+        if x.size * len(self.segments) <= _DIRECT:
+            s, d = self._nearest(x, y, a)
+            return s.reshape(shape), d.reshape(shape)
+        # Many points against many segments (the risk map's grid on a sampled lane): in
+        # chunks of nearby points, each against the segments that can hold its nearest
+        # point — those within (the nearest to the chunk's centre) + 2 × the chunk's radius.
+        s, d = np.empty(x.size), np.empty(x.size)
+        for lo in range(0, x.size, _CHUNK):
+            cx, cy = x[lo:lo + _CHUNK], y[lo:lo + _CHUNK]
+            mx, my = 0.5 * (cx.min() + cx.max()), 0.5 * (cy.min() + cy.max())
+            radius = 0.5 * math.hypot(cx.max() - cx.min(), cy.max() - cy.min())
+            gap = self._distances(np.array([mx]), np.array([my]), a)[0]
+            keep = gap <= gap.min() + 2.0 * radius + 1e-9
+            s[lo:lo + _CHUNK], d[lo:lo + _CHUNK] = self._nearest(cx, cy, {k: v[keep] for k, v in a.items()})
+        return s.reshape(shape), d.reshape(shape)
+
+    def _candidates(self, x, y, a):
+        """(s, d, distance) of flat points (P,) against the segments in ``a`` (P, S') and
+        the two end rays (P, 2), the last two columns."""
+        px, py = x[:, None], y[:, None]
+        u, _ = _segment_frame(a, px, py)
+        u = np.clip(u, 0.0, a["length"])
+        ex, ey, eh = _pose_on(a["x"], a["y"], a["heading"], a["curvature"], u)
+        candidates_s = a["start"] + u
+        candidates_d = -np.sin(eh) * (px - ex) + np.cos(eh) * (py - ey)
+        distance = np.hypot(px - ex, py - ey)
+        # The two end extensions: the tangent rays before the start and after the end.
+        first = self.segments[0]
+        (sx, sy, sh), (fx, fy, fh) = (first.x, first.y, first.heading), self.segments[-1].end()
+        before_u, before_d = _line_frame(sx, sy, sh, x, y)
+        after_u, after_d = _line_frame(fx, fy, fh, x, y)
+        ray_u = np.stack([np.minimum(before_u, 0.0), np.maximum(after_u, 0.0)], axis=-1)
+        rays_s = ray_u + np.array([0.0, self.length])
+        rays_d = np.stack([before_d, after_d], axis=-1)
+        rays_distance = np.hypot(np.stack([before_u, after_u], axis=-1) - ray_u, rays_d)
+        return (np.concatenate([candidates_s, rays_s], axis=-1), np.concatenate([candidates_d, rays_d], axis=-1),
+                np.concatenate([distance, rays_distance], axis=-1))
+
+    def _distances(self, x, y, a):
+        """Distances (P, S + 2) of flat points to every segment in ``a`` and the two rays."""
+        return self._candidates(x, y, a)[2][:, :-2]
+
+    def _nearest(self, x, y, a):
+        all_s, all_d, distance = self._candidates(x, y, a)
+        best = np.argmin(distance, axis=-1)[:, None]
+        return np.take_along_axis(all_s, best, -1)[:, 0], np.take_along_axis(all_d, best, -1)[:, 0]
+
+    def _locate(self, s):
+        """(segment index, arc length within it — beyond it at the ends) of path positions s."""
+        a = self._arrays
+        s = np.asarray(s, float)
+        index = np.clip(np.searchsorted(a["start"], s, side="right") - 1, 0, len(self.segments) - 1)
+        return index, s - a["start"][index]
+
+    def _pose(self, s):
+        a = self._arrays
+        index, u = self._locate(s)
+        length = a["length"][index]
+        inside = np.clip(u, 0.0, length)
+        x, y, h = _pose_on(a["x"][index], a["y"][index], a["heading"][index], a["curvature"][index], inside)
+        beyond = u - inside
+        return x + beyond * np.cos(h), y + beyond * np.sin(h), h, index, beyond
+
+    def from_frame(self, s, d):
+        """(x, y) world points of frame positions (s, d) (arrays broadcast): the inverse of :meth:`to_frame`."""
+        a = self._arrays
+        if len(self.segments) == 1 and a["curvature"][0] == 0.0:
+            c, sn = math.cos(a["heading"][0]), math.sin(a["heading"][0])
+            s, d = np.asarray(s), np.asarray(d)
+            return a["x"][0] + c * s - sn * d, a["y"][0] + sn * s + c * d
+        s, d = np.broadcast_arrays(np.asarray(s, float), np.asarray(d, float))
+        x, y, h, _, _ = self._pose(s)
+        return x - d * np.sin(h), y + d * np.cos(h)
+
+    def heading_at(self, s):
+        """The path's heading at positions s [rad] (its end headings beyond its ends)."""
+        if self.is_straight:
+            return np.full(np.shape(s), self.segments[0].heading) if np.ndim(s) else self.segments[0].heading
+        heading = self._pose(s)[2]
+        return heading if np.ndim(s) else float(heading)
+
+    def curvature_at(self, s):
+        """The path's curvature at positions s [1/m] (zero beyond its ends)."""
+        index, u = self._locate(s)
+        a = self._arrays
+        inside = (u >= 0.0) & (u <= a["length"][index])
+        kappa = np.where(inside, a["curvature"][index], 0.0)
+        return kappa if np.ndim(s) else float(kappa)
+
+    def tangent_frames(self, s) -> np.ndarray:
+        """(..., 3) frames (x0, y0, heading) tangent to the path at positions s, in which the
+        lateral coordinate of :func:`frame_lateral` is the path's d to first order (exactly
+        on straight segments, whose frame is their start pose for every s on them)."""
+        a = self._arrays
+        s = np.asarray(s, float)
+        index, u = self._locate(s)
+        inside = np.clip(u, 0.0, a["length"][index])  # an end's ray: the end's pose is exact for it
+        x, y, h = _pose_on(a["x"][index], a["y"][index], a["heading"][index], a["curvature"][index], inside)
+        straight = a["curvature"][index] == 0.0  # a line's start pose is exact all along it
+        x = np.where(straight, a["x"][index], x)
+        y = np.where(straight, a["y"][index], y)
+        h = np.where(straight, a["heading"][index], h)
+        return np.stack([x, y, h], axis=-1)
+
+    def max_curvature(self) -> float:
+        return float(np.max(np.abs(self._arrays["curvature"])))
+
+    def __repr__(self) -> str:
+        if self.is_straight:
+            seg = self.segments[0]
+            return f"ReferencePath.straight(({seg.x:g}, {seg.y:g}), heading {math.degrees(seg.heading):.0f}°)"
+        arcs = int(np.count_nonzero(self._arrays["curvature"]))
+        return (f"ReferencePath({len(self.segments)} segments ({arcs} arcs), {self.length:.1f} m, "
+                f"max curvature {self.max_curvature():.3g} 1/m)")
+
+
+#: ReferencePath.through: an arc spans at most this many points, ending within this of the next point's tangent [rad].
+_MAX_RUN, _HEADING_TOLERANCE = 400, 0.01
+
+
+def _arc_to(start, heading: float, end) -> tuple[float, float]:
+    """(curvature, length) of the arc leaving ``start`` along ``heading`` that ends at ``end``."""
+    dx, dy = end[0] - start[0], end[1] - start[1]
+    chord = math.hypot(dx, dy)
+    alpha = math.remainder(math.atan2(dy, dx) - heading, 2 * math.pi)  # half the arc's turn
+    if abs(alpha) < 1e-9:
+        return 0.0, chord
+    return 2 * math.sin(alpha) / chord, chord * alpha / math.sin(alpha)
+
+
+def _off_arc(points, start, heading: float, kappa: float) -> float:
+    """Largest distance of ``points`` (K, 2) from the circle (or line) of an arc."""
+    n = np.array([-math.sin(heading), math.cos(heading)])
+    if abs(kappa) < 1e-12:
+        return float(np.max(np.abs((points - start) @ n)))
+    centre = np.asarray(start) + n / kappa
+    return float(np.max(np.abs(np.hypot(*(points - centre).T) - 1.0 / abs(kappa))))
+
+
+def _line_frame(x0, y0, heading, x, y):
+    """(s, d) in the frame of a straight line (the formula of every straight road)."""
+    c, s = math.cos(heading), math.sin(heading)
+    dx, dy = np.asarray(x) - x0, np.asarray(y) - y0
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def _segment_frame(a, px, py):
+    """Unclipped (u, d) of points against every segment: lines by projection, arcs by the
+    angle about their centre (measured from the arc's middle, so points on either side of
+    an arc up to half a turn away get the nearer end)."""
+    x0, y0, h0, kappa, length = a["x"], a["y"], a["heading"], a["curvature"], a["length"]
+    c, s = np.cos(h0), np.sin(h0)
+    dx, dy = px - x0, py - y0
+    u_line, d_line = c * dx + s * dy, -s * dx + c * dy
+    arc = np.abs(kappa) >= 1e-12
+    if not arc.any():
+        return u_line, d_line
+    safe = np.where(arc, kappa, 1.0)
+    radius = 1.0 / safe
+    cx, cy = x0 - s * radius, y0 + c * radius  # the centre, to the left for κ > 0
+    rx, ry = px - cx, py - cy
+    start = np.arctan2(y0 - cy, x0 - cx)
+    angle = np.arctan2(ry, rx)
+    middle = safe * length / 2
+    turned = middle + np.remainder(angle - start - middle + math.pi, 2 * math.pi) - math.pi
+    u_arc = turned / safe
+    d_arc = np.sign(safe) * (np.abs(radius) - np.hypot(rx, ry))
+    return np.where(arc, u_arc, u_line), np.where(arc, d_arc, d_line)
+
+
+def frame_lateral(frame, px, py):
+    """The lateral coordinate (left +) of a point in a tangent frame (x0, y0, heading): numpy
+    or CasADi, the one formula the OCP's lane tracking, road rows and road field, the
+    risk force and the fallback's lane keeping use."""
+    x0, y0, heading = frame[0], frame[1], frame[2]
+    if isinstance(heading, (float, int, np.floating)):
+        c, s = math.cos(heading), math.sin(heading)
+    elif isinstance(heading, np.ndarray):
+        c, s = np.cos(heading), np.sin(heading)
+    else:
+        import casadi as ca  # symbols of the OCP
+
+        c, s = ca.cos(heading), ca.sin(heading)
+    return -s * (px - x0) + c * (py - y0)

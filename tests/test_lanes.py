@@ -1,0 +1,127 @@
+"""The lane frame (react_mpc/lanes.py): world ↔ (s, d) on lines and arcs, sampled centre
+lines, tangent frames, and the straight road as the special case it was before curves."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from react_mpc.lanes import ReferencePath, Segment, frame_lateral
+from react_mpc.scene import Lane, Road
+
+S_CURVE = ReferencePath.from_pieces((5.0, -3.0), 0.4, [(30.0, 0.0), (40.0, 1 / 25), (20.0, 0.0), (60.0, -1 / 40)])
+
+
+def _random_frame_points(path, n=2000, seed=0, reach=6.0):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-25.0, path.length + 25.0, n), rng.uniform(-reach, reach, n)
+
+
+def test_world_points_go_to_the_lane_frame_and_back_on_lines_and_arcs_both_ways_and_beyond_the_ends():
+    s, d = _random_frame_points(S_CURVE)
+    x, y = S_CURVE.from_frame(s, d)
+    s2, d2 = S_CURVE.to_frame(x, y)
+    assert np.max(np.abs(s2 - s)) < 1e-9 and np.max(np.abs(d2 - d)) < 1e-9
+
+
+def test_an_arc_is_a_circle_and_d_is_the_offset_towards_its_centre():
+    radius = 50.0
+    path = ReferencePath.from_pieces((0.0, 0.0), 0.0, [(radius * math.pi / 2, 1 / radius)])  # a left quarter
+    assert path.segments[-1].end() == pytest.approx((radius, radius, math.pi / 2), abs=1e-9)
+    # the centre of the circle is at (0, R): a point 10 m towards it has d = +10 (left)
+    angle = np.linspace(0.0, math.pi / 2, 7)
+    x, y = (radius - 10.0) * np.sin(angle), radius - (radius - 10.0) * np.cos(angle)
+    s, d = path.to_frame(x, y)
+    assert d == pytest.approx(np.full(7, 10.0)) and s == pytest.approx(radius * angle)
+    assert path.heading_at(radius * math.pi / 4) == pytest.approx(math.pi / 4)
+    assert path.curvature_at(1.0) == pytest.approx(1 / radius) and path.curvature_at(-5.0) == 0.0
+
+
+def test_a_sampled_centre_line_keeps_its_curvature_not_the_kinks_of_a_polyline():
+    radius = 80.0
+    t = np.linspace(0.0, 1.2, 25)
+    points = np.column_stack([radius * np.sin(t), radius * (1 - np.cos(t))])
+    path = ReferencePath.through(points)
+    inner = path.curvature_at(np.linspace(5.0, path.length - 5.0, 50))
+    assert inner == pytest.approx(np.full(50, 1 / radius), rel=1e-3)
+    s, d = path.to_frame(*(points[5] + 2.0 * np.array([-math.sin(t[5]), math.cos(t[5])])))
+    assert float(d) == pytest.approx(2.0, abs=1e-3)
+
+
+def test_a_centre_line_sampled_unevenly_keeps_its_curvature_too():
+    radius = 300.0
+    rng = np.random.default_rng(3)
+    arc = np.cumsum(rng.uniform(1.0, 6.0, 60))  # 1–6 m apart, as map data comes
+    t = arc / radius
+    path = ReferencePath.through(np.column_stack([radius * np.sin(t), radius * (1 - np.cos(t))]))
+    inner = path.curvature_at(np.linspace(10.0, path.length - 10.0, 80))
+    assert inner == pytest.approx(np.full(80, 1 / radius), rel=0.02)
+
+
+def test_the_tangent_frame_gives_d_exactly_on_lines_and_to_second_order_on_arcs():
+    s, d = _random_frame_points(S_CURVE, seed=1)
+    x, y = S_CURVE.from_frame(s, d)
+    frames = S_CURVE.tangent_frames(s)
+    assert np.max(np.abs(frame_lateral(frames.T, x, y) - d)) < 1e-9  # at the point's own s: exact
+    # A frame taken δ = 4 m before the point: error ≈ δ²/(2R) on the 25 m arc, none on the lines.
+    lagged = frame_lateral(S_CURVE.tangent_frames(s - 4.0).T, x, y)
+    on_arc = (s > 34.0) & (s < 70.0)
+    on_line = ((s > 4.0) & (s < 30.0)) | ((s > 74.0) & (s < 90.0))
+    assert np.max(np.abs(lagged - d)[on_line]) < 1e-9
+    assert np.max(np.abs(lagged - d)[on_arc]) < 1.2 * 4.0**2 / (2 * 25.0) * (1 + 6.0 / 25.0)
+
+
+def test_a_straight_road_frame_is_the_plane_rotation_exactly():
+    road = Road.straight(3, 3.5, origin=(12.0, -4.0), heading=0.3)
+    rng = np.random.default_rng(2)
+    x, y = rng.uniform(-500, 500, 100), rng.uniform(-500, 500, 100)
+    c, s = math.cos(0.3), math.sin(0.3)
+    along, across = road.to_frame(x, y)
+    assert np.array_equal(along, c * (x - 12.0) + s * (y + 4.0))
+    assert np.array_equal(across, -s * (x - 12.0) + c * (y + 4.0))
+    assert road.frame_at(3.0, 4.0) == (12.0, -4.0, 0.3) and road.heading_at(3.0, 4.0) == 0.3
+    # the same line as a general path (two collinear segments: the general projection) gives the same frame
+    general = Road(lanes=road.lanes, path=ReferencePath.from_pieces((12.0, -4.0), 0.3, [(400.0, 0.0), (400.0, 0.0)]))
+    assert not general.is_straight
+    g_along, g_across = general.to_frame(x, y)
+    assert g_along == pytest.approx(along, abs=1e-9) and g_across == pytest.approx(across, abs=1e-9)
+
+
+def test_bad_paths_and_roads_are_refused_naming_the_field():
+    with pytest.raises(ValueError, match="segments\\[1\\] must start where segment 0 ends"):
+        ReferencePath((Segment(0, 0, 0, 10), Segment(11, 0, 0, 10)))
+    with pytest.raises(ValueError, match="Segment.length"):
+        Segment(0, 0, 0, -1.0)
+    with pytest.raises(ValueError, match="Segment.x"):
+        Segment(float("nan"), 0, 0, 1.0)
+    with pytest.raises(ValueError, match="through points"):
+        ReferencePath.through([[0.0, 0.0]])
+    tight = ReferencePath.from_pieces((0, 0), 0, [(10.0, 1 / 5.0)])
+    with pytest.raises(ValueError, match="too tight"):
+        Road(lanes=Road.straight(3, 3.5).lanes, path=tight)
+    with pytest.raises(ValueError, match="Road.path must be a ReferencePath"):
+        Road(lanes=(Lane(0.0, 3.5, "solid", "solid"),), path="a curve")
+
+
+def test_road_queries_follow_the_curve():
+    road = Road(lanes=Road.straight(2, 3.5).lanes, path=S_CURVE)
+    x, y = S_CURVE.from_frame(50.0, 3.5)
+    assert road.lane_index(float(x), float(y)) == 1
+    assert float(road.heading_at(x, y)) == pytest.approx(0.4 + 20.0 / 25.0)
+    assert float(road.curvature_at(x, y)) == pytest.approx(1 / 25.0)
+    # facing against the road: the direction of travel is the reverse, unwrapped to the heading
+    heading = 0.4 + 20.0 / 25.0 + math.pi + 0.05
+    assert road.direction_at(float(x), float(y), heading) == pytest.approx(heading - 0.05)
+
+
+def test_many_points_on_a_finely_sampled_path_are_projected_in_chunks_exactly_as_all_at_once():
+    t = np.linspace(0.0, 2.5, 300)  # a 300-point lane of varying curvature, a risk-map-sized query
+    path = ReferencePath.through(np.column_stack([60 * np.sin(t) + 5 * t, 40 * (1 - np.cos(t))]))
+    rng = np.random.default_rng(4)
+    x, y = path.from_frame(rng.uniform(-10, path.length + 10, 3000), rng.uniform(-8, 8, 3000))
+    assert 3000 * len(path.segments) > 20_000  # the chunked branch of to_frame
+    s, d = path.to_frame(x.reshape(30, 100), y.reshape(30, 100))
+    s_all, d_all = path._nearest(x, y, path._arrays)  # every point against every segment
+    assert np.array_equal(s.ravel(), s_all) and np.array_equal(d.ravel(), d_all)
