@@ -92,7 +92,7 @@ class ReferencePath:
         for i, (a, b) in enumerate(zip(segments, segments[1:])):
             x, y, _ = a.end()
             gap = math.hypot(b.x - x, b.y - y)
-            if gap > JOINT_TOLERANCE * max(1.0, abs(x), abs(y)):
+            if gap > JOINT_TOLERANCE + 1e-12 * max(abs(x), abs(y)):  # metres, plus float64's share far out
                 raise ValueError(f"ReferencePath.segments[{i + 1}] must start where segment {i} ends, "
                                  f"gap {gap!r} m")
         object.__setattr__(self, "segments", segments)
@@ -130,7 +130,9 @@ class ReferencePath:
         """A smooth path through ``points`` (M, 2) — a sampled centre line: a lanelet's, a SUMO
         lane's shape — made of circular arcs, so it keeps the line's curvature, not the
         kinks of a polyline. Each arc leaves a point along the tangent of the circle through
-        it and its neighbours and ends on a later point; it spans as many points as it
+        it and its neighbours (along the longer chord where one is over three times the
+        other: a straight meeting a curve) and ends on a later point; points closer than
+        ``tolerance`` to the previous one are dropped; an arc spans as many points as it
         passes within ``tolerance`` [m] of, ending within 0.01 rad of the next point's
         tangent, so a line sampled every metre is a few segments, not hundreds (the risk
         map projects its grid on every segment near Ω), and centimetre noise in map data
@@ -141,8 +143,17 @@ class ReferencePath:
         if not np.all(np.isfinite(pts)):
             raise ValueError("ReferencePath.through points must be finite")
         tolerance = check.in_range("ReferencePath.through tolerance", tolerance, 0.0, 1.0)
-        keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-6])
-        pts = pts[keep]
+        # Points closer than the tolerance to the last one kept carry no direction, only noise
+        # (a duplicate 10 µm off a vertex made a 0.46 rad kink); the last point is kept.
+        kept = [0]
+        for i in range(1, len(pts)):
+            if math.hypot(*(pts[i] - pts[kept[-1]])) > max(tolerance, 1e-6):
+                kept.append(i)
+        if len(kept) == 1 and math.hypot(*(pts[-1] - pts[0])) > 1e-6:
+            kept.append(len(pts) - 1)
+        elif kept[-1] != len(pts) - 1 and len(kept) > 1:
+            kept[-1] = len(pts) - 1
+        pts = pts[kept]
         if len(pts) < 2:
             raise ValueError("ReferencePath.through points must hold two distinct points")
         chords = np.diff(pts, axis=0)
@@ -157,6 +168,12 @@ class ReferencePath:
         lengths = np.hypot(chords[:, 0], chords[:, 1])
         turn = np.remainder(direction[1:] - direction[:-1] + math.pi, 2 * math.pi) - math.pi
         inner = direction[:-1] + turn * lengths[:-1] / (lengths[:-1] + lengths[1:])
+        # Where a chord is much longer than its neighbour, it is a straight (maps sample
+        # curves densely and straights sparsely): the joint's tangent is that chord's, not
+        # the circle's through the three points, which bowed a 100 m straight by 1.2 m.
+        longer_before = lengths[:-1] > _STRAIGHT_RATIO * lengths[1:]
+        longer_after = lengths[1:] > _STRAIGHT_RATIO * lengths[:-1]
+        inner = np.where(longer_before, direction[:-1], np.where(longer_after, direction[1:], inner))
         first = 2 * direction[0] - inner[0]
         headings = np.concatenate([[first], inner])  # at points 0..M−2
         last = len(pts) - 1
@@ -284,6 +301,16 @@ class ReferencePath:
         kappa = np.where(inside, a["curvature"][index], 0.0)
         return kappa if np.ndim(s) else float(kappa)
 
+    def mean_curvature(self, s, window: float = 10.0):
+        """The path's turn over ``window`` metres centred on s, per metre [1/m]: its curvature
+        as a vehicle feels it, free of the noise of short arcs through map points (a line
+        sampled every metre with 5 mm noise has arcs of |κ| up to 0.02 — a "curve" of 50 m
+        radius — but turns by 0.0005 rad over 10 m)."""
+        s = np.asarray(s, float)
+        turn = self.heading_at(s + window / 2) - self.heading_at(s - window / 2)
+        kappa = np.remainder(np.asarray(turn) + math.pi, 2 * math.pi) - math.pi
+        return kappa / window if np.ndim(s) else float(kappa) / window
+
     def tangent_frames(self, s) -> np.ndarray:
         """(..., 3) frames (x0, y0, heading) tangent to the path at positions s, in which the
         lateral coordinate of :func:`frame_lateral` is the path's d to first order (exactly
@@ -313,6 +340,8 @@ class ReferencePath:
 
 #: ReferencePath.through: an arc spans at most this many points, ending within this of the next point's tangent [rad].
 _MAX_RUN, _HEADING_TOLERANCE = 400, 0.01
+#: ... and a chord this many times longer than its neighbour is taken as a straight.
+_STRAIGHT_RATIO = 3.0
 
 
 def _arc_to(start, heading: float, end) -> tuple[float, float]:

@@ -192,11 +192,14 @@ class Road:
             start = self.path.segments[0]
             object.__setattr__(self, "origin", (start.x, start.y))
             object.__setattr__(self, "heading", start.heading)
-            reach = max(abs(lanes[0].offset - lanes[0].width / 2), abs(lanes[-1].offset + lanes[-1].width / 2))
-            kappa = self.path.max_curvature()
-            if reach * kappa >= 0.95:  # the parallel curves must not fold over the centre of a curve
-                raise ValueError(f"Road.path curves with radius {1 / kappa:.3g} m, too tight for lanes reaching "
-                                 f"{reach:.3g} m from it")
+            # A boundary at d folds over the centre of a curve of curvature κ where κ·d ≥ 1 — the
+            # inside of the curve only (left of a left-hand curve, right of a right-hand one).
+            right, left = lanes[0].offset - lanes[0].width / 2, lanes[-1].offset + lanes[-1].width / 2
+            curvature = np.array([segment.curvature for segment in self.path.segments])
+            for kappa, reach in ((max(curvature.max(), 0.0), left), (min(curvature.min(), 0.0), right)):
+                if kappa * reach >= 0.95:
+                    raise ValueError(f"Road.path curves with radius {1 / abs(kappa):.3g} m, too tight for lanes "
+                                     f"reaching {abs(reach):.3g} m from it on the inside of the curve")
             object.__setattr__(self, "_reference", self.path)
             return
         if not isinstance(self.origin, (tuple, list)) or len(self.origin) != 2:

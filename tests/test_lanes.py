@@ -125,3 +125,39 @@ def test_many_points_on_a_finely_sampled_path_are_projected_in_chunks_exactly_as
     s, d = path.to_frame(x.reshape(30, 100), y.reshape(30, 100))
     s_all, d_all = path._nearest(x, y, path._arrays)  # every point against every segment
     assert np.array_equal(s.ravel(), s_all) and np.array_equal(d.ravel(), d_all)
+
+
+def test_a_long_straight_meeting_a_curve_stays_straight():
+    radius = 100.0
+    t = np.arange(1, 16) * 10.0 / radius  # map data: the straight in one chord, the curve every 10 m
+    points = np.vstack([[0.0, 0.0], [100.0, 0.0], np.column_stack([100 + radius * np.sin(t), radius * (1 - np.cos(t))])])
+    path = ReferencePath.through(points)
+    _, d = path.to_frame(np.linspace(0.0, 100.0, 21), np.zeros(21))
+    assert np.max(np.abs(d)) < 0.02  # was bowed by 1.2 m with the three-point tangent at the joint
+    s_arc = 100.0 + radius * np.linspace(0.2, 1.3, 12)
+    assert path.curvature_at(s_arc) == pytest.approx(np.full(12, 1 / radius), rel=0.02)
+
+
+def test_a_near_duplicate_point_makes_no_kink_and_noise_is_no_curve():
+    line = np.array([[0.0, 0.0], [10.0, 0.0], [10.00001, 0.0], [20.0, 0.0], [30.0, 0.0]])
+    path = ReferencePath.through(line)
+    assert path.max_curvature() < 1e-9 and path.length == pytest.approx(30.0)
+    rng = np.random.default_rng(5)
+    x = np.arange(0.0, 200.0, 1.0)
+    noisy = ReferencePath.through(np.column_stack([x, rng.normal(0.0, 0.005, x.size)]))  # 5 mm of map noise
+    # short arcs through noisy points bend (|κ| up to 0.02), the road as driven does not
+    assert np.max(np.abs(noisy.mean_curvature(np.linspace(10.0, 190.0, 50)))) < 2e-3
+
+
+def test_joints_are_checked_in_metres_far_from_the_origin_too():
+    with pytest.raises(ValueError, match="must start where segment 0 ends"):
+        ReferencePath((Segment(5e6, 5e6, 0.0, 10.0), Segment(5e6 + 10.0, 5e6 + 0.01, 0.0, 10.0)))
+    ReferencePath((Segment(5e6, 5e6, 0.0, 10.0), Segment(5e6 + 10.0, 5e6, 0.0, 10.0)))  # float64 is exact enough
+
+
+def test_lanes_on_the_outside_of_a_tight_curve_are_allowed_inside_ones_are_not():
+    right_turn = ReferencePath.from_pieces((0.0, 0.0), 0.0, [(10.0, -1 / 6.0)])  # radius 6 m to the right
+    lanes = Road.straight(3, 3.5).lanes  # boundaries at d = -1.75 … 8.75: only -1.75 is inside the turn
+    assert Road(lanes=lanes, path=right_turn).lanes == lanes
+    with pytest.raises(ValueError, match="inside of the curve"):
+        Road(lanes=lanes, path=ReferencePath.from_pieces((0.0, 0.0), 0.0, [(10.0, 1 / 6.0)]))

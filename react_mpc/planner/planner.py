@@ -69,6 +69,9 @@ def slot_counts(cap: int) -> tuple[int, ...]:
     return tuple(sorted({_slots_for(n, cap) for n in range(cap + 1)}))
 
 
+#: The curvature a curve's speed and steering feed-forward are taken from: the path's turn
+#: over this many metres [m] (ReferencePath.mean_curvature; map data's short arcs are noisy).
+_CURVE_WINDOW = 10.0
 #: On curves: a plan more than this far along the road from the guess its frames were taken
 #: at [m] is solved again about itself (the tangent frames' error grows as δ²/(2R)) …
 _FRAME_SHIFT = 1.0
@@ -305,13 +308,18 @@ class Planner:
         travel = max(ego.speed, self.vehicle.max_speed * 0.5) * self.horizon * self.parameters.dt
         reach = travel + self.vehicle.max_speed**2 / (2 * c.curve_decel)
         ahead = np.arange(0.0, reach + 1.0, 1.0)
-        kappa = road.reference.curvature_at(s0 + sign * ahead)
+        kappa = road.reference.mean_curvature(s0 + sign * ahead, _CURVE_WINDOW)
         lane_kappa = np.abs(kappa / np.maximum(1.0 - kappa * lane, 0.05))  # the parallel curve's
+        # The mean turn rounds a curve's start off over the window: its largest within half
+        # a window either side keeps the full curvature from where the arc begins.
+        half = int(_CURVE_WINDOW / 2)
+        padded = np.pad(lane_kappa, half, mode="edge")
+        lane_kappa = np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1).max(axis=1)
         with np.errstate(divide="ignore"):
             squared = np.where(lane_kappa > 1e-9, c.curve_lateral_accel / np.maximum(lane_kappa, 1e-9), np.inf)
-        for i in range(len(squared) - 2, -1, -1):  # braking for what comes: backwards at curve_decel
-            squared[i] = min(squared[i], squared[i + 1] + 2 * c.curve_decel * (ahead[i + 1] - ahead[i]))
-        return s0, sign, ahead, np.sqrt(squared)
+        # Braking for what comes: v(s)² = min over s' ≥ s of v_c(s')² + 2b(s' − s).
+        squared = np.minimum.accumulate((squared + 2 * c.curve_decel * ahead)[::-1])[::-1] - 2 * c.curve_decel * ahead
+        return s0, sign, ahead, np.sqrt(np.maximum(squared, 0.0))
 
     def _road_stages(self, road: Road, states: np.ndarray, heading_ref: float, lane_offset: float):
         """Per stage 1..N: the road's tangent frame beside the planned position (N, 3), the
@@ -329,7 +337,7 @@ class Planner:
         headings = np.unwrap(reference.heading_at(s))
         heading_refs = heading_ref + (headings[1:] - headings[0])
         against = math.cos(heading_ref - headings[0]) < 0.0
-        kappa = reference.curvature_at(s[1:])
+        kappa = reference.mean_curvature(s[1:], _CURVE_WINDOW)
         lane = kappa / (1.0 - kappa * lane_offset)
         return frames, heading_refs, steer_for_curvature(-lane if against else lane, self.vehicle), s[1:]
 
@@ -456,7 +464,9 @@ class Planner:
             # The curve speed as a bound, not only a reference: no stage faster than its lane's
             # curvature allows — or than braking gently from now reaches, so the bound never
             # asks for more braking than the mode's half (the QP stays feasible).
-            ramp = np.maximum(applied[0] - v.max_jerk * dt * np.arange(1, N + 1), 0.5 * mode.min_accel)
+            # (faster than the curve allows already, e.g. handed over mid-curve: the mode's full braking)
+            gentle = mode.min_accel if x0[3] > self._curve_caps[0] else 0.5 * mode.min_accel
+            ramp = np.maximum(applied[0] - v.max_jerk * dt * np.arange(1, N + 1), gentle)
             floor = x0[3] + dt * np.cumsum(ramp)
             speed_bounds = (speed_bounds[0], np.minimum(speed_bounds[1], np.maximum(self._curve_caps, floor)))
         lower = np.minimum(np.maximum(lower, lowest[:, 0]), highest[:, 0])
@@ -550,11 +560,17 @@ class Planner:
                                - road.to_frame(guess_states[1:, 0], guess_states[1:, 1])[0])
                 if moved.max() <= _FRAME_SHIFT:
                     break
-                guess_states = planned
-                stages = self._road_stages(road, guess_states, heading_ref, lane_offset)
-                p, active = self._parameters(problem, ego, predicted, others, road, mode, stages, slots)
-                result = solver.solve(np.clip(result.z, bounds[0], bounds[1]), p, bounds,
-                                      self.parameters.cold_iterations, deadline)
+                stages = self._road_stages(road, planned, heading_ref, lane_offset)
+                p_new, active_new = self._parameters(problem, ego, predicted, others, road, mode, stages, slots)
+                bounds_new = self._bounds(problem, ego, mode, planned, x0, applied, active_new)
+                again = solver.solve(np.clip(result.z, bounds_new[0], bounds_new[1]), p_new, bounds_new,
+                                     self.parameters.cold_iterations, deadline)
+                if not again.ok:  # keep the plan in hand, about its own frames
+                    stages = self._road_stages(road, guess_states, heading_ref, lane_offset)
+                    p, active = self._parameters(problem, ego, predicted, others, road, mode, stages, slots)
+                    bounds = self._bounds(problem, ego, mode, guess_states, x0, applied, active)
+                    break
+                guess_states, p, active, bounds, result = planned, p_new, active_new, bounds_new, again
         except Exception as error:  # a crashing solver: fall back with the problem at hand
             result = SolverResult(np.zeros(problem.nz), "error", f"{type(error).__name__}: {error}", 0, 0.0)
         timings = (result.solve_time, result.linearisation_time, result.qp_time)

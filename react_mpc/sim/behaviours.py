@@ -121,6 +121,10 @@ class LaneChange:
         return dataclasses.replace(state, x=x, y=y, heading=heading, speed=speed, acceleration=accel)
 
 
+#: The lane behaviour's initial heading offset fades out over this long [s].
+_SKEW_FADE = 1.0
+
+
 class LaneFollow:
     """Along the ego's road in its lane frame (``react_mpc/lanes.py``): on curves too, at
     the participant's offset d, with an optional lane change of ``lateral`` metres over
@@ -135,7 +139,11 @@ class LaneFollow:
         start = spec.initial
         s, d = road.to_frame(start.x, start.y)
         self.s, self.d0 = float(s), float(d)
-        self.sign = 1.0 if math.cos(start.heading - float(road.heading_at(start.x, start.y))) >= 0.0 else -1.0
+        lane_heading = float(road.heading_at(start.x, start.y))
+        self.sign = 1.0 if math.cos(start.heading - lane_heading) >= 0.0 else -1.0
+        # Its heading off the lane's at the start (≤ 30°, checked on loading) fades out over
+        # a second instead of snapping to the lane's in one step.
+        self.skew = math.remainder(start.heading - lane_heading, math.pi)
         self.offset = 0.0
 
     def _offset(self, t: float) -> float:
@@ -156,7 +164,7 @@ class LaneFollow:
         self.offset = offset
         d = self.d0 + self.sign * offset
         along = float(self.road.reference.heading_at(self.s)) + (0.0 if self.sign > 0 else math.pi)
-        heading = along + math.atan2(rate, max(speed, 0.1))
+        heading = along + math.atan2(rate, max(speed, 0.1)) + self.skew * max(1.0 - (t + dt) / _SKEW_FADE, 0.0)
         x, y = self.road.from_frame(self.s, d)
         yaw_rate = math.remainder(heading - state.heading, 2 * math.pi) / dt
         return dataclasses.replace(state, x=float(x), y=float(y), heading=heading, speed=speed, acceleration=accel,

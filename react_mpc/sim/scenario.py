@@ -287,7 +287,10 @@ def _road(table: _Table) -> RoadSpec:
     road = Road.straight(lanes=lanes, lane_width=width, inner=inner, edges=edges)
     if kind == "curved":
         path = _pieces(table)
-        road = Road(lanes=road.lanes, path=path)
+        try:
+            road = Road(lanes=road.lanes, path=path)
+        except ValueError as error:
+            table.fail("pieces", str(error))
         table.done()
         return RoadSpec(kind, road)
     crossing, approach, route = None, None, "straight"
@@ -326,7 +329,10 @@ def _pieces(table: _Table) -> ReferencePath:
             piece.fail("radius", f"must be at least 1 m in magnitude (positive turns left), got {radius!r}")
         piece.done()
         pieces.append((length, 0.0 if radius is None else 1.0 / radius))
-    return ReferencePath.from_pieces((float(start[0]), float(start[1])), heading, pieces)
+    try:
+        return ReferencePath.from_pieces((float(start[0]), float(start[1])), heading, pieces)
+    except ValueError as error:  # a piece's end beyond the coordinate limit
+        table.fail("pieces", str(error))
 
 
 #: How far before the crossing a turn's route starts, and how far past it it runs [m].
@@ -361,9 +367,12 @@ def _pose(table: _Table, road: Road) -> dict:
     c = LIMITS["coordinate"]
     if "s" in table.data or "d" in table.data:
         if "x" in table.data or "y" in table.data:
-            table.fail("s", "give a position as x, y (world) or as s, d (lane frame), not both")
+            table.fail("x" if "x" in table.data else "y",
+                       "give a position as x, y (world) or as s, d (lane frame), not both")
         s, d = table.number("s", maximum=c), table.number("d", 0.0, maximum=c)
         x, y = (float(v) for v in road.from_frame(s, d))
+        if not (abs(x) <= c and abs(y) <= c):
+            table.fail("s", f"the lane-frame position ({s:g}, {d:g}) is at ({x:g}, {y:g}), beyond ±{c:g} m")
         heading = float(road.reference.heading_at(s)) + math.radians(table.number("heading_deg", 0.0, maximum=3600.0))
     else:
         x, y = table.number("x", maximum=c), table.number("y", maximum=c)
@@ -539,7 +548,14 @@ def _scenario(data: dict, path: Path) -> Scenario:
         pose = _pose(table, road.road)
         behaviour = _behaviour(table.table("behaviour", {"type": "constant"}), path.parent)
         table.done()
-        specs.append(ParticipantSpec(Participant(kind=kind, id=ident, **pose), behaviour))
+        participant = Participant(kind=kind, id=ident, **pose)
+        if behaviour.type == "lane":  # it follows the ego's road: it must be driving along it
+            off = math.remainder(participant.heading - float(road.road.heading_at(participant.x, participant.y)),
+                                 math.pi)
+            if abs(off) > math.radians(30.0):
+                table.fail("behaviour.type", f"'lane' follows the ego's road, but this participant heads "
+                                             f"{math.degrees(off):+.0f}° off its direction (at most ±30°)")
+        specs.append(ParticipantSpec(participant, behaviour))
     for i, spec in enumerate(specs):
         if spec.behaviour.type == "idm" and spec.behaviour.params["leader"] not in ids | {"ego"}:
             top.fail(f"participants[{i}].behaviour.leader", f"no participant with id {spec.behaviour.params['leader']!r}")

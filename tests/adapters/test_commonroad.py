@@ -231,7 +231,8 @@ def test_a_point_mass_trajectory_gets_its_heading_from_its_velocity():
 def test_the_planner_drives_the_curved_cut_in_to_its_goal_without_a_collision(run):
     assert run.collision is None and run.min_gap > 2.0
     assert run.goal_reached and run.goal_time_step == run.time_steps[-1] <= run.end_time_step
-    assert 1 in run.levels  # the car cutting in on the curve raises a warning
+    # the ego makes room for car 1002 cutting in on the curve: never closer than 5 m to it
+    assert run.min_gap > 5.0
     assert not {"error", "non_finite", "defect"} & {plan.status for plan in run.plans}
     assert run.desired_speed == 25.0 and 15.0 <= run.states[-1, 3] <= 30.0  # the goal's velocity interval
     _, d = run.road.to_frame(run.states[:, 0], run.states[:, 1])

@@ -249,7 +249,7 @@ def test_the_planner_drives_round_the_curve_in_its_lane(curve_net, tmp_path, pla
         planner.reset()
         driver = adapter.ReactDriver(planner, "ego", sumo, desired_speed=12.0)
         errors, turning, headings = [], [], []
-        for _ in range(200):  # 20 s: the turn and onto the straight beyond
+        for _ in range(240):  # 24 s: the turn (about 21 s in) and onto the straight beyond
             plan = driver.step()
             assert plan.status == "ok"
             sumo.simulationStep()
