@@ -21,6 +21,7 @@ so straight-road results are bit for bit what they were (``tests/test_lanes.py``
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -79,6 +80,9 @@ class ReferencePath:
 
     segments: tuple[Segment, ...]
     _arrays: dict = field(init=False, repr=False, compare=False, hash=False)
+    _scalar: tuple = field(init=False, repr=False, compare=False, hash=False)
+    _starts: list = field(init=False, repr=False, compare=False, hash=False)
+    _end: tuple = field(init=False, repr=False, compare=False, hash=False)  # (x, y, heading) at the end
 
     def __post_init__(self) -> None:
         if not isinstance(self.segments, (tuple, list)) or not self.segments:
@@ -103,6 +107,19 @@ class ReferencePath:
         for value in arrays.values():
             value.flags.writeable = False
         object.__setattr__(self, "_arrays", arrays)
+        # One point at a time (the supervisor's and the prediction's queries, dozens per
+        # step) numpy's per-call cost dominates: those go through plain floats and math.
+        scalar = []
+        for seg, start in zip(segments, starts):
+            c, s = math.cos(seg.heading), math.sin(seg.heading)
+            arc = abs(seg.curvature) >= 1e-12
+            radius = 1.0 / seg.curvature if arc else 0.0
+            cx, cy = seg.x - s * radius, seg.y + c * radius
+            scalar.append((seg.x, seg.y, seg.heading, seg.length, seg.curvature, float(start), c, s, arc, radius,
+                           cx, cy, math.atan2(seg.y - cy, seg.x - cx) if arc else 0.0))
+        object.__setattr__(self, "_scalar", tuple(scalar))
+        object.__setattr__(self, "_end", segments[-1].end())
+        object.__setattr__(self, "_starts", [float(v) for v in starts])
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -209,6 +226,8 @@ class ReferencePath:
         a = self._arrays
         if len(self.segments) == 1 and a["curvature"][0] == 0.0:
             return _line_frame(a["x"][0], a["y"][0], a["heading"][0], x, y)
+        if np.ndim(x) == 0 and np.ndim(y) == 0:
+            return self._point(float(x), float(y))
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         shape = x.shape
         x, y = x.ravel(), y.ravel()
@@ -228,6 +247,48 @@ class ReferencePath:
             s[lo:lo + _CHUNK], d[lo:lo + _CHUNK] = self._nearest(cx, cy, {k: v[keep] for k, v in a.items()})
         return s.reshape(shape), d.reshape(shape)
 
+    def _point(self, x: float, y: float) -> tuple[float, float]:
+        """(s, d) of one point: :meth:`to_frame` in plain floats (the same projections)."""
+        best, best_s, best_d = math.inf, 0.0, 0.0
+        for x0, y0, h0, length, kappa, start, c, s, arc, radius, cx, cy, angle0 in self._scalar:
+            dx, dy = x - x0, y - y0
+            if arc:
+                middle = kappa * length / 2
+                turned = middle + math.remainder(math.atan2(y - cy, x - cx) - angle0 - middle, 2 * math.pi)
+                u = min(max(turned / kappa, 0.0), length)
+                h = h0 + kappa * u
+                ex, ey = x0 + (math.sin(h) - s) / kappa, y0 - (math.cos(h) - c) / kappa
+                ch, sh = math.cos(h), math.sin(h)
+            else:
+                u = min(max(c * dx + s * dy, 0.0), length)
+                ex, ey, ch, sh = x0 + u * c, y0 + u * s, c, s
+            distance = math.hypot(x - ex, y - ey)
+            if distance < best:
+                best, best_s, best_d = distance, start + u, -sh * (x - ex) + ch * (y - ey)
+        first, (fx, fy, fh) = self._scalar[0], self._end
+        for (x0, y0, c, s), low, offset in (((first[0], first[1], first[6], first[7]), False, 0.0),
+                                            ((fx, fy, math.cos(fh), math.sin(fh)), True, self.length)):
+            along, across = c * (x - x0) + s * (y - y0), -s * (x - x0) + c * (y - y0)
+            ray = max(along, 0.0) if low else min(along, 0.0)
+            distance = math.hypot(along - ray, across)
+            if distance < best:
+                best, best_s, best_d = distance, offset + ray, across
+        return best_s, best_d
+
+    def _pose_scalar(self, s: float) -> tuple[float, float, float, int, float]:
+        """(x, y, heading, segment index, beyond) at one path position s (beyond: along an end's ray)."""
+        index = min(max(bisect.bisect_right(self._starts, s) - 1, 0), len(self.segments) - 1)
+        x0, y0, h0, length, kappa, start, c, sn, arc, *_ = self._scalar[index]
+        u = s - start
+        inside = min(max(u, 0.0), length)
+        if arc:
+            h = h0 + kappa * inside
+            x, y = x0 + (math.sin(h) - sn) / kappa, y0 - (math.cos(h) - c) / kappa
+        else:
+            h, x, y = h0, x0 + inside * c, y0 + inside * sn
+        beyond = u - inside
+        return x + beyond * math.cos(h), y + beyond * math.sin(h), h, index, beyond
+
     def _candidates(self, x, y, a):
         """(s, d, distance) of flat points (P,) against the segments in ``a`` (P, S') and
         the two end rays (P, 2), the last two columns."""
@@ -240,7 +301,7 @@ class ReferencePath:
         distance = np.hypot(px - ex, py - ey)
         # The two end extensions: the tangent rays before the start and after the end.
         first = self.segments[0]
-        (sx, sy, sh), (fx, fy, fh) = (first.x, first.y, first.heading), self.segments[-1].end()
+        (sx, sy, sh), (fx, fy, fh) = (first.x, first.y, first.heading), self._end
         before_u, before_d = _line_frame(sx, sy, sh, x, y)
         after_u, after_d = _line_frame(fx, fy, fh, x, y)
         ray_u = np.stack([np.minimum(before_u, 0.0), np.maximum(after_u, 0.0)], axis=-1)
@@ -290,11 +351,15 @@ class ReferencePath:
         """The path's heading at positions s [rad] (its end headings beyond its ends)."""
         if self.is_straight:
             return np.full(np.shape(s), self.segments[0].heading) if np.ndim(s) else self.segments[0].heading
-        heading = self._pose(s)[2]
-        return heading if np.ndim(s) else float(heading)
+        if not np.ndim(s):
+            return self._pose_scalar(float(s))[2]
+        return self._pose(s)[2]
 
     def curvature_at(self, s):
         """The path's curvature at positions s [1/m] (zero beyond its ends)."""
+        if not np.ndim(s):
+            _, _, _, index, beyond = self._pose_scalar(float(s))
+            return self.segments[index].curvature if beyond == 0.0 else 0.0
         index, u = self._locate(s)
         a = self._arrays
         inside = (u >= 0.0) & (u <= a["length"][index])

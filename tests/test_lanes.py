@@ -161,3 +161,13 @@ def test_lanes_on_the_outside_of_a_tight_curve_are_allowed_inside_ones_are_not()
     assert Road(lanes=lanes, path=right_turn).lanes == lanes
     with pytest.raises(ValueError, match="inside of the curve"):
         Road(lanes=lanes, path=ReferencePath.from_pieces((0.0, 0.0), 0.0, [(10.0, 1 / 6.0)]))
+
+
+def test_one_point_at_a_time_gives_what_the_arrays_give():
+    s, d = _random_frame_points(S_CURVE, n=300, seed=6, reach=8.0)
+    x, y = S_CURVE.from_frame(s, d)
+    along, across = S_CURVE.to_frame(x, y)
+    one = np.array([S_CURVE.to_frame(float(a), float(b)) for a, b in zip(x, y)])  # the scalar path
+    assert one[:, 0] == pytest.approx(along, abs=1e-9) and one[:, 1] == pytest.approx(across, abs=1e-9)
+    assert [S_CURVE.heading_at(float(v)) for v in s] == pytest.approx(S_CURVE.heading_at(s), abs=1e-12)
+    assert [S_CURVE.curvature_at(float(v)) for v in s] == pytest.approx(S_CURVE.curvature_at(s), abs=1e-12)

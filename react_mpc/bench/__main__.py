@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from .._cli import Parser, Progress, add_verbose, add_version, configure_logging, fail, guard_pipe
-from .latency import PARTS, assessment_latency, deadline_study, planner_latency
+from .latency import PARTS, ROADS, assessment_latency, deadline_study, planner_latency
 
 
 def _add_ngsim_and_jobs(command) -> None:
@@ -51,6 +51,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
                          help="the deadline study's wall-clock deadline per step [s] (default 0.05; 0 skips the study)")
     latency.add_argument("--load", type=int, default=2,
                          help="busy processes competing with the deadline study (default 2)")
+    latency.add_argument("--road", choices=ROADS, default="straight",
+                         help="the scenes' road: straight (default) or curved (three lanes round a 300 m-radius curve)")
     latency.add_argument("--quiet", action="store_true", help="no progress display")
     calib = sub.add_parser("calibration", parents=[common],
                         help="REACT's free parameters against labelled hazards and real traffic")
@@ -133,8 +135,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
 
     with Progress("latency", unit="cases", quiet=args.quiet) as progress:
         progress.note("assessment")
-        rows = assessment_latency(repeats=args.repeats)
-        plans = planner_latency(repeats=args.plan_repeats, progress=progress)
+        rows = assessment_latency(repeats=args.repeats, road=args.road)
+        plans = planner_latency(repeats=args.plan_repeats, progress=progress, road=args.road)
         study = None
         if args.deadline > 0:
             progress.note(f"deadline study: {1e3 * args.deadline:g} ms deadline, {args.load} busy process(es)")

@@ -21,15 +21,40 @@ from ..risk import assess
 from ..scene import EgoState, Participant, Road
 
 
-def random_scene(n: int, rng: np.random.Generator) -> tuple[EgoState, list[Participant], Road]:
-    road = Road.straight(lanes=3, origin=(0.0, -3.5))
-    ego = EgoState(x=0.0, y=0.0, heading=0.0, speed=15.0)
+#: The road shapes the latency benchmark times on (``--road``).
+ROADS = ("straight", "curved")
+#: ``--road curved``: three lanes round a left-hand arc of this radius [m], the ego this far along it [m].
+CURVE_RADIUS, CURVE_EGO_S = 300.0, 200.0
+
+
+def _road(shape: str) -> tuple[Road, callable]:
+    """The three-lane road of the benchmark and a map from (along, lateral) around the ego —
+    x and y of the straight road, whose lane 1 runs along y = 0 — to world poses on it."""
+    from ..lanes import ReferencePath
+
+    if shape == "straight":
+        road = Road.straight(lanes=3, origin=(0.0, -3.5))
+        return road, lambda along, lateral, heading=0.0: (along, lateral, heading)
+    path = ReferencePath.from_pieces((0.0, -3.5), 0.0, [(2 * CURVE_EGO_S + 200.0, 1.0 / CURVE_RADIUS)])
+    road = Road(lanes=Road.straight(lanes=3).lanes, path=path)
+
+    def pose(along, lateral, heading=0.0):
+        s = CURVE_EGO_S + along
+        x, y = road.from_frame(s, lateral + 3.5)
+        return float(x), float(y), float(path.heading_at(s)) + heading
+    return road, pose
+
+
+def random_scene(n: int, rng: np.random.Generator, shape: str = "straight") -> tuple[EgoState, list[Participant], Road]:
+    road, pose = _road(shape)
+    x, y, h = pose(0.0, 0.0)
+    ego = EgoState(x=x, y=y, heading=h, speed=15.0)
     kinds = ["car", "truck", "motorcycle", "cyclist", "pedestrian"]
-    others = [
-        Participant(kind=str(rng.choice(kinds)), x=float(rng.uniform(-40, 60)), y=float(rng.uniform(-5, 5)),
-                    heading=float(rng.uniform(-0.3, 0.3)), speed=float(rng.uniform(0, 25)))
-        for _ in range(n)
-    ]
+    others = []
+    for _ in range(n):
+        kind = str(rng.choice(kinds))
+        px, py, ph = pose(float(rng.uniform(-40, 60)), float(rng.uniform(-5, 5)), float(rng.uniform(-0.3, 0.3)))
+        others.append(Participant(kind=kind, x=px, y=py, heading=ph, speed=float(rng.uniform(0, 25))))
     return ego, others, road
 
 
@@ -52,30 +77,35 @@ def summary(samples: np.ndarray) -> dict[str, float]:
     }
 
 
-def assessment_latency(counts=(1, 8, 32), repeats: int = 2000, seed: int = 0) -> list[dict]:
+def assessment_latency(counts=(1, 8, 32), repeats: int = 2000, seed: int = 0, road: str = "straight") -> list[dict]:
     rng = np.random.default_rng(seed)
     params = risk_parameters()
     cells = params.n_long * params.n_lat
     rows = []
     for n in counts:
-        ego, others, road = random_scene(n, rng)
-        stats = summary(time_call(lambda: assess(ego, others, road, parameters=params), repeats))
+        ego, others, lanes = random_scene(n, rng, road)
+        stats = summary(time_call(lambda: assess(ego, others, lanes, parameters=params), repeats))
         stats.update(participants=n, cells=cells, us_per_participant_cell=stats["median_ms"] * 1e3 / (n * cells))
         rows.append({"name": "assess", **stats})
     return rows
 
 
-def traffic_scene(n: int, rng: np.random.Generator) -> tuple[EgoState, list[Participant], Road]:
-    """Three lanes of traffic around the ego, no participant overlapping another or the ego."""
-    road = Road.straight(lanes=3, origin=(0.0, -3.5))
-    ego = EgoState(x=0.0, y=0.0, heading=0.0, speed=15.0)
+def traffic_scene(n: int, rng: np.random.Generator, shape: str = "straight") -> tuple[EgoState, list[Participant], Road]:
+    """Three lanes of traffic around the ego, no participant overlapping another or the ego
+    (on ``shape`` "curved": the same scene along the lanes of a 300 m-radius curve)."""
+    road, pose = _road(shape)
+    x0, y0, h0 = pose(0.0, 0.0)
+    ego = EgoState(x=x0, y=y0, heading=h0, speed=15.0)
+    placed: list[tuple[float, float]] = []
     others: list[Participant] = []
     while len(others) < n:
         x, lane = float(rng.uniform(-60, 100)), int(rng.integers(0, 3))
         y = -3.5 + 3.5 * lane
-        if (lane == 1 and abs(x) < 15) or any(abs(o.x - x) < 8 and abs(o.y - y) < 1 for o in others):
+        if (lane == 1 and abs(x) < 15) or any(abs(a - x) < 8 and abs(b - y) < 1 for a, b in placed):
             continue
-        others.append(Participant(kind="car", x=x, y=y, heading=0.0, speed=float(rng.uniform(10, 18))))
+        placed.append((x, y))
+        px, py, ph = pose(x, y)
+        others.append(Participant(kind="car", x=px, y=py, heading=ph, speed=float(rng.uniform(10, 18))))
     return ego, others, road
 
 
@@ -85,7 +115,7 @@ PARTS = ("prediction", "assessment", "linearisation", "qp", "other")
 
 def planner_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0,
                     backends=(("rti", "hpipm"), ("rti", "osqp"), ("ipopt", None)),
-                    progress: Callable[[int, int], None] | None = None) -> list[dict]:
+                    progress: Callable[[int, int], None] | None = None, road: str = "straight") -> list[dict]:
     """One full planner step (prediction, assessment, solve) per backend on the same scenes.
 
     The planner is stepped repeatedly on one scene, so the real-time backend runs warm
@@ -100,7 +130,7 @@ def planner_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0,
 
     rows = []
     for n in counts:
-        ego, others, road = traffic_scene(n, np.random.default_rng(seed + n))
+        ego, others, lanes = traffic_scene(n, np.random.default_rng(seed + n), road)
         medians = {}
         for backend, qp in backends:
             name = backend if qp is None else f"{backend}+{qp}"
@@ -112,7 +142,7 @@ def planner_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0,
             plans = []
 
             def step():
-                plans.append(planner.step(ego, others, road, desired_speed=15.0))
+                plans.append(planner.step(ego, others, lanes, desired_speed=15.0))
 
             stats = summary(time_call(step, count))
             timed = plans[-count:]

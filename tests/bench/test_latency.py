@@ -1,3 +1,5 @@
+import pytest
+
 from react_mpc.bench.latency import PARTS, assessment_latency, deadline_study, planner_latency
 
 
@@ -18,3 +20,23 @@ def test_the_deadline_study_counts_misses_and_the_longest_fallback_run():
     study = deadline_study(deadline=1e-6, load=0, scenario="cut_in")  # no step can meet it
     assert study["steps"] > 10 and study["fallbacks"] == study["longest_fallback_run"] == study["steps"]
     assert study["deadline_misses"] > study["steps"] // 2
+
+
+def test_the_curved_scenes_are_the_straight_ones_laid_along_the_curve():
+    import math
+
+    import numpy as np
+
+    from react_mpc.bench.latency import CURVE_RADIUS, traffic_scene
+
+    ego, others, straight = traffic_scene(8, np.random.default_rng(3))
+    ego_c, others_c, curved = traffic_scene(8, np.random.default_rng(3), "curved")
+    assert straight.is_straight and not curved.is_straight
+    assert curved.reference.max_curvature() == 1.0 / CURVE_RADIUS
+    assert curved.lane_index(ego_c.x, ego_c.y) == straight.lane_index(ego.x, ego.y) == 1
+    for p, q in zip(others, others_c):  # the same lanes, the same distances along the road, heading with it
+        assert curved.lane_index(q.x, q.y) == straight.lane_index(p.x, p.y)
+        s_ego, _ = curved.to_frame(ego_c.x, ego_c.y)
+        s, _ = curved.to_frame(q.x, q.y)
+        assert float(s - s_ego) == pytest.approx(p.x - ego.x, abs=1e-6)
+        assert math.remainder(q.heading - float(curved.heading_at(q.x, q.y)), 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
