@@ -296,11 +296,11 @@ class Planner:
                 and plan.max_collision_slack > self.parameters.escalation_slack)
 
     def _curve_profile(self, road: Road, ego: EgoState):
-        """The curve speed along the ego's lane ahead: (s (M,), v (M,)), v(s) the highest
-        speed from which the lane beyond s can be driven within ``curve_lateral_accel``,
-        braking for its tighter parts at ``curve_decel`` — v(s) = min over s' ≥ s of
-        √(a_lat / |κ_lane(s')| + 2·b·(s' − s)) [m/s], on a 1 m grid; s counts in the ego's
-        direction of travel from its position."""
+        """The curve speed along the ego's lane ahead: (s0, sign, ahead (M,), v (M,)) — the
+        ego's road position, its direction of travel along s (±1), distances ahead on a 1 m
+        grid and v there, the highest speed from which the lane beyond can be driven within
+        ``curve_lateral_accel``, braking for its tighter parts at ``curve_decel``: v(a) =
+        min over a' ≥ a of √(a_lat / |κ_lane(a')| + 2·b·(a' − a)) [m/s]."""
         c = self.parameters
         s0, _ = (float(v) for v in road.to_frame(ego.x, ego.y))
         lane = road.lanes[current_lane(road, ego.x, ego.y)].offset
@@ -323,9 +323,10 @@ class Planner:
 
     def _road_stages(self, road: Road, states: np.ndarray, heading_ref: float, lane_offset: float):
         """Per stage 1..N: the road's tangent frame beside the planned position (N, 3), the
-        direction of travel to hold there (N,) and the steering of the lane's curvature
-        (N,) — constant on a straight road (``react_mpc/lanes.py``). The positions are the
-        guess's: the frames are the road's linearisation about the plan being improved."""
+        direction of travel to hold there (N,), the steering of the lane's curvature (N,)
+        and the stage's road position s (N,; None on a straight road, where the rest is
+        constant; ``react_mpc/lanes.py``). The positions are the guess's: the frames are the
+        road's linearisation about the plan being improved."""
         N = self.horizon
         if road.is_straight:
             return (np.tile([road.origin[0], road.origin[1], road.heading], (N, 1)), np.full(N, heading_ref),
