@@ -37,6 +37,8 @@ JOINT_TOLERANCE = 1e-6
 #: Points × segments projected in one array operation; above it, in chunks of _CHUNK points
 #: against the segments near them (:meth:`ReferencePath.to_frame`).
 _DIRECT, _CHUNK = 20_000, 256
+#: Up to this many segments the projection goes a segment at a time (ReferencePath._nearest_looped).
+_LOOPED = 16
 #: A path of more segments than this is refused (a lanelet of 10⁴ vertices is a map, not a lane).
 MAX_SEGMENTS = 10_000
 
@@ -316,9 +318,48 @@ class ReferencePath:
         return self._candidates(x, y, a)[2][:, :-2]
 
     def _nearest(self, x, y, a):
+        if len(a["length"]) <= _LOOPED:
+            return self._nearest_looped(x, y, a)
         all_s, all_d, distance = self._candidates(x, y, a)
         best = np.argmin(distance, axis=-1)[:, None]
         return np.take_along_axis(all_s, best, -1)[:, 0], np.take_along_axis(all_d, best, -1)[:, 0]
+
+    def _nearest_looped(self, x, y, a):
+        """:meth:`_nearest` a segment at a time: each segment's own projection (line or arc,
+        not both) over all the points, the nearer kept — for the few segments of a road
+        near Ω, cheaper than the (points × segments) arrays with both branches."""
+        best, best_s, best_d = np.full(x.shape, np.inf), np.zeros(x.shape), np.zeros(x.shape)
+        for x0, y0, h0, length, kappa, start in zip(a["x"], a["y"], a["heading"], a["length"], a["curvature"],
+                                                    a["start"]):
+            c, s = math.cos(h0), math.sin(h0)
+            if abs(kappa) >= 1e-12:
+                radius = 1.0 / kappa
+                cx, cy = x0 - s * radius, y0 + c * radius
+                middle = kappa * length / 2
+                angle = np.arctan2(y - cy, x - cx) - math.atan2(y0 - cy, x0 - cx) - middle
+                u = np.clip((middle + np.remainder(angle + math.pi, 2 * math.pi) - math.pi) / kappa, 0.0, length)
+                h = h0 + kappa * u
+                ch, sh = np.cos(h), np.sin(h)
+                ex, ey = x0 + (sh - s) / kappa, y0 - (ch - c) / kappa
+            else:
+                u = np.clip(c * (x - x0) + s * (y - y0), 0.0, length)
+                ch, sh, ex, ey = c, s, x0 + u * c, y0 + u * s
+            distance = np.hypot(x - ex, y - ey)
+            nearer = distance < best
+            best = np.where(nearer, distance, best)
+            best_s = np.where(nearer, start + u, best_s)
+            best_d = np.where(nearer, -sh * (x - ex) + ch * (y - ey), best_d)
+        first = self.segments[0]
+        for (x0, y0, h0), after, offset in (((first.x, first.y, first.heading), False, 0.0),
+                                            (self._end, True, self.length)):  # the rays before and after
+            along, across = _line_frame(x0, y0, h0, x, y)
+            ray = np.maximum(along, 0.0) if after else np.minimum(along, 0.0)
+            distance = np.hypot(along - ray, across)
+            nearer = distance < best
+            best = np.where(nearer, distance, best)
+            best_s = np.where(nearer, offset + ray, best_s)
+            best_d = np.where(nearer, across, best_d)
+        return best_s, best_d
 
     def _locate(self, s):
         """(segment index, arc length within it — beyond it at the ends) of path positions s."""

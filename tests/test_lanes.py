@@ -171,3 +171,13 @@ def test_one_point_at_a_time_gives_what_the_arrays_give():
     assert one[:, 0] == pytest.approx(along, abs=1e-9) and one[:, 1] == pytest.approx(across, abs=1e-9)
     assert [S_CURVE.heading_at(float(v)) for v in s] == pytest.approx(S_CURVE.heading_at(s), abs=1e-12)
     assert [S_CURVE.curvature_at(float(v)) for v in s] == pytest.approx(S_CURVE.curvature_at(s), abs=1e-12)
+
+
+def test_the_segment_at_a_time_projection_agrees_with_the_all_segments_one():
+    s, d = _random_frame_points(S_CURVE, n=2000, seed=7, reach=10.0)
+    x, y = S_CURVE.from_frame(s, d)
+    looped = S_CURVE._nearest_looped(x, y, S_CURVE._arrays)
+    all_s, all_d, distance = S_CURVE._candidates(x, y, S_CURVE._arrays)
+    best = np.argmin(distance, axis=-1)
+    assert looped[0] == pytest.approx(all_s[np.arange(len(x)), best], abs=1e-9)
+    assert looped[1] == pytest.approx(all_d[np.arange(len(x)), best], abs=1e-9)
