@@ -295,7 +295,7 @@ class ReferencePath:
         """(s, d, distance) of flat points (P,) against the segments in ``a`` (P, S') and
         the two end rays (P, 2), the last two columns."""
         px, py = x[:, None], y[:, None]
-        u, _ = _segment_frame(a, px, py)
+        u = _segment_along(a, px, py)
         u = np.clip(u, 0.0, a["length"])
         ex, ey, eh = _pose_on(a["x"], a["y"], a["heading"], a["curvature"], u)
         candidates_s = a["start"] + u
@@ -476,17 +476,16 @@ def _line_frame(x0, y0, heading, x, y):
     return c * dx + s * dy, -s * dx + c * dy
 
 
-def _segment_frame(a, px, py):
-    """Unclipped (u, d) of points against every segment: lines by projection, arcs by the
-    angle about their centre (measured from the arc's middle, so points on either side of
-    an arc up to half a turn away get the nearer end)."""
+def _segment_along(a, px, py):
+    """Unclipped arc length u of points against every segment: lines by projection, arcs by
+    the angle about their centre (measured from the arc's middle, so points on either side
+    of an arc up to half a turn away get the nearer end)."""
     x0, y0, h0, kappa, length = a["x"], a["y"], a["heading"], a["curvature"], a["length"]
     c, s = np.cos(h0), np.sin(h0)
-    dx, dy = px - x0, py - y0
-    u_line, d_line = c * dx + s * dy, -s * dx + c * dy
+    u_line = c * (px - x0) + s * (py - y0)
     arc = np.abs(kappa) >= 1e-12
     if not arc.any():
-        return u_line, d_line
+        return u_line
     safe = np.where(arc, kappa, 1.0)
     radius = 1.0 / safe
     cx, cy = x0 - s * radius, y0 + c * radius  # the centre, to the left for κ > 0
@@ -495,9 +494,22 @@ def _segment_frame(a, px, py):
     angle = np.arctan2(ry, rx)
     middle = safe * length / 2
     turned = middle + np.remainder(angle - start - middle + math.pi, 2 * math.pi) - math.pi
-    u_arc = turned / safe
-    d_arc = np.sign(safe) * (np.abs(radius) - np.hypot(rx, ry))
-    return np.where(arc, u_arc, u_line), np.where(arc, d_arc, d_line)
+    return np.where(arc, turned / safe, u_line)
+
+
+def lane_length_ratio(curvature, offset):
+    """ds_lane / ds: a lane at offset d beside a curve of curvature κ is (1 − κd) as long as
+    the reference path (floored at 0.1 for points far inside a curve, off any road) — the
+    factor that turns a speed along the lane into one along s."""
+    return np.maximum(1.0 - np.asarray(curvature) * offset, 0.1) if np.ndim(curvature) or np.ndim(offset) \
+        else max(1.0 - curvature * offset, 0.1)
+
+
+def lane_curvature(curvature, offset):
+    """The curvature of the lane at offset d beside a path of curvature κ: κ / (1 − κd), the
+    parallel curve's (1 − κd ≥ 0.05 on every road: ``Road`` refuses lanes folding inside a curve)."""
+    return np.asarray(curvature) / np.maximum(1.0 - np.asarray(curvature) * offset, 0.05) \
+        if np.ndim(curvature) or np.ndim(offset) else curvature / max(1.0 - curvature * offset, 0.05)
 
 
 def frame_lateral(frame, px, py):

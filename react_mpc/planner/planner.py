@@ -26,6 +26,7 @@ import numpy as np
 
 from .. import _validate as check
 from .._repr import summary as _summary
+from ..lanes import lane_curvature
 from ..ocp.problem import (COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem, disc_geometry,
                            grip_usage)
 from ..ocp.solvers import BACKENDS, SolverResult
@@ -309,7 +310,7 @@ class Planner:
         reach = travel + self.vehicle.max_speed**2 / (2 * c.curve_decel)
         ahead = np.arange(0.0, reach + 1.0, 1.0)
         kappa = road.reference.mean_curvature(s0 + sign * ahead, _CURVE_WINDOW)
-        lane_kappa = np.abs(kappa / np.maximum(1.0 - kappa * lane, 0.05))  # the parallel curve's
+        lane_kappa = np.abs(lane_curvature(kappa, lane))
         # The mean turn rounds a curve's start off over the window: its largest within half
         # a window either side keeps the full curvature from where the arc begins.
         half = int(_CURVE_WINDOW / 2)
@@ -339,7 +340,7 @@ class Planner:
         heading_refs = heading_ref + (headings[1:] - headings[0])
         against = math.cos(heading_ref - headings[0]) < 0.0
         kappa = reference.mean_curvature(s[1:], _CURVE_WINDOW)
-        lane = kappa / (1.0 - kappa * lane_offset)
+        lane = lane_curvature(kappa, lane_offset)
         return frames, heading_refs, steer_for_curvature(-lane if against else lane, self.vehicle), s[1:]
 
     def _boundaries(self, road: Road) -> int:

@@ -13,6 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..lanes import lane_length_ratio
 from ..scene import Participant, Road
 
 #: Columns of a prediction.
@@ -85,10 +86,9 @@ def lane_following(participant: Participant, times: np.ndarray, road: Road) -> n
         arrive = (target - l0) / across
         lateral = l0 + across * np.minimum(times, arrive)
     station = s0 + along * times
-    if not road.is_straight:  # its own lane's speed: a lane at d from a curve κ is (1 − κd) as long
-        station = s0 + along * times / max(1.0 - float(road.reference.curvature_at(s0)) * l0, 0.1)
     own, settled = participant.heading, road_heading if along >= 0.0 else road_heading + math.pi
-    if not road.is_straight:  # round the curve: its heading turns with the lane's
+    if not road.is_straight:  # round the curve at its own lane's speed, its heading turning with the lane's
+        station = s0 + along * times / lane_length_ratio(float(road.reference.curvature_at(s0)), l0)
         lane_headings = np.unwrap(road.reference.heading_at(np.r_[s0, station]))
         turned = lane_headings[1:] - lane_headings[0]
         own, settled = own + turned, settled + turned

@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..lanes import lane_length_ratio
 from ..params import RiskParameters
 from ..scene import EgoState, Participant, Road
 from .._repr import energy as _energy, extent as _extent, plural as _plural, summary as _summary
@@ -274,7 +275,7 @@ def ego_track(ego: EgoState, road: Road, times) -> tuple[np.ndarray, np.ndarray,
     reference = road.reference
     sign = 1.0 if math.cos(heading - float(reference.heading_at(s0))) >= 0.0 else -1.0
     kappa = float(reference.curvature_at(s0))
-    s = s0 + sign * ego.speed * t / max(1.0 - kappa * d0, 0.1)  # at the ego's speed along its own lane
+    s = s0 + sign * ego.speed * t / lane_length_ratio(kappa, d0)  # at the ego's speed along its own lane
     x, y = road.from_frame(s, np.full(t.shape, d0))
     return np.asarray(x, float), np.asarray(y, float), reference.heading_at(s) + (0.0 if sign > 0 else math.pi)
 

@@ -14,6 +14,7 @@ from functools import cache
 
 import numpy as np
 
+from ..lanes import lane_length_ratio
 from ..resources import parameter_set
 from ..scene import EgoState, Participant
 from .scenario import Behaviour, ParticipantSpec
@@ -158,7 +159,7 @@ class LaneFollow:
             speed, accel = _towards(state.speed, p["target"], p["accel"], dt)
         d = self.d0 + self.sign * self.offset
         kappa = float(self.road.reference.curvature_at(self.s))
-        self.s += self.sign * 0.5 * (state.speed + speed) * dt / max(1.0 - kappa * d, 0.1)
+        self.s += self.sign * 0.5 * (state.speed + speed) * dt / lane_length_ratio(kappa, d)
         offset = self._offset(t + dt)
         rate = (offset - self.offset) / dt
         self.offset = offset

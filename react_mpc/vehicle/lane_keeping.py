@@ -13,6 +13,7 @@ from functools import cache
 
 import numpy as np
 
+from ..lanes import lane_curvature
 from ..params import VehicleParameters, from_table
 from ..resources import parameter_set
 from ..scene import Road
@@ -53,5 +54,5 @@ def curve_feedforward(road: Road, x: float, y: float, lane_offset: float, vehicl
     kappa = float(road.curvature_at(x, y))
     if kappa == 0.0:
         return 0.0
-    lane = kappa / (1.0 - kappa * lane_offset)
+    lane = lane_curvature(kappa, lane_offset)
     return float(steer_for_curvature(-lane if against else lane, vehicle))

@@ -12,12 +12,16 @@ pytest.importorskip("highway_env")
 from react_mpc.adapters import highway_env as adapter  # noqa: E402
 
 
-@pytest.fixture()
-def env():
-    environment = gym.make("highway-fast-v0", config=adapter.CONFIG)
-    environment.reset(seed=3)
+def _environment(env_id: str, seed: int):
+    environment = gym.make(env_id, config=adapter.CONFIG)
+    environment.reset(seed=seed)
     yield environment
     environment.close()
+
+
+@pytest.fixture()
+def env():
+    yield from _environment("highway-fast-v0", 3)
 
 
 def test_lanes_and_vehicles_keep_their_sides(env):
@@ -109,10 +113,7 @@ def test_an_observation_gives_the_same_scene_as_the_simulator_state():
 
 @pytest.fixture()
 def crossing():
-    environment = gym.make("intersection-v1", config=adapter.CONFIG)
-    environment.reset(seed=0)
-    yield environment
-    environment.close()
+    yield from _environment("intersection-v1", 0)
 
 
 def test_at_the_intersection_the_road_is_the_egos_route_through_the_turn(crossing):
