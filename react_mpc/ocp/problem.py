@@ -264,9 +264,9 @@ class AvoidanceProblem:
             risk_hessian.append(ca.densify(hess_k))
         self.linearisation = ca.Function(
             "linearisation", [z, p],
-            [hessian, gradient, ca.densify(ca.horzcat(*risk_gradient)), ca.horzcat(*risk_hessian), g,
-             ca.jacobian(g, z), objective],
-            ["z", "p"], ["H", "q", "risk_gradient", "risk_hessian", "g", "J", "f"])
+            [hessian, gradient, ca.densify(ca.horzcat(*risk_gradient)), ca.horzcat(*risk_hessian),
+             ca.densify(risk_stages), g, ca.jacobian(g, z), objective],
+            ["z", "p"], ["H", "q", "risk_gradient", "risk_hessian", "risk", "g", "J", "f"])
 
     @staticmethod
     def _stage_functions(risk: RiskParameters, size: ProblemSize, drf: DRFParameters | None, P, discs: int):

@@ -1,8 +1,9 @@
 """Two backends for :class:`~react_mpc.ocp.problem.AvoidanceProblem`.
 
 * :class:`RTISolver` — sequential quadratic programming in the real-time-iteration style:
-  a convex QP at the current iterate (Gauss–Newton Hessian of the least-squares terms
-  plus the positive part of the REACT term's exact per-stage Hessian), solved with
+  a convex QP at the current iterate (Gauss–Newton Hessian of the least-squares terms;
+  for the REACT term the positive part of its exact per-stage Hessian plus its
+  Gauss–Newton curvature along the gradient), solved with
   HPIPM (structure-exploiting interior point, via CasADi) or OSQP, a full step, repeated
   up to ``iterations`` times or until the step is small. The QP's sparsity is fixed by
   the problem, so the QP solver is set up once and afterwards only values change.
@@ -119,7 +120,7 @@ class RTISolver:
 
     def _evaluate(self, z: np.ndarray, p: np.ndarray):
         """P's values (upper triangle), q, g(z) and J's values of the QP at z."""
-        H, q, risk_gradient, risk_hessian, g, J, _ = self._linearise(z, p)
+        H, q, risk_gradient, risk_hessian, risk, g, J, _ = self._linearise(z, p)
         N = self.problem.size.horizon
         Px = np.zeros(self._P.nnz)
         Px[self._base_at] = H
@@ -128,8 +129,17 @@ class RTISolver:
         Px[self._diagonal_at] += _REGULARISATION
         blocks = risk_hessian.reshape(N, 4, 4)  # column-major nonzeros: each block transposed, symmetrised below
         upper_i, upper_j = self._block_upper
-        Px[self._block_at] += positive_part(0.5 * (blocks + np.swapaxes(blocks, 1, 2)))[:, upper_i, upper_j].ravel()
-        q[self._stage_poses] += risk_gradient.reshape(N, 4)
+        grad = risk_gradient.reshape(N, 4)
+        # Positive part of the exact Hessian, plus the field's curvature along its own
+        # gradient: the Gauss–Newton Hessian of U = (√U)², ∇U∇Uᵀ / (2U). Where the exact
+        # Hessian is indefinite (the flank of a participant's field) its positive part
+        # leaves the QP a bare slope, and a one-iteration step jumped across it: behind a
+        # close lead the acceleration alternated ±0.3 m/s² step by step (R157 cut-in).
+        value = np.maximum(np.asarray(risk, float).reshape(N), 1e-12)
+        hess = positive_part(0.5 * (blocks + np.swapaxes(blocks, 1, 2))) \
+            + grad[:, :, None] * grad[:, None, :] / (2.0 * value[:, None, None])
+        Px[self._block_at] += hess[:, upper_i, upper_j].ravel()
+        q[self._stage_poses] += grad
         return Px, q, g, J
 
     def solve(self, z: np.ndarray, p: np.ndarray, bounds, iterations: int = 1,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
@@ -87,7 +88,13 @@ class ControllerParameters:
     hold_distance: float
     target_ramp: float
     follow_decel: float
+    follow_time: float
+    undertake_speed: float
+    traffic_side: str
+    gap_ramp: float
+    warning_margin: float
     emergency_decel: float
+    evade_decel: float
     standstill_gap: float
     cut_in_time: float
     follower_time: float
@@ -105,6 +112,9 @@ class ControllerParameters:
         check.one_of(f"{name}.risk_model", self.risk_model, RISK_MODELS)
         check.one_of(f"{name}.prediction", self.prediction, PREDICTIONS)
         check.one_of(f"{name}.qp_solver", self.qp_solver, QP_SOLVERS)
+        check.one_of(f"{name}.traffic_side", self.traffic_side, ("right", "left"))
+        if self.undertake_speed != math.inf:  # inf: passing slower traffic on either side is not limited
+            check.non_negative(f"{name}.undertake_speed", self.undertake_speed)
         for field in ("horizon", "ego_discs", "max_participants", "max_lanes", "max_iterations", "cold_iterations",
                       "qp_max_iterations", "osqp_max_iter", "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))
@@ -113,7 +123,8 @@ class ControllerParameters:
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
                       "slack_linear", "slack_quadratic", "level_hold", "deadline", "receding_speed",
-                      "standstill_speed", "hold_distance", "target_ramp", "follow_decel", "emergency_decel",
+                      "standstill_speed", "hold_distance", "target_ramp", "follow_decel", "follow_time", "gap_ramp", "warning_margin",
+                      "emergency_decel", "evade_decel",
                       "standstill_gap", "cut_in_time", "follower_time", "move_off_time"):
             check.non_negative(f"{name}.{field}", getattr(self, field))
         for mode in MODES:

@@ -15,6 +15,7 @@ A mode is only numbers — bounds and weight factors for the one compiled proble
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..params import VehicleParameters
@@ -69,12 +70,17 @@ def select_mode(
     target: float | None = None,
     max_accel: float | None = None,
     name: str | None = None,
+    open_lanes: bool = True,
+    min_accel: float | None = None,
 ) -> ConstraintMode:
     """The constraint mode for a warning ``level`` and dominant direction ``direction``.
 
     ``against``: the ego drives against the road's s axis, so its left is the road's right.
-    ``target`` [m/s], ``max_accel`` [m/s²] (a tighter bound) and ``name`` override the
-    level's own — the supervisor's latched targets (``planner/supervisor.py``).
+    ``target`` [m/s], ``max_accel`` and ``min_accel`` [m/s²] (tighter bounds; the
+    planner reaches them at the jerk limit) and ``name`` override the
+    level's own — the supervisor's latched targets (``planner/supervisor.py``);
+    ``open_lanes=False`` keeps the ego in its lane whatever the level (the supervisor's
+    emergency braking for a lead that braking alone keeps clear of).
     """
     if not controller.mode_selection:
         level = 0
@@ -98,7 +104,7 @@ def select_mode(
     here = lanes[lane]
     low, high = here.offset - here.width / 2, here.offset + here.width / 2
     opened = []
-    if mode.open_lanes:
+    if mode.open_lanes and open_lanes:
         for side in SAFE_SIDES[direction]:  # the ego's sides, in its own frame
             road_left = (side == "left") != against
             if road_left and here.left == "dashed" and lane + 1 < len(lanes):
@@ -110,7 +116,7 @@ def select_mode(
     return ConstraintMode(
         name=name or mode.name,
         level=level,
-        min_accel=-min(mode.max_brake, vehicle.max_brake),
+        min_accel=max(-min(mode.max_brake, vehicle.max_brake), -math.inf if min_accel is None else min_accel),
         max_accel=max_accel,
         max_lateral_accel=min(mode.max_lateral_accel, vehicle.max_lateral_accel),
         target_speed=target,

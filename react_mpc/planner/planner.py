@@ -197,7 +197,8 @@ class Planner:
         assessment = assess(ego, others, road, braking=braking, desired_speed=desired, parameters=self.risk)
         assessed_at = time.perf_counter()
         self._solver_times = [0.0, 0.0]  # linearisation, QP: summed over this step's solves
-        decision = self.supervisor.decide(*self._warning(assessment, ego, others, road), ego, others, road, desired)
+        decision = self.supervisor.decide(*self._warning(assessment, ego, others, road), ego, others, road, desired,
+                                          self._nearness(assessment))
         direction = decision.direction
         self._step_level = decision.warning  # the warning level of the step in progress, for its Plan
         self._step_ignored = max(len(others) - self.parameters.max_participants, 0)
@@ -206,7 +207,7 @@ class Planner:
         against = abs(math.remainder(heading_ref - float(road.heading_at(ego.x, ego.y)), 2 * math.pi)) > math.pi / 2
         mode = select_mode(decision.level, direction, ego.speed, desired, lane, road, self.parameters, self.vehicle,
                            against, target=decision.target_speed, max_accel=decision.max_accel,
-                           name=decision.state)
+                           name=decision.state, open_lanes=decision.open_lanes, min_accel=decision.min_accel)
         if mode.target_speed > curve_speed:  # whatever the state (a rear escape too): no faster than the curve allows
             mode = dataclasses.replace(mode, target_speed=curve_speed)
         x0 = np.array([ego.x, ego.y, ego.heading, ego.speed])
@@ -277,6 +278,13 @@ class Planner:
         other = others[result.source]
         bearing = math.atan2(other.y - ego.y, other.x - ego.x) - ego.heading
         return result.level, SECTORS[int(round(math.remainder(bearing, 2 * math.pi) / (math.pi / 4))) % 8], other
+
+    def _nearness(self, assessment: Assessment) -> float:
+        """How near REACT is to a warning: its largest preview R_t over T1' (0 in the DRF
+        ablation, whose levels are its own)."""
+        if self.parameters.risk_model != "react":
+            return 0.0
+        return max(risk for _, risk in assessment.preview) / assessment.thresholds[0]
 
     def _applied(self, ego: EgoState) -> np.ndarray:
         """The acceleration and steering in force now: the caller's, or else what this

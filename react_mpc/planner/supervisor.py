@@ -85,6 +85,8 @@ class Decision:
     direction: str  # d* the mode is shaped by
     target_speed: float  # v_ref [m/s]
     max_accel: float | None = None  # a tighter acceleration bound than the mode's [m/s²], or None
+    min_accel: float | None = None  # a tighter braking bound than the mode's [m/s²] (negative: braking), or None
+    open_lanes: bool = True  # the mode may open the adjacent lanes (False: brake in the lane)
 
 
 def _ahead_of(ego: EgoState, other: Participant) -> bool:
@@ -183,6 +185,19 @@ def _lead(ego: EgoState, others: Sequence[Participant], road: Road, cut_in_time:
     return best
 
 
+def _same_participant(last: Participant, others: Sequence[Participant], dt: float) -> Participant | None:
+    """``last`` one step later among ``others``: by ``id`` when it has one, else the
+    participant of its kind nearest to where it was heading, within 2 m."""
+    if last.id is not None:
+        return next((other for other in others if other.id == last.id), None)
+    x = last.x + last.speed * dt * math.cos(last.heading)
+    y = last.y + last.speed * dt * math.sin(last.heading)
+    near = [(math.hypot(other.x - x, other.y - y), i) for i, other in enumerate(others) if other.kind == last.kind]
+    if not near or min(near)[0] > 2.0:
+        return None
+    return others[min(near)[1]]
+
+
 def required_deceleration(speed: float, gap: float, lead_speed: float, lead_accel: float, standstill_gap: float) -> float:
     """The constant deceleration [m/s²] that keeps ``standstill_gap`` behind the lead: to
     its speed for a lead keeping it, to a stop behind where it stops for one braking."""
@@ -193,17 +208,61 @@ def required_deceleration(speed: float, gap: float, lead_speed: float, lead_acce
     return max(speed - lead, 0.0) ** 2 / (2.0 * room)
 
 
-def following_speed(gap: float, lead_speed: float, lead_accel: float, decel: float, standstill_gap: float) -> float:
-    """The speed from which braking at ``decel`` ends ``standstill_gap`` behind the lead —
-    the speed a driver who brakes gently in good time would have now: √(v_l² + 2·b·(gap −
-    s₀)) for a lead keeping its speed, and no more than √(2·b·(gap + v_l²/(2|a_l|) − s₀))
-    (stopping behind where it stops) for a lead braking at a_l < 0."""
+def following_speed(gap: float, lead_speed: float, lead_accel: float, decel: float, standstill_gap: float,
+                    reaction: float = 0.0) -> float:
+    """The speed from which a driver who reacts after ``reaction`` [s] and then brakes at
+    ``decel`` ends ``standstill_gap`` behind the lead — Gipps' safe speed (Gipps 1981):
+    −b·τ + √(b²τ² + v_l² + 2·b·(gap − s₀)) for a lead keeping its speed, and no more than
+    −b·τ + √(b²τ² + 2·b·(gap + v_l²/(2|a_l|) − s₀)) (stopping behind where it stops) for a
+    lead braking at a_l < 0. With τ > 0 its fixed point is the time gap s₀ + τ·v_l: a
+    follower faster than that opens the gap instead of closing to s₀. A lead braking at
+    a_l < 0 is taken as it will be after the reaction: at v_l + a_l·τ, ½·|a_l|·τ² closer
+    (waiting for it to come to a stop, the ego kept closing on a lead braking gently in
+    stop-and-go traffic until REACT warned)."""
     lead = max(lead_speed, 0.0)
-    speed = math.sqrt(lead**2 + 2.0 * decel * max(gap - standstill_gap, 0.0))
+    lag = decel * reaction
+    if lead_accel < 0.0 and reaction > 0.0:
+        slowing = min(reaction, lead / -lead_accel)  # until it would stop
+        gap -= 0.5 * -lead_accel * slowing**2
+        lead += lead_accel * slowing
+    speed = -lag + math.sqrt(lag**2 + lead**2 + 2.0 * decel * max(gap - standstill_gap, 0.0))
     if lead_accel < 0.0:
         stop = gap + lead**2 / (2.0 * -lead_accel)
-        speed = min(speed, math.sqrt(2.0 * decel * max(stop - standstill_gap, 0.0)))
-    return speed
+        speed = min(speed, -lag + math.sqrt(lag**2 + 2.0 * decel * max(stop - standstill_gap, 0.0)))
+    return max(speed, 0.0)
+
+
+def undertaking_speed(ego: EgoState, others: Sequence[Participant], road: Road, params: ControllerParameters) -> float:
+    """The speed cap of passing slower traffic on the side one does not overtake on — in
+    right-hand traffic (``traffic_side``) a participant ahead or alongside in the lane to
+    the ego's left: no faster than ``undertake_speed`` above its speed while alongside,
+    and before that no faster than following it at that speed would allow (Gipps' speed
+    of :func:`following_speed`, its rear bumper the standstill point) (math.inf: nobody
+    to pass). The rule of German traffic law (StVO § 7 (2a):
+    passing a slower queue on the right at most 20 km/h faster) and of driver-assistance
+    speed limiters built for it; UN R157's cut-in is exactly this case — a much slower
+    car beside the ego moving over close ahead, avoidable only by braking within 0.3 s
+    of its first lateral motion when approached 25–40 km/h faster."""
+    lane = road.lane_index(ego.x, ego.y)
+    if lane is None or not math.isfinite(params.undertake_speed):
+        return math.inf
+    c, s = math.cos(ego.heading), math.sin(ego.heading)
+    side = 1.0 if params.traffic_side == "right" else -1.0  # the ego's left (+) is the overtaking side
+    cap = math.inf
+    for other in others:
+        if math.cos(other.heading - ego.heading) < math.cos(LANE_ALIGNED):
+            continue
+        dx, dy = other.x - ego.x, other.y - ego.y
+        along, across = c * dx + s * dy, -s * dx + c * dy
+        reach = 0.5 * (ego.length + other.length)
+        other_lane = road.lane_index(other.x, other.y)
+        if side * across <= 0.0 or other_lane is None or abs(other_lane - lane) != 1 or along < -reach:
+            continue
+        limit = max(along_speed(ego, other), 0.0) + params.undertake_speed
+        # followed like a lead at that speed, its rear bumper the standstill point
+        gap = max(along - reach, 0.0) + params.standstill_gap
+        cap = min(cap, following_speed(gap, limit, 0.0, params.follow_decel, params.standstill_gap, params.follow_time))
+    return cap
 
 
 def stopped_ahead(ego: EgoState, others: Sequence[Participant], road: Road, params: ControllerParameters) -> bool:
@@ -236,15 +295,19 @@ class Supervisor:
         self._forced = 0  # the level the backstop raised
         self._nominal_target: float | None = None
         self._escaped = False  # nominal after a rear escape, the car behind still close
+        self._threat: Participant | None = None  # the participant the current warning state is about
+        self._watched: tuple[Participant, float] | None = None  # a warning's threat still ahead, the speed it ended at
+        self._gap_cap: float | None = None  # back in nominal: the time-gap cap ramping down from the speed then [m/s]
 
     @property
     def _hold_steps(self) -> int:
         return int(round(self.params.level_hold / self.params.dt))
 
     def decide(self, level: int, direction: str, threat: Participant | None, ego: EgoState,
-               others: Sequence[Participant], road: Road, desired: float) -> Decision:
+               others: Sequence[Participant], road: Road, desired: float, nearness: float = 0.0) -> Decision:
         """The decision for REACT's ``level`` and ``direction`` this step; ``threat`` is the
-        participant behind d* (None: the road)."""
+        participant behind d* (None: the road); ``nearness`` how close REACT is to a
+        warning: its largest preview R_t over T1' (1: at the threshold)."""
         p = self.params
         if not p.mode_selection:  # the plain tracking MPC of the ablation: the desired speed, nothing else
             self.state = "nominal"
@@ -270,7 +333,7 @@ class Supervisor:
         # prediction does not see it brake).
         # It lets go with hysteresis: at half the braking that raised it.
         found = _lead(ego, others, road, p.cut_in_time)
-        forced = 0
+        forced, need = 0, math.inf
         if found is not None:
             need = required_deceleration(ego.speed, *found[1], p.standstill_gap)
             limits = (p.nominal.max_brake, p.decelerate.max_brake)
@@ -290,18 +353,36 @@ class Supervisor:
                 self.state = "hold"
                 self._nominal_target = None
                 return Decision("hold", 0, 0, direction, 0.0, max_accel=0.0)
-            return self._nominal(ego, desired, 0, others, road)
+            return self._nominal(ego, desired, 0, others, road, nearness)
         rear = direction in REAR
         state = "rear" if rear else ("emergency" if level == 2 else "decelerate")
         if state != self.state or (state == "rear" and level != self._entered_level):
             self._enter(state, level, ego, desired)
+            self._threat = None
         self._nominal_target = None
+        if threat is not None:
+            # the participant this warning is about: the latest one (d* may turn to the
+            # road for a step while the threat is still there)
+            self._threat = threat
+        self._watched = None
         if state == "rear":
             target = self._latched
             if level == 2:
                 target = max(target, ego.speed)  # gaining speed: the latched gain is the floor
-            return Decision("rear", level, level if level == 2 else 0, direction, target)
+            # Escaping forward, but not into the lead: gaining speed up to what following it
+            # allows, and never braking (a rear escape at +1.4 m/s² to 1.5 s behind a lead
+            # that the ego then braked for again: 5 level changes, chain braking).
+            target = min(target, max(self._following(ego, lead_in_lane(ego, others, road)), ego.speed))
+            # and no braking at all: braking still in force for an earlier threat is released
+            # at the jerk limit (the optimiser's rate cost let it fade over 0.5 s in front of
+            # a car closing from behind)
+            return Decision("rear", level, level if level == 2 else 0, direction, target, min_accel=0.0)
         if state == "emergency":
+            if threat is None:
+                # d* on the road for a step in a held emergency: still the participant it
+                # is about (braking to 0 for the road put the ego to a full stop 36 m
+                # behind a lead at 6.5 m/s, a car closing behind: chain braking)
+                threat = _same_participant(self._threat, others, p.dt) if self._threat is not None else None
             target = 0.0 if threat is None else max(along_speed(ego, threat), 0.0)
             if threat is not None and not _ahead_of(ego, threat):
                 # a held emergency whose threat is now beside or behind (a cut-in car the
@@ -310,10 +391,58 @@ class Supervisor:
             lead = lead_in_lane(ego, [threat], road) if threat is not None else None
             if lead is not None:  # braking in good time, at the comfort limit, is enough when there is room
                 target = following_speed(*lead, p.emergency_decel, p.standstill_gap)
-            return Decision("emergency", 2, 2, direction, min(target, self._latched))
-        return Decision("decelerate", 1, 1, direction, self._latched)
+            # Swerving is for what braking cannot avoid: a lead (in the lane or cutting in)
+            # that braking at evade_decel keeps clear of is braked for in the lane. With
+            # the lanes open, the ego swerved 1.3 m away from a cut-in car it was braking
+            # 2.9 m/s² for, then 1.7 m across its lane to the other side, and back.
+            braking_will_do = found is not None and (threat is None or threat is found[0]) and need <= p.evade_decel
+            return Decision("emergency", 2, 2, direction, min(target, self._latched),
+                            open_lanes=not braking_will_do)
+        # the latched target, and no faster than following the lead allows (latched at
+        # 70 % of 14 m/s, the ego closed on a car at 5.6 m/s into an emergency: CCRm)
+        return Decision("decelerate", 1, 1, direction,
+                        min(self._latched, self._following(ego, lead_in_lane(ego, others, road)),
+                            undertaking_speed(ego, others, road, p)))
 
     # --- internals ----------------------------------------------------------------------
+    def _following(self, ego: EgoState, lead: tuple[float, float, float] | None) -> float:
+        """The speed cap of following ``lead`` (gap, speed, acceleration; None: no lead, no
+        cap): Gipps' safe speed, braking at ``follow_decel`` after ``follow_time`` of
+        reaction, whose steady gap is the time gap ``standstill_gap + follow_time × v``,
+        and never beyond braking at ``follow_decel`` from now on. Back in nominal after a
+        warning, a time gap that is too short is restored gently: that part of the cap
+        comes down from the current speed at ``gap_ramp`` (at once, the ego braked 2.5
+        m/s² after a chain-braking emergency, for a gap that needed 0.4, with a car
+        closing behind). Too close behind a faster lead the gap opens by itself: no
+        braking to open it (that lowered REACT's reference energy, raised R_t and brought a
+        second emergency: R157 cut-in)."""
+        if lead is None:
+            self._gap_cap = None
+            return math.inf
+        p = self.params
+        cap = following_speed(*lead, p.follow_decel, p.standstill_gap, p.follow_time)
+        if self._gap_cap is not None:
+            self._gap_cap -= p.gap_ramp * p.dt
+            if self._gap_cap <= cap:  # caught up with the time gap's own cap: ramp over
+                self._gap_cap = None
+            else:
+                cap = min(self._gap_cap, following_speed(*lead, p.follow_decel, p.standstill_gap))
+        return max(cap, ego.speed) if lead[1] >= ego.speed else cap
+
+    def _watch(self, ego: EgoState, others: Sequence[Participant]) -> float | None:
+        """The speed cap of the watched threat (see :meth:`_nominal`), or None once it is
+        gone, passed (its centre no longer ahead of the ego's front) or pulling away."""
+        if self._watched is None:
+            return None
+        last, speed = self._watched
+        now = _same_participant(last, others, self.params.dt)
+        if now is None or not _ahead_of(ego, now) or closing_speed(ego, now) < -self.params.receding_speed:
+            self._watched = None
+            return None
+        speed = min(speed, ego.speed)  # the cap follows the speed down: braking may still be in progress
+        self._watched = (now, speed)
+        return speed
+
     def _held_level(self, level: int, direction: str, receding: bool, pressing: bool = False) -> tuple[int, str]:
         """REACT's level with hysteresis: a higher level is taken at once, a lower one after
         ``level_hold`` — or at once when the threat recedes and the held level is ≤ 1; a
@@ -332,6 +461,7 @@ class Supervisor:
     def _enter(self, state: str, level: int, ego: EgoState, desired: float) -> None:
         p = self.params
         self.state, self._entered_level = state, level
+        self._gap_cap = ego.speed + p.gap_ramp * p.dt  # a time gap too short is restored gently from here
         if state == "decelerate":
             self._latched = p.decelerate.speed_factor * min(desired, ego.speed)
         elif state == "emergency":
@@ -340,7 +470,7 @@ class Supervisor:
             gain = p.emergency.rear_speed_gain if level == 2 else 0.0
             self._latched = max(ego.speed + gain, min(desired, ego.speed))
 
-    def _nominal(self, ego: EgoState, desired: float, warning: int, others, road) -> Decision:
+    def _nominal(self, ego: EgoState, desired: float, warning: int, others, road, nearness: float = 0.0) -> Decision:
         """Nominal: the desired speed, approached from above at ``target_ramp`` (after a
         rear escape the ego comes back down gently instead of braking at the comfort
         limit into the car behind), and never above the speed from which a lead in the
@@ -349,10 +479,19 @@ class Supervisor:
         if self.state != "nominal":
             self._nominal_target = max(ego.speed, desired)
             self._escaped = self.state == "rear"
+            warned = self.state in ("decelerate", "emergency") and self._threat is not None
+            self._watched = (self._threat, ego.speed) if warned else None
+            self._gap_cap = ego.speed + self.params.gap_ramp * self.params.dt
         self.state = "nominal"
         previous = desired if self._nominal_target is None else self._nominal_target
         target = max(desired, previous - self.params.target_ramp * self.params.dt)
         self._nominal_target = target
+        watched = self._watch(ego, others)
+        if watched is not None:
+            # No speeding up towards the threat a warning has just ended about while it is
+            # still ahead and not pulling away: slowing had ended the warning, speeding up
+            # brought it back — 7 level changes passing a van parked in the next lane.
+            target = min(target, watched)
         follower = follower_in_lane(ego, others, road) if self._escaped else None
         if follower is not None and follower[0] < follower[1] * self.params.follower_time:
             # After a rear escape, not slower than the car behind while it stays within
@@ -361,13 +500,20 @@ class Supervisor:
             target = max(target, follower[1])
         else:
             self._escaped = False
+        target = min(target, undertaking_speed(ego, others, road, self.params))
         lead = lead_in_lane(ego, others, road)
+        following = self._following(ego, lead)
         if lead is not None:
-            following = following_speed(*lead, self.params.follow_decel, self.params.standstill_gap)
             if following < target and ego.speed - lead[1] > self.params.receding_speed:
                 # Closing on a lead that limits the speed: no speeding up towards it. Within
                 # the cap alone the ego sped up after each warning and was warned again —
                 # 8 level changes approaching a slower car (CCRm).
                 following = min(following, ego.speed)
+                if nearness >= 1.0 - self.params.warning_margin:
+                    # REACT is near a warning about it: stop closing. Within the time gap
+                    # REACT still warned about a lead braking gently in stop-and-go traffic
+                    # (its preview keeps the ego's speed): the tailgating it replaced had
+                    # matched the lead's speed.
+                    following = min(following, max(lead[1], 0.0))
             target = min(target, following)
         return Decision("nominal", warning, 0, self._direction, target)

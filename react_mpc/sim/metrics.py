@@ -38,7 +38,9 @@ Driving quality (what a passenger feels; :func:`driving_quality`):
 * ``rear_braking_time`` [s] braking below −0.5 m/s² while the level is ≥ 1 with d*
   behind and nobody ahead or alongside within the stopping distance with any part of
   their body in the ego's lane (a car cutting in alongside, its centre still in the next
-  lane and d* behind-beside by bearing, is braked for rightly).
+  lane and d* behind-beside by bearing, is braked for rightly), nor anyone farther ahead
+  in it that needs 0.5 m/s² of braking to stay 2 m behind (to its speed, or behind where
+  it stops when it brakes: its acceleration from the logged speeds).
 * ``progress`` — distance driven ÷ the distance at the desired speed.
 """
 
@@ -97,10 +99,16 @@ def _ahead_in_lane(log: Log, road, k: int, bodies: bool = False) -> tuple[np.nda
     """Gaps [m] (bumper to bumper) to, and speeds of, the participants ahead of the ego in
     its lane at step k: their centre in it; or, with ``bodies``, any part of their body in
     it and any part of them beside or ahead of the ego (gaps then ≤ 0 alongside)."""
+    gaps, speeds, _ = _ahead_in_lane_indexed(log, road, k, bodies)
+    return gaps, speeds
+
+
+def _ahead_in_lane_indexed(log: Log, road, k: int, bodies: bool = False):
+    """:func:`_ahead_in_lane` and the participants' indices."""
     x, y, heading, _ = log.ego[k]
     others = log.participants[k]
     if others.shape[0] == 0:
-        return np.zeros(0), np.zeros(0)
+        return np.zeros(0), np.zeros(0), np.zeros(0, int)
     along = np.cos(heading) * (others[:, 0] - x) + np.sin(heading) * (others[:, 1] - y)
     lane = road.lane_index(x, y)
     same = np.array([road.lane_index(px, py) == lane for px, py in others[:, :2]])
@@ -115,7 +123,18 @@ def _ahead_in_lane(log: Log, road, k: int, bodies: bool = False) -> tuple[np.nda
         same |= np.abs(lateral - here.offset) < here.width / 2 + half
         ahead = gaps > -(log.ego_size[0] + log.participant_sizes[:, 0])  # alongside counts as ahead
     keep = ahead & same
-    return gaps[keep], others[keep, 3]
+    return gaps[keep], others[keep, 3], np.flatnonzero(keep)
+
+
+def _braking_needed(speed: float, gaps: np.ndarray, speeds: np.ndarray, accels: np.ndarray) -> np.ndarray:
+    """The constant deceleration [m/s²] that keeps the ego 2 m behind each participant
+    ahead: to its speed for one keeping it, to a stop behind where it stops for one
+    braking (a_j < −0.1 m/s²)."""
+    room = np.maximum(gaps - 2.0, 0.1)
+    braking = accels < -0.1
+    stop = room + np.where(braking, speeds**2 / (2.0 * np.maximum(-accels, 0.1)), 0.0)
+    return np.where(braking, speed**2 / (2.0 * np.maximum(stop, 0.1)),
+                    np.maximum(speed - speeds, 0.0) ** 2 / (2.0 * room))
 
 
 def driving_quality(scenario: Scenario, log: Log) -> dict:
@@ -139,7 +158,7 @@ def driving_quality(scenario: Scenario, log: Log) -> dict:
     stopped_once = False
     for k in range(len(log.time)):
         distances, speeds = _ahead_in_lane(log, road, k)
-        reaching, _ = _ahead_in_lane(log, road, k, bodies=True)  # a car cutting in is ahead
+        reaching, reaching_speeds, which = _ahead_in_lane_indexed(log, road, k, bodies=True)  # a car cutting in is ahead
         gaps = log.clearance[k] if log.clearance.shape[1] else np.full(1, np.inf)
         closing = gaps < log.clearance[k - 1] if k > 0 and log.clearance.shape[1] else np.zeros(gaps.shape, bool)
         # Yielding is not needless: nobody within the envelope, and nobody closing in
@@ -152,9 +171,14 @@ def driving_quality(scenario: Scenario, log: Log) -> dict:
         elif stopped_once and speed[k] < 1.0 and np.any((distances < 25.0) & (speeds < _STOPPED)):
             creep += speed[k] * dt
         stopping = speed[k] ** 2 / (2 * _COMFORT_DECEL) + 10.0
-        if (valid[k] and accel[k] < -0.5 and log.level[k] >= 1 and log.direction[k] in _REAR
-                and not np.any(reaching < stopping)):
-            rear_braking += 1
+        if valid[k] and accel[k] < -0.5 and log.level[k] >= 1 and log.direction[k] in _REAR \
+                and not np.any(reaching < stopping):
+            # ... nor anyone farther ahead whom the ego must brake for: a lead braking hard
+            # 40 m ahead, beyond the stopping distance, is braked for rightly
+            previous = log.participants[max(k - 1, 0), which, 3]
+            lead_accels = (reaching_speeds - previous) / dt if k > 0 else np.zeros(which.size)
+            if not np.any(_braking_needed(speed[k], reaching, reaching_speeds, lead_accels) >= 0.5):
+                rear_braking += 1
     travelled = float(np.sum(np.hypot(*np.diff(log.ego[:, :2], axis=0).T)))
     return {
         "level_changes": int(np.count_nonzero(np.diff(log.level))),
