@@ -80,6 +80,19 @@ def positive_part(blocks: np.ndarray) -> np.ndarray:
     return (vectors * np.maximum(values, 0.0)[..., None, :]) @ np.swapaxes(vectors, -1, -2)
 
 
+def risk_curvature(hessians: np.ndarray, gradients: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """The convex curvature (…, n, n) the QP gives the REACT term of each stage: the
+    positive part of its exact Hessian plus its Gauss–Newton curvature along its own
+    gradient, ∇U∇Uᵀ / (2U) (U = (√U)²). Where the exact Hessian is indefinite (the flank
+    of a participant's field) its positive part leaves the QP a bare slope, and a
+    one-iteration step jumped across it: behind a close lead the acceleration alternated
+    ±0.3 m/s² step by step (R157 cut-in). A Gauss–Newton Hessian alone forbade the large
+    corrections an emergency needs (docs/design-choices.md, choice 10); added to the
+    exact curvature's positive part it only damps the step along the slope."""
+    value = np.maximum(values, 1e-12)[..., None, None]
+    return positive_part(hessians) + gradients[..., :, None] * gradients[..., None, :] / (2.0 * value)
+
+
 class RTISolver:
     """Convexified SQP whose QP subproblems go to HPIPM or OSQP, set up once per problem."""
 
@@ -130,14 +143,7 @@ class RTISolver:
         blocks = risk_hessian.reshape(N, 4, 4)  # column-major nonzeros: each block transposed, symmetrised below
         upper_i, upper_j = self._block_upper
         grad = risk_gradient.reshape(N, 4)
-        # Positive part of the exact Hessian, plus the field's curvature along its own
-        # gradient: the Gauss–Newton Hessian of U = (√U)², ∇U∇Uᵀ / (2U). Where the exact
-        # Hessian is indefinite (the flank of a participant's field) its positive part
-        # leaves the QP a bare slope, and a one-iteration step jumped across it: behind a
-        # close lead the acceleration alternated ±0.3 m/s² step by step (R157 cut-in).
-        value = np.maximum(np.asarray(risk, float).reshape(N), 1e-12)
-        hess = positive_part(0.5 * (blocks + np.swapaxes(blocks, 1, 2))) \
-            + grad[:, :, None] * grad[:, None, :] / (2.0 * value[:, None, None])
+        hess = risk_curvature(0.5 * (blocks + np.swapaxes(blocks, 1, 2)), grad, np.asarray(risk, float).reshape(N))
         Px[self._block_at] += hess[:, upper_i, upper_j].ravel()
         q[self._stage_poses] += grad
         return Px, q, g, J

@@ -237,8 +237,8 @@ def undertaking_speed(ego: EgoState, others: Sequence[Participant], road: Road, 
     right-hand traffic (``traffic_side``) a participant ahead or alongside in the lane to
     the ego's left: no faster than ``undertake_speed`` above its speed while alongside,
     and before that no faster than following it at that speed would allow (Gipps' speed
-    of :func:`following_speed`, its rear bumper the standstill point) (math.inf: nobody
-    to pass). The rule of German traffic law (StVO § 7 (2a):
+    of :func:`following_speed`, the steady time gap ending at its rear bumper) (math.inf:
+    nobody to pass). The rule of German traffic law (StVO § 7 (2a):
     passing a slower queue on the right at most 20 km/h faster) and of driver-assistance
     speed limiters built for it; UN R157's cut-in is exactly this case — a much slower
     car beside the ego moving over close ahead, avoidable only by braking within 0.3 s
@@ -259,8 +259,8 @@ def undertaking_speed(ego: EgoState, others: Sequence[Participant], road: Road, 
         if side * across <= 0.0 or other_lane is None or abs(other_lane - lane) != 1 or along < -reach:
             continue
         limit = max(along_speed(ego, other), 0.0) + params.undertake_speed
-        # followed like a lead at that speed, its rear bumper the standstill point
-        gap = max(along - reach, 0.0) + params.standstill_gap
+        # followed like a lead at that speed whose steady time gap ends at its rear bumper
+        gap = max(along - reach, 0.0) + params.standstill_gap + params.follow_time * limit
         cap = min(cap, following_speed(gap, limit, 0.0, params.follow_decel, params.standstill_gap, params.follow_time))
     return cap
 

@@ -142,3 +142,20 @@ def test_the_problem_is_feasible_from_every_state_the_plant_reaches(two_lane_roa
     assert plan.status == "ok" and plan.safe, plan.detail
     assert plan.states[:, 3].min() >= 0.0
     assert plan.states[-1, 3] <= Planner().vehicle.max_speed + 1e-9
+
+
+def test_the_risk_term_s_qp_curvature_is_convex_and_bends_along_its_slope():
+    from react_mpc.ocp.solvers import positive_part, risk_curvature
+
+    rng = np.random.default_rng(3)
+    raw = rng.normal(size=(20, 4, 4))
+    hessians = 0.5 * (raw + np.swapaxes(raw, 1, 2))  # indefinite, as on the flank of a field
+    gradients = rng.normal(size=(20, 4))
+    values = rng.uniform(0.01, 2.0, size=20)
+    blocks = risk_curvature(hessians, gradients, values)
+    assert np.all(np.linalg.eigvalsh(blocks) >= -1e-9)  # a convex QP
+    along = np.einsum("ki,kij,kj->k", gradients, blocks, gradients)
+    slope = np.sum(gradients**2, axis=1)
+    assert np.all(along >= slope**2 / (2.0 * values) - 1e-9)  # the Gauss-Newton curvature of U = (sqrt U)^2
+    flat = risk_curvature(hessians, np.zeros((20, 4)), values)  # no slope: the exact curvature's positive part
+    assert np.allclose(flat, positive_part(hessians))

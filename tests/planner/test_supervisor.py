@@ -20,9 +20,9 @@ def car(x, speed, y=0.0, acceleration=0.0):
     return Participant(kind="car", x=x, y=y, heading=0.0, speed=speed, acceleration=acceleration)
 
 
-def decide(s, level, direction, threat, e, others=None, desired=14.0):
+def decide(s, level, direction, threat, e, others=None, desired=14.0, nearness=0.0):
     others = [threat] if others is None and threat is not None else (others or [])
-    return s.decide(level, direction, threat, e, others, ROAD, desired)
+    return s.decide(level, direction, threat, e, others, ROAD, desired, nearness)
 
 
 def test_a_warning_ahead_enters_decelerate_with_a_target_latched_at_entry():
@@ -74,7 +74,7 @@ def test_a_threat_behind_is_answered_by_keeping_or_gaining_speed(direction):
     behind = car(-12.0, 9.0)
     d = decide(s, 1, direction, behind, ego(6.0), desired=6.0)
     assert d.state == "rear" and d.warning == 1 and d.level == 0  # comfort limits, no braking target
-    assert d.target_speed >= 6.0
+    assert d.target_speed >= 6.0 and d.min_accel == 0.0  # and no braking at all
     d2 = decide(s, 2, direction, behind, ego(6.0), desired=6.0)
     assert d2.state == "rear" and d2.level == 2 and d2.target_speed == pytest.approx(6.0 + P.emergency.rear_speed_gain)
 
@@ -103,7 +103,10 @@ def test_the_nominal_target_comes_down_gently_and_respects_a_lead():
     lead = car(50.0, 0.0)  # stopped, far enough to need less than the nominal braking
     capped = decide(Supervisor(P), 0, "F", None, ego(14.0), others=[lead], desired=14.0)
     assert capped.state == "nominal"
-    assert capped.target_speed == pytest.approx(math.sqrt(2 * P.follow_decel * (50.0 - 4.5 - P.standstill_gap)))
+    # Gipps' safe speed: reacting after follow_time, then braking at follow_decel, to stop
+    # standstill_gap behind it
+    b, tau, room = P.follow_decel, P.follow_time, 50.0 - 4.5 - P.standstill_gap
+    assert capped.target_speed == pytest.approx(-b * tau + math.sqrt((b * tau) ** 2 + 2 * b * room))
 
 
 def test_a_lead_that_needs_more_braking_than_the_mode_has_raises_the_level_whatever_react_says():
@@ -164,10 +167,10 @@ def test_a_car_cutting_in_is_a_lead_for_the_backstop_before_it_is_in_the_lane():
 
 
 def test_closing_on_a_lead_that_limits_the_speed_the_nominal_target_does_not_rise():
-    # 16 m behind a car at 5.6 m/s at 6.8 m/s: the following cap alone allows 8.9 m/s.
-    lead = car(20.5, 5.6)
+    # 25.5 m behind a car at 5.6 m/s at 6.8 m/s: the following cap alone allows 8 m/s.
+    lead = car(30.0, 5.6)
     d = decide(Supervisor(P), 0, "F", None, ego(6.8), others=[lead], desired=11.0)
-    assert following_speed(16.0, 5.6, 0.0, P.follow_decel, P.standstill_gap) > 8.5
+    assert following_speed(25.5, 5.6, 0.0, P.follow_decel, P.standstill_gap, P.follow_time) > 8.0
     assert d.target_speed == pytest.approx(6.8)
     matched = decide(Supervisor(P), 0, "F", None, ego(5.6), others=[lead], desired=11.0)  # not closing
     assert matched.target_speed > 5.6
@@ -222,3 +225,107 @@ def test_an_oncoming_car_gone_by_is_no_rear_threat_but_a_follower_outrun_still_i
     for _ in range(3):  # the hysteresis of "receding" needs the range to open on successive steps
         d = decide(s, 2, "B", follower, ego(8.0), desired=8.0)
     assert d.state == "rear"
+
+
+def test_following_keeps_a_time_gap_and_anticipates_a_braking_lead():
+    b, s0, tau = P.follow_decel, P.standstill_gap, P.follow_time
+    for lead_speed in (5.0, 15.0, 30.0):  # the steady gap is s0 + tau * v: there the cap is the lead's speed
+        steady = s0 + tau * lead_speed
+        assert following_speed(steady, lead_speed, 0.0, b, s0, tau) == pytest.approx(lead_speed)
+        assert following_speed(steady - 5.0, lead_speed, 0.0, b, s0, tau) < lead_speed  # closer: open the gap
+        assert following_speed(steady + 5.0, lead_speed, 0.0, b, s0, tau) > lead_speed
+    # a lead braking gently far ahead: taken as it will be after the reaction time
+    gentle = following_speed(15.0, 6.6, -1.1, b, s0, tau)
+    assert gentle < following_speed(15.0, 6.6, 0.0, b, s0, tau)
+    assert gentle == pytest.approx(following_speed(15.0 - 0.5 * 1.1 * tau**2, 6.6 - 1.1 * tau, 0.0, b, s0, tau))
+
+
+def test_too_close_behind_a_faster_lead_the_ego_does_not_brake_to_open_the_gap():
+    faster = car(10.0, 6.0)  # 5.5 m ahead, 1.5 m/s faster: inside the time gap, opening by itself
+    d = decide(Supervisor(P), 0, "F", None, ego(4.5), others=[faster], desired=10.0)
+    assert following_speed(5.5, 6.0, 0.0, P.follow_decel, P.standstill_gap, P.follow_time) < 4.5
+    assert d.target_speed == pytest.approx(4.5)
+    slower = car(10.0, 3.0)  # the same gap to a slower one: the ego slows
+    assert decide(Supervisor(P), 0, "F", None, ego(4.5), others=[slower], desired=10.0).target_speed < 3.0
+
+
+def test_back_in_nominal_a_short_time_gap_is_restored_gently():
+    s = Supervisor(P)
+    lead = car(20.0, 9.0)  # 15.5 m ahead: the time gap wants 8.7 m/s, the ego is at 12 m/s
+    decide(s, 2, "F", lead, ego(12.0))
+    d = decide(s, 0, "F", None, ego(12.0), others=[lead], desired=25.0)
+    for _ in range(HOLD):
+        d = decide(s, 0, "F", None, ego(12.0), others=[lead], desired=25.0)
+    assert d.state == "nominal"
+    cap = following_speed(15.5, 9.0, 0.0, P.follow_decel, P.standstill_gap, P.follow_time)
+    assert cap < 10.0 < d.target_speed < 12.0  # coming down at gap_ramp, not at once
+    fresh = decide(Supervisor(P), 0, "F", None, ego(12.0), others=[lead], desired=25.0)
+    assert fresh.target_speed == pytest.approx(cap)  # in steady nominal driving the cap holds at once
+
+
+def test_a_warning_s_threat_still_ahead_is_not_sped_towards_until_passed():
+    s = Supervisor(P)
+    parked = car(22.0, 0.0, y=3.5)  # a van in the next lane
+    decide(s, 1, "F", parked, ego(2.6), desired=5.4)
+    for _ in range(HOLD + 1):
+        d = decide(s, 0, "F", None, ego(2.4), others=[parked], desired=5.4)
+    assert d.state == "nominal" and d.target_speed == pytest.approx(2.4)  # not back to 5.4
+    slower = decide(s, 0, "F", None, ego(2.2), others=[parked], desired=5.4)
+    assert slower.target_speed == pytest.approx(2.2)  # the cap follows the speed down
+    passed = decide(s, 0, "F", None, ego(2.2, x=30.0), others=[parked], desired=5.4)
+    assert passed.target_speed > 2.2  # its centre behind the ego's front: released for good
+    assert decide(s, 0, "F", None, ego(2.2), others=[parked], desired=5.4).target_speed > 2.2
+
+
+def test_an_emergency_brakes_in_the_lane_when_braking_will_do():
+    cutting_in = Participant(kind="car", x=17.0, y=2.6, heading=-0.15, speed=19.8)  # over the line, 12.5 m ahead
+    d = decide(Supervisor(P), 2, "F", cutting_in, ego(27.8))  # needs 4 m/s²
+    assert d.state == "emergency" and not d.open_lanes
+    close = Participant(kind="car", x=9.0, y=2.6, heading=-0.15, speed=12.0)  # needs 16 m/s²: swerving may help
+    assert decide(Supervisor(P), 2, "F", close, ego(27.8)).open_lanes
+    beside = car(0.0, 27.0, y=3.5)  # REACT's threat is no lead: the directional avoidance stays
+    assert decide(Supervisor(P), 2, "L", beside, ego(27.8)).open_lanes
+
+
+def test_a_held_emergency_about_the_road_for_a_step_still_targets_its_participant():
+    s = Supervisor(P)
+    lead = car(40.0, 6.5, acceleration=-7.0)  # braking hard 35.5 m ahead
+    first = decide(s, 2, "F", lead, ego(10.0))
+    road_step = decide(s, 2, "F", None, ego(10.0), others=[car(41.0, 6.5)])  # d* on the road this step
+    assert road_step.state == "emergency" and road_step.target_speed == pytest.approx(first.target_speed)
+    assert road_step.target_speed > 6.0  # not a full stop 35 m behind a moving car
+
+
+def test_the_rear_state_never_brakes_and_escapes_no_faster_than_the_lead_allows():
+    behind = car(-12.0, 12.0)
+    d = decide(Supervisor(P), 2, "B", behind, ego(8.0), desired=8.0)
+    assert d.state == "rear" and d.min_accel == 0.0
+    lead = car(18.0, 8.0)  # 13.5 m ahead at the ego's speed: inside its time gap
+    capped = decide(Supervisor(P), 2, "B", behind, ego(8.0), others=[behind, lead], desired=8.0)
+    assert capped.state == "rear" and capped.target_speed == pytest.approx(8.0)  # keep speed, no escape into it
+
+
+def test_near_a_warning_the_ego_stops_closing_on_its_lead():
+    lead = car(17.6, 2.75)  # stop-and-go: 13 m ahead, the ego 1.4 m/s faster
+    calm = decide(Supervisor(P), 0, "F", None, ego(4.2), others=[lead], desired=12.0, nearness=0.5)
+    near = decide(Supervisor(P), 0, "F", None, ego(4.2), others=[lead], desired=12.0,
+                  nearness=1.0 - 0.5 * P.warning_margin)
+    assert calm.target_speed > 2.75 and near.target_speed == pytest.approx(2.75)
+
+
+def test_passing_slower_traffic_on_the_right_is_at_most_undertake_speed_faster():
+    from react_mpc.planner.supervisor import undertaking_speed
+
+    left = car(0.0, 8.3, y=3.5)  # alongside, in the lane to the left (right-hand traffic)
+    assert undertaking_speed(ego(15.3), [left], ROAD, P) == pytest.approx(8.3 + P.undertake_speed)
+    ahead = car(10.0, 8.3, y=3.5)  # 5.5 m ahead
+    assert 8.3 + P.undertake_speed < undertaking_speed(ego(15.3), [ahead], ROAD, P) < 15.3  # slowing in good time
+    right = car(0.0, 8.3, y=0.0)  # the ego in the left lane overtakes it on the left: no limit
+    assert undertaking_speed(ego(15.3, y=3.5), [right], ROAD, P) == math.inf
+    passed = car(-6.0, 8.3, y=3.5)
+    assert undertaking_speed(ego(15.3), [passed], ROAD, P) == math.inf
+    left_hand = P.replace(traffic_side="left")
+    assert undertaking_speed(ego(15.3), [left], ROAD, left_hand) == math.inf
+    assert undertaking_speed(ego(15.3, y=3.5), [right], ROAD, left_hand) == pytest.approx(8.3 + P.undertake_speed)
+    d = decide(Supervisor(P), 0, "F", None, ego(15.3), others=[left], desired=15.3)
+    assert d.target_speed == pytest.approx(8.3 + P.undertake_speed)

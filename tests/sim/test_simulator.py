@@ -127,3 +127,30 @@ def test_each_controller_is_scored_on_its_own_response():
 
     blind = metrics(scenario, simulate(scenario, CruiseController()).log)
     assert blind["first_response_time"] is None and blind["response_miss"] and not blind["response_false_alarm"]
+
+
+def test_braking_for_a_threat_behind_is_told_from_braking_for_a_lead_braking_far_ahead():
+    # A synthetic log: the ego at 25 m/s braking at 1 m/s² with REACT's d* behind, a lead
+    # 150 m ahead in its lane (beyond the 114 m stopping distance of the metric).
+    from react_mpc.risk.riskmap import SECTORS
+
+    scenario = load_scenario("highway_chain_braking")
+    log = simulate(scenario, CruiseController()).log
+    steps = len(log.time)
+    ego = log.ego.copy()
+    ego[:, 0], ego[:, 1], ego[:, 2], ego[:, 3] = 25.0 * log.time, 3.75, 0.0, 25.0
+    lead = log.participant_ids.tolist().index("lead")
+    others = log.participants.copy()
+    others[:, :, 1], others[:, :, 2] = 3.75, 0.0
+    others[:, lead, 0] = ego[:, 0] + 150.0
+    others[:, lead, 3] = 25.0
+    base = dataclasses.replace(log, ego=ego, participants=others, control=np.tile([-1.0, 0.0], (steps, 1)),
+                               level=np.ones(steps, int), direction=np.full(steps, SECTORS.index("B")))
+    for index in range(others.shape[1]):  # the follower out of the way
+        if index != lead:
+            others[:, index, 0] = ego[:, 0] - 400.0
+    assert metrics(scenario, base)["rear_braking_time"] == pytest.approx(steps * log.dt)  # a lead keeping its speed
+    braking = others.copy()
+    braking[:, lead, 3] = np.maximum(25.0 - 6.0 * log.time, 0.0)  # ... braking at 6 m/s² to a stop
+    m = metrics(scenario, dataclasses.replace(base, participants=braking))
+    assert m["rear_braking_time"] <= log.dt + 1e-9  # braked for rightly (the first step has no acceleration to tell)
