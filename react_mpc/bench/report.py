@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import sqlite3
 from pathlib import Path
@@ -87,6 +88,9 @@ def summarise(rows: list[dict]) -> list[dict]:
             # creep or braking for a threat behind
             **{f"{key}_mean": _mean(r[key] for r in ok)
                for key in ("level_changes", "quick_reversals", "rms_jerk", "time_hard_braking", "progress")},
+            # the most level changes one hazard caused (in the stored metrics of newer rows)
+            "level_changes_per_hazard_max": max((_stored(r, "level_changes_per_hazard") for r in ok
+                                                 if _stored(r, "level_changes_per_hazard") is not None), default=None),
             **{f"{key}_rate": (sum(bool(r[key] and r[key] > _EPS.get(key, 0.0)) for r in ok) / n if n else math.nan)
                for key in ("needless_stop_time", "creep", "rear_braking_time")},
         })
@@ -95,6 +99,14 @@ def summarise(rows: list[dict]) -> list[dict]:
 
 #: Below these a driving-quality figure counts as none (a planner step, a tenth of a metre).
 _EPS = {"needless_stop_time": 0.5 + 1e-9, "creep": 0.1}
+
+
+def _stored(row: dict, key: str):
+    """A metric from a row's stored metrics JSON (None: not stored, an older row)."""
+    try:
+        return json.loads(row.get("metrics") or "{}").get(key)
+    except (TypeError, ValueError):
+        return None
 
 
 def _mean(values) -> float | None:
@@ -143,16 +155,18 @@ def table(summary: list[dict]) -> str:
 
 def quality_table(summary: list[dict]) -> str:
     """Driving quality per controller and family (means per run; rates: share of runs)."""
-    head = (f"{'controller':<13}{'scenario':<23}{'level chg':>10}{'reversals':>10}{'RMS jerk':>9}{'hard brk s':>11}"
-            f"{'progress':>9}{'stop':>6}{'creep':>6}{'rear brk':>9}")
+    head = (f"{'controller':<13}{'scenario':<23}{'level chg':>10}{'max/haz':>8}{'reversals':>10}{'RMS jerk':>9}"
+            f"{'hard brk s':>11}{'progress':>9}{'stop':>6}{'creep':>6}{'rear brk':>9}")
     lines = [head, "-" * len(head)]
     for s in summary:
         lines.append(f"{s['controller']:<13}{s['scenario']:<23}{_fmt(s['level_changes_mean'], '.1f'):>10}"
-                     f"{_fmt(s['quick_reversals_mean'], '.2f'):>10}{_fmt(s['rms_jerk_mean'], '.2f'):>9}"
+                     f"{_fmt(s.get('level_changes_per_hazard_max'), 'd'):>8}{_fmt(s['quick_reversals_mean'], '.2f'):>10}{_fmt(s['rms_jerk_mean'], '.2f'):>9}"
                      f"{_fmt(s['time_hard_braking_mean'], '.2f'):>11}{_fmt(s['progress_mean'], '.2f'):>9}"
                      f"{_fmt(s['needless_stop_time_rate']):>6}{_fmt(s['creep_rate']):>6}"
                      f"{_fmt(s['rear_braking_time_rate']):>9}")
-    lines.append("reversals: acceleration sign changes within 1 s of the previous; stop, creep, rear brk: share of runs "
+    lines.append("level chg: mean per run; max/haz: the most one hazard caused in any run (a warning episode belongs "
+                 "to the participant most often dominant in it); "
+                 "reversals: acceleration sign changes within 1 s of the previous; stop, creep, rear brk: share of runs "
                  "with a needless stop (> 0.5 s), creep behind a stopped car (> 0.1 m), braking for a threat behind")
     return "\n".join(lines)
 

@@ -296,7 +296,7 @@ class Supervisor:
         self._nominal_target: float | None = None
         self._escaped = False  # nominal after a rear escape, the car behind still close
         self._threat: Participant | None = None  # the participant the current warning state is about
-        self._watched: tuple[Participant, float] | None = None  # a warning's threat still ahead, the speed it ended at
+        self._watched: Participant | None = None  # the threat of a warning just ended, still ahead
         self._gap_cap: float | None = None  # back in nominal: the time-gap cap ramping down from the speed then [m/s]
 
     @property
@@ -429,19 +429,18 @@ class Supervisor:
                 cap = min(self._gap_cap, following_speed(*lead, p.follow_decel, p.standstill_gap))
         return max(cap, ego.speed) if lead[1] >= ego.speed else cap
 
-    def _watch(self, ego: EgoState, others: Sequence[Participant]) -> float | None:
-        """The speed cap of the watched threat (see :meth:`_nominal`), or None once it is
-        gone, passed (its centre no longer ahead of the ego's front) or pulling away."""
+    def _watch(self, ego: EgoState, others: Sequence[Participant]) -> bool:
+        """Is the watched threat (see :meth:`_nominal`) still ahead and not pulling away?
+        Released for good once it is gone, passed (its centre no longer ahead of the ego's
+        front) or receding."""
         if self._watched is None:
-            return None
-        last, speed = self._watched
-        now = _same_participant(last, others, self.params.dt)
+            return False
+        now = _same_participant(self._watched, others, self.params.dt)
         if now is None or not _ahead_of(ego, now) or closing_speed(ego, now) < -self.params.receding_speed:
             self._watched = None
-            return None
-        speed = min(speed, ego.speed)  # the cap follows the speed down: braking may still be in progress
-        self._watched = (now, speed)
-        return speed
+            return False
+        self._watched = now
+        return True
 
     def _held_level(self, level: int, direction: str, receding: bool, pressing: bool = False) -> tuple[int, str]:
         """REACT's level with hysteresis: a higher level is taken at once, a lower one after
@@ -480,18 +479,18 @@ class Supervisor:
             self._nominal_target = max(ego.speed, desired)
             self._escaped = self.state == "rear"
             warned = self.state in ("decelerate", "emergency") and self._threat is not None
-            self._watched = (self._threat, ego.speed) if warned else None
+            self._watched = self._threat if warned else None
             self._gap_cap = ego.speed + self.params.gap_ramp * self.params.dt
         self.state = "nominal"
         previous = desired if self._nominal_target is None else self._nominal_target
         target = max(desired, previous - self.params.target_ramp * self.params.dt)
         self._nominal_target = target
-        watched = self._watch(ego, others)
-        if watched is not None:
-            # No speeding up towards the threat a warning has just ended about while it is
-            # still ahead and not pulling away: slowing had ended the warning, speeding up
-            # brought it back — 7 level changes passing a van parked in the next lane.
-            target = min(target, watched)
+        # No speeding up towards the threat a warning has just ended about while it is still
+        # ahead and not pulling away: slowing had ended the warning, speeding up brought it
+        # back — 7 level changes passing a van parked in the next lane. (Not a lower target:
+        # one at the speed the warning ended at left the REACT cost alone to pull the speed,
+        # and at 2 m/s it kept braking, to 0.4 m/s beside the van.)
+        watching = self._watch(ego, others)
         follower = follower_in_lane(ego, others, road) if self._escaped else None
         if follower is not None and follower[0] < follower[1] * self.params.follower_time:
             # After a rear escape, not slower than the car behind while it stays within
@@ -516,4 +515,4 @@ class Supervisor:
                     # matched the lead's speed.
                     following = min(following, max(lead[1], 0.0))
             target = min(target, following)
-        return Decision("nominal", warning, 0, self._direction, target)
+        return Decision("nominal", warning, 0, self._direction, target, max_accel=0.0 if watching else None)

@@ -25,7 +25,11 @@ Definitions:
 Driving quality (what a passenger feels; :func:`driving_quality`):
 
 * ``level_changes`` (and per minute), ``mode_switches_per_min`` — changes of the logged
-  level and of the controller's note (the planner's mode).
+  level and of the controller's note (the planner's mode); ``level_changes_per_hazard``
+  the most of them one hazard caused: a warning episode (a run of level ≥ 1, with its
+  entry and exit) belongs to the participant most often dominant in it (the road when
+  none is), and a hazard's changes are those of its episodes (a cut-in car, then the van
+  parked beside the ego's path: two hazards).
 * ``accel_sign_changes`` — changes of the applied acceleration's sign, ignoring
   |a| < 0.1 m/s²; ``quick_reversals`` — those within 1 s of the previous one.
 * ``rms_jerk``, ``peak_jerk`` [m/s³]; ``time_at_jerk_limit`` [s] at ≥ 99 % of the vehicle's.
@@ -137,6 +141,22 @@ def _braking_needed(speed: float, gaps: np.ndarray, speeds: np.ndarray, accels: 
                     np.maximum(speed - speeds, 0.0) ** 2 / (2.0 * room))
 
 
+def _changes_per_hazard(level: np.ndarray, dominant: np.ndarray) -> int:
+    """The most level changes one hazard caused (``level_changes_per_hazard``)."""
+    level = np.asarray(level)
+    warned = np.concatenate([[False], level >= 1, [False]])
+    starts = np.flatnonzero(~warned[:-1] & warned[1:])
+    ends = np.flatnonzero(warned[:-1] & ~warned[1:])  # exclusive
+    per_hazard: dict[int, int] = {}
+    for start, end in zip(starts, ends):
+        changes = int(np.count_nonzero(np.diff(level[start:end]))) + (start > 0) + (end < level.size)
+        who = np.asarray(dominant[start:end])
+        who = who[who >= 0]
+        hazard = int(np.bincount(who).argmax()) if who.size else -1
+        per_hazard[hazard] = per_hazard.get(hazard, 0) + changes
+    return max(per_hazard.values(), default=0)
+
+
 def driving_quality(scenario: Scenario, log: Log) -> dict:
     """The driving-quality metrics of the module docstring."""
     dt, road = log.dt, scenario.road.road
@@ -182,6 +202,7 @@ def driving_quality(scenario: Scenario, log: Log) -> dict:
     travelled = float(np.sum(np.hypot(*np.diff(log.ego[:, :2], axis=0).T)))
     return {
         "level_changes": int(np.count_nonzero(np.diff(log.level))),
+        "level_changes_per_hazard": _changes_per_hazard(log.level, log.dominant),
         "level_changes_per_min": float(np.count_nonzero(np.diff(log.level))) / minutes,
         "mode_switches_per_min": float(sum(a != b for a, b in zip(log.note[1:], log.note[:-1]))) / minutes,
         "accel_sign_changes": int(flips.size),

@@ -5,6 +5,8 @@ A known shortfall would be a strict expected failure with the measured reason, s
 turns into a failure the day it is fixed; there is none at present.
 """
 
+import math
+
 import numpy as np
 import pytest
 
@@ -86,9 +88,14 @@ def test_the_human_reacts_later_than_react_warns(name):
 
 @pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + NORMAL)
 def test_a_hazard_changes_the_level_at_most_four_times_and_normal_driving_never(name):
-    # Up and down once for each of a warning and an emergency: more is flicker.
+    # Per hazard, as the issue asks: entering, escalating, easing and leaving a warning
+    # about one participant; a second participant (the van parked beside a cut-in) is a
+    # hazard of its own.
     _, m = run(name)
-    assert m["level_changes"] <= (0 if name in NORMAL else 4), m["level_changes"]
+    if name in NORMAL:
+        assert m["level_changes"] == 0, m["level_changes"]
+    else:
+        assert m["level_changes_per_hazard"] <= 4, (m["level_changes_per_hazard"], m["level_changes"])
 
 
 @pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + NORMAL)
@@ -135,13 +142,17 @@ def test_a_cut_in_too_late_to_avoid_is_met_braking_not_coasting():
     # ahead of an ego at 55 km/h. Only full braking within 0.3 s of its first lateral
     # motion avoids it; once no plan is collision-free the planner must mitigate. The
     # optimiser alone coasted past (impact at 10.4 m/s, no braking from 2.9 s on); the
-    # mitigation brakes fully — at a third of AEB's impact speed.
+    # mitigation brakes fully — at a third of AEB's impact speed. (With the limit on
+    # passing slower traffic on the right the ego arrives slow enough to avoid it: the
+    # limit is lifted here to keep the late cut-in.)
     from react_mpc.bench.families import load_family, variation
-    from react_mpc import vehicle_parameters
+    from react_mpc import Planner, controller_parameters, vehicle_parameters
     from react_mpc.bench.sweep import AEBController
 
     scenario = variation(load_family("r157_cut_in"), 14, 0)
-    react = simulate(scenario, ReactController())
+    assert metrics(scenario, simulate(scenario, ReactController()).log)["collision"] is False
+    unlimited = Planner(controller_parameters().replace(undertake_speed=math.inf))
+    react = simulate(scenario, ReactController(unlimited))
     aeb = metrics(scenario, simulate(scenario, AEBController()).log)
     m = metrics(scenario, react.log)
     assert aeb["collision"] and m["impact_speed"] < aeb["impact_speed"] / 3

@@ -154,3 +154,18 @@ def test_braking_for_a_threat_behind_is_told_from_braking_for_a_lead_braking_far
     braking[:, lead, 3] = np.maximum(25.0 - 6.0 * log.time, 0.0)  # ... braking at 6 m/s² to a stop
     m = metrics(scenario, dataclasses.replace(base, participants=braking))
     assert m["rear_braking_time"] <= log.dt + 1e-9  # braked for rightly (the first step has no acceleration to tell)
+
+
+def test_level_changes_are_counted_per_hazard_by_the_participant_dominant_in_each_warning():
+    scenario = load_scenario("cut_in")
+    log = simulate(scenario, CruiseController()).log
+    steps = len(log.time)
+    # two warning episodes: 0 → 1 → 2 → 0 about participant 0, then 0 → 1 → 0 about participant 1
+    level = np.zeros(steps, int)
+    level[10:20], level[15:20], level[40:50] = 1, 2, 1
+    dominant = np.full(steps, -1)
+    dominant[10:19], dominant[40:50] = 0, 1  # the road dominant for a step: the episode is still 0's
+    m = metrics(scenario, dataclasses.replace(log, level=level, dominant=dominant))
+    assert m["level_changes"] == 5 and m["level_changes_per_hazard"] == 3
+    dominant[40:50] = 0  # the same participant warned of twice: its changes add up
+    assert metrics(scenario, dataclasses.replace(log, level=level, dominant=dominant))["level_changes_per_hazard"] == 5
