@@ -25,7 +25,8 @@ c is the exact L1 penalty on the slacks. The REACT term is U_a of
 :func:`react_mpc.risk.field.total_field_expression` at the planned ego pose and velocity
 with every participant at its predicted pose — the same expression the risk map
 evaluates on its grid. The real-time backend convexifies it with the gradient and the
-positive part of each stage's exact 4×4 Hessian. (A Gauss–Newton residual √(w·U) was
+positive part of each stage's exact 4×4 Hessian, plus the Gauss–Newton curvature along
+the gradient (``solvers.py::risk_curvature``). (A Gauss–Newton residual √(w·U) alone was
 tried first: linearising the flank of a Gaussian bump gives a ramp whose square is a
 steep parabola — curvatures of 10⁵ on the positions — that forbids exactly the large
 corrections, such as braking, an emergency needs.) The last stage carries cost but no

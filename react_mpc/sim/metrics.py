@@ -149,12 +149,12 @@ def _changes_per_hazard(level: np.ndarray, dominant: np.ndarray) -> int:
     ends = np.flatnonzero(warned[:-1] & ~warned[1:])  # exclusive
     per_hazard: dict[int, int] = {}
     for start, end in zip(starts, ends):
-        changes = int(np.count_nonzero(np.diff(level[start:end]))) + (start > 0) + (end < level.size)
+        changes = int(np.count_nonzero(np.diff(level[start:end]))) + int(start > 0) + int(end < level.size)
         who = np.asarray(dominant[start:end])
         who = who[who >= 0]
         hazard = int(np.bincount(who).argmax()) if who.size else -1
         per_hazard[hazard] = per_hazard.get(hazard, 0) + changes
-    return max(per_hazard.values(), default=0)
+    return int(max(per_hazard.values(), default=0))
 
 
 def driving_quality(scenario: Scenario, log: Log) -> dict:

@@ -167,5 +167,6 @@ def test_level_changes_are_counted_per_hazard_by_the_participant_dominant_in_eac
     dominant[10:19], dominant[40:50] = 0, 1  # the road dominant for a step: the episode is still 0's
     m = metrics(scenario, dataclasses.replace(log, level=level, dominant=dominant))
     assert m["level_changes"] == 5 and m["level_changes_per_hazard"] == 3
+    assert type(m["level_changes_per_hazard"]) is int  # a plain int: the sweep stores the metrics as JSON
     dominant[40:50] = 0  # the same participant warned of twice: its changes add up
     assert metrics(scenario, dataclasses.replace(log, level=level, dominant=dominant))["level_changes_per_hazard"] == 5
