@@ -80,6 +80,10 @@ def positive_part(blocks: np.ndarray) -> np.ndarray:
     return (vectors * np.maximum(values, 0.0)[..., None, :]) @ np.swapaxes(vectors, -1, -2)
 
 
+#: The smallest stage value of the REACT term the Gauss–Newton curvature divides by (cost units).
+RISK_FLOOR = 1e-2
+
+
 def risk_curvature(hessians: np.ndarray, gradients: np.ndarray, values: np.ndarray) -> np.ndarray:
     """The convex curvature (…, n, n) the QP gives the REACT term of each stage: the
     positive part of its exact Hessian plus its Gauss–Newton curvature along its own
@@ -89,7 +93,11 @@ def risk_curvature(hessians: np.ndarray, gradients: np.ndarray, values: np.ndarr
     ±0.3 m/s² step by step (R157 cut-in). A Gauss–Newton Hessian alone forbade the large
     corrections an emergency needs (docs/design-choices.md, choice 10); added to the
     exact curvature's positive part it only damps the step along the slope."""
-    value = np.maximum(values, 1e-12)[..., None, None]
+    # Floored: where a participant's energy meets its clamp at 0 (eq. 4) U falls to 0 at a
+    # finite slope, and the term would grow as 1/U — a hundred times the exact curvature at
+    # some stages, the stiffness choice 10 avoids. Below the floor (a hundredth of the cost
+    # of a stage) the slope gets the curvature it would have there.
+    value = np.maximum(values, RISK_FLOOR)[..., None, None]
     return positive_part(hessians) + gradients[..., :, None] * gradients[..., None, :] / (2.0 * value)
 
 

@@ -92,6 +92,7 @@ class ControllerParameters:
     undertake_speed: float
     traffic_side: str
     gap_ramp: float
+    watch_time: float
     warning_margin: float
     emergency_decel: float
     evade_decel: float
@@ -113,6 +114,8 @@ class ControllerParameters:
         check.one_of(f"{name}.prediction", self.prediction, PREDICTIONS)
         check.one_of(f"{name}.qp_solver", self.qp_solver, QP_SOLVERS)
         check.one_of(f"{name}.traffic_side", self.traffic_side, ("right", "left"))
+        check.positive(f"{name}.gap_ramp", self.gap_ramp)
+        check.in_range(f"{name}.warning_margin", self.warning_margin, 0.0, 0.99)
         if self.undertake_speed != math.inf:  # inf: passing slower traffic on either side is not limited
             check.non_negative(f"{name}.undertake_speed", self.undertake_speed)
         for field in ("horizon", "ego_discs", "max_participants", "max_lanes", "max_iterations", "cold_iterations",
@@ -123,7 +126,7 @@ class ControllerParameters:
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
                       "slack_linear", "slack_quadratic", "level_hold", "deadline", "receding_speed",
-                      "standstill_speed", "hold_distance", "target_ramp", "follow_decel", "follow_time", "gap_ramp", "warning_margin",
+                      "standstill_speed", "hold_distance", "target_ramp", "follow_decel", "follow_time", "watch_time",
                       "emergency_decel", "evade_decel",
                       "standstill_gap", "cut_in_time", "follower_time", "move_off_time"):
             check.non_negative(f"{name}.{field}", getattr(self, field))

@@ -210,16 +210,22 @@ class Planner:
                            name=decision.state, open_lanes=decision.open_lanes, min_accel=decision.min_accel)
         if mode.target_speed > curve_speed:  # whatever the state (a rear escape too): no faster than the curve allows
             mode = dataclasses.replace(mode, target_speed=curve_speed)
+        if self._curve is not None and float(np.min(self._curve[3])) < ego.speed:
+            # ... and a curve ahead slower than the ego may be braked for even where the state
+            # allows no braking (the rear state): it kept 22 m/s into a curve capped at 13
+            mode = dataclasses.replace(mode, min_accel=min(mode.min_accel, -self.parameters.curve_decel))
         x0 = np.array([ego.x, ego.y, ego.heading, ego.speed])
         try:
             plan = self._optimise(ego, others, predicted, road, mode, assessment, x0, heading_ref, start, deadline)
-            if self._needs_escalation(plan):
+            if self._needs_escalation(plan) or (not decision.open_lanes and not plan.fallback
+                                                and plan.max_collision_slack > self.parameters.escalation_slack):
                 # The mode REACT's level chose cannot keep the plan collision-free (the
                 # collision slacks are in use): plan again with the emergency bounds, from
                 # this solution, in the same step.
                 # The emergency of d*: full braking (to the threat's speed when the
                 # supervisor is already in its emergency), or forward for a threat behind.
-                target = decision.target_speed if decision.state == "emergency" else None
+                # (an emergency braking in its lane that needs collision slack opens the lanes)
+                target = decision.target_speed if decision.state in ("emergency", "rear") else None
                 emergency = select_mode(2, direction, ego.speed, desired, lane, road, self.parameters,
                                         self.vehicle, against, target=target)
                 escalated = self._optimise(ego, others, predicted, road, emergency, assessment, x0, heading_ref,

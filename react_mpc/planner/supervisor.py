@@ -27,17 +27,31 @@ Rules, each a failure seen in closed loop:
   one), never above the speed at entry: a car ahead at 15 m/s is not a reason to stop.
 * **A threat behind is never answered by braking** (d* in B, RL, RR): REAR keeps at least
   the speed at entry within the comfortable limits (level 1) or gains speed up to the
-  emergency limits (level 2, ``rear_speed_gain``).
+  emergency limits (level 2, ``rear_speed_gain``), no faster than following the lead
+  allows; its braking bound is 0 (braking in force is released at the jerk limit).
 * **Hysteresis**: a state is entered at once when REACT raises the level, and left only
   after REACT has been lower for ``level_hold`` — unless the threat recedes (its range
   opens faster than ``receding_speed``): a level-1 warning about a threat that is
   pulling away is resolved at once (REACT's field is symmetric in time and still rates a
   cut-in car that is faster than the ego). A level-2 warning is always obeyed.
-* **Following**: the nominal target never exceeds the speed from which a lead in the lane
-  is followed braking gently (``follow_decel``) to ``standstill_gap``; the emergency
-  target for a threat ahead in the lane is that speed at ``emergency_decel`` — full
-  braking stays allowed, the target no longer demands it 70 m from a stopped car (the
-  collision constraints and the backstop below demand more when more is needed).
+* **Following keeps a time gap**: the nominal and DECELERATE targets never exceed Gipps'
+  safe speed behind a lead in the lane — braking gently (``follow_decel``) after
+  ``follow_time`` of reaction, to ``standstill_gap`` behind it — whose steady gap is
+  ``standstill_gap + follow_time × v``; after a state change a gap that is too short is
+  restored at ``gap_ramp``, and too close behind a faster lead that is not braking the
+  gap opens by itself. The emergency target for a threat ahead in the lane is the speed
+  from which braking at ``emergency_decel`` stops behind it — full braking stays allowed,
+  the target no longer demands it 70 m from a stopped car (the collision constraints and
+  the backstop below demand more when more is needed).
+* **Passing slower traffic on the right** (right-hand ``traffic_side``) at most
+  ``undertake_speed`` faster: :func:`undertaking_speed`.
+* **Near a warning about the lead** (REACT's largest preview R_t within ``warning_margin``
+  of T1', d* ahead), the ego stops closing on it.
+* **A warning's threat is watched**: after the warning ends with its participant still
+  ahead and not pulling away, no acceleration until it is passed (or for ``watch_time``).
+* **Swerving only when braking will not do**: an emergency about a lead that braking at
+  ``evade_decel`` keeps clear of brakes in its lane; once the lanes are open in an
+  emergency they stay open until it ends.
 * **No speeding up towards a lead**: closing on a lead that limits the speed, the
   nominal target does not rise above the current speed (within the cap alone the ego sped
   up after each warning and was warned again: 8 level changes approaching a slower car).
@@ -70,9 +84,15 @@ from ..scene import EgoState, Participant, Road
 from .config import ControllerParameters
 from .prediction import LANE_ALIGNED
 
+#: A lead decelerating harder than this [m/s²] is braking: its gap will not open by itself.
+_BRAKING = 0.5
+#: Braking "will do" when it stops this short of the lead [m] (an emergency's swerve test).
+_CONTACT_MARGIN = 1.0
+
 #: The supervisor's states, in the order of the diagram.
 STATES = ("nominal", "decelerate", "emergency", "rear", "hold")
 REAR = ("B", "RL", "RR")
+AHEAD = ("F", "FL", "FR")
 
 
 @dataclass(frozen=True)
@@ -185,6 +205,21 @@ def _lead(ego: EgoState, others: Sequence[Participant], road: Road, cut_in_time:
     return best
 
 
+def _off_centre(ego: EgoState, road: Road) -> float:
+    """The ego's distance from the centre of the lane it is in [m] (0 off the road)."""
+    lane = road.lane_index(ego.x, ego.y)
+    if lane is None:
+        return 0.0
+    _, lateral = road.to_frame(ego.x, ego.y)
+    return abs(float(lateral) - road.lanes[lane].offset)
+
+
+def _same(a: Participant, b: Participant) -> bool:
+    """The same participant in one step's list (REACT's dominant and the supervisor's lead
+    may be distinct objects for one car): the same object, id or position."""
+    return a is b or (a.id is not None and a.id == b.id) or (a.x == b.x and a.y == b.y)
+
+
 def _same_participant(last: Participant, others: Sequence[Participant], dt: float) -> Participant | None:
     """``last`` one step later among ``others``: by ``id`` when it has one, else the
     participant of its kind nearest to where it was heading, within 2 m."""
@@ -211,25 +246,16 @@ def required_deceleration(speed: float, gap: float, lead_speed: float, lead_acce
 def following_speed(gap: float, lead_speed: float, lead_accel: float, decel: float, standstill_gap: float,
                     reaction: float = 0.0) -> float:
     """The speed from which a driver who reacts after ``reaction`` [s] and then brakes at
-    ``decel`` ends ``standstill_gap`` behind the lead — Gipps' safe speed (Gipps 1981):
-    −b·τ + √(b²τ² + v_l² + 2·b·(gap − s₀)) for a lead keeping its speed, and no more than
-    −b·τ + √(b²τ² + 2·b·(gap + v_l²/(2|a_l|) − s₀)) (stopping behind where it stops) for a
-    lead braking at a_l < 0. With τ > 0 its fixed point is the time gap s₀ + τ·v_l: a
-    follower faster than that opens the gap instead of closing to s₀. A lead braking at
-    a_l < 0 is taken as it will be after the reaction: at v_l + a_l·τ, ½·|a_l|·τ² closer
-    (waiting for it to come to a stop, the ego kept closing on a lead braking gently in
-    stop-and-go traffic until REACT warned)."""
+    ``decel`` stops ``standstill_gap`` behind where the lead stops if it brakes as hard
+    from now — Gipps' safe speed (Gipps 1981): −b·τ + √(b²τ² + v_l² + 2·b·(gap − s₀)); for
+    a lead braking harder than that (a_l < −b), no more than −b·τ + √(b²τ² + 2·b·(gap +
+    v_l²/(2|a_l|) − s₀)), stopping behind where it stops. With τ > 0 its fixed point is
+    the time gap s₀ + τ·v_l: a follower faster than that opens the gap instead of closing
+    to s₀."""
     lead = max(lead_speed, 0.0)
     lag = decel * reaction
-    if lead_accel < 0.0 and reaction > 0.0:
-        slowing = min(reaction, lead / -lead_accel)  # until it would stop
-        gap -= 0.5 * -lead_accel * slowing**2
-        lead += lead_accel * slowing
-    speed = -lag + math.sqrt(lag**2 + lead**2 + 2.0 * decel * max(gap - standstill_gap, 0.0))
-    if lead_accel < 0.0:
-        stop = gap + lead**2 / (2.0 * -lead_accel)
-        speed = min(speed, -lag + math.sqrt(lag**2 + 2.0 * decel * max(stop - standstill_gap, 0.0)))
-    return max(speed, 0.0)
+    stop = gap + lead**2 / (2.0 * max(decel, -lead_accel))  # where the lead stops, braking at least as hard
+    return max(-lag + math.sqrt(lag**2 + 2.0 * decel * max(stop - standstill_gap, 0.0)), 0.0)
 
 
 def undertaking_speed(ego: EgoState, others: Sequence[Participant], road: Road, params: ControllerParameters) -> float:
@@ -246,17 +272,19 @@ def undertaking_speed(ego: EgoState, others: Sequence[Participant], road: Road, 
     lane = road.lane_index(ego.x, ego.y)
     if lane is None or not math.isfinite(params.undertake_speed):
         return math.inf
+    # The lane on the overtaking side, by index (lane indices grow to the road's left; on a
+    # curve the ego's own frame puts a car in the lane to its right, far ahead, on its left).
+    against = math.cos(ego.heading - float(road.heading_at(ego.x, ego.y))) < 0.0
+    left = -1 if against else 1  # the index step to the ego's left
+    overtaking_side = lane + (left if params.traffic_side == "right" else -left)
     c, s = math.cos(ego.heading), math.sin(ego.heading)
-    side = 1.0 if params.traffic_side == "right" else -1.0  # the ego's left (+) is the overtaking side
     cap = math.inf
     for other in others:
         if math.cos(other.heading - ego.heading) < math.cos(LANE_ALIGNED):
             continue
-        dx, dy = other.x - ego.x, other.y - ego.y
-        along, across = c * dx + s * dy, -s * dx + c * dy
+        along = c * (other.x - ego.x) + s * (other.y - ego.y)
         reach = 0.5 * (ego.length + other.length)
-        other_lane = road.lane_index(other.x, other.y)
-        if side * across <= 0.0 or other_lane is None or abs(other_lane - lane) != 1 or along < -reach:
+        if along < -reach or road.lane_index(other.x, other.y) != overtaking_side:
             continue
         limit = max(along_speed(ego, other), 0.0) + params.undertake_speed
         # followed like a lead at that speed whose steady time gap ends at its rear bumper
@@ -298,6 +326,8 @@ class Supervisor:
         self._threat: Participant | None = None  # the participant the current warning state is about
         self._watched: Participant | None = None  # the threat of a warning just ended, still ahead
         self._gap_cap: float | None = None  # back in nominal: the time-gap cap ramping down from the speed then [m/s]
+        self._lanes_open = False  # this emergency has opened the adjacent lanes
+        self._watched_for = 0  # steps the watched threat has been watched
 
     @property
     def _hold_steps(self) -> int:
@@ -353,7 +383,7 @@ class Supervisor:
                 self.state = "hold"
                 self._nominal_target = None
                 return Decision("hold", 0, 0, direction, 0.0, max_accel=0.0)
-            return self._nominal(ego, desired, 0, others, road, nearness)
+            return self._nominal(ego, desired, 0, others, road, nearness if direction in AHEAD else 0.0)
         rear = direction in REAR
         state = "rear" if rear else ("emergency" if level == 2 else "decelerate")
         if state != self.state or (state == "rear" and level != self._entered_level):
@@ -378,11 +408,11 @@ class Supervisor:
             # a car closing from behind)
             return Decision("rear", level, level if level == 2 else 0, direction, target, min_accel=0.0)
         if state == "emergency":
-            if threat is None:
+            if threat is None and self._threat is not None:
                 # d* on the road for a step in a held emergency: still the participant it
                 # is about (braking to 0 for the road put the ego to a full stop 36 m
                 # behind a lead at 6.5 m/s, a car closing behind: chain braking)
-                threat = _same_participant(self._threat, others, p.dt) if self._threat is not None else None
+                threat = self._threat = _same_participant(self._threat, others, p.dt)
             target = 0.0 if threat is None else max(along_speed(ego, threat), 0.0)
             if threat is not None and not _ahead_of(ego, threat):
                 # a held emergency whose threat is now beside or behind (a cut-in car the
@@ -395,9 +425,21 @@ class Supervisor:
             # that braking at evade_decel keeps clear of is braked for in the lane. With
             # the lanes open, the ego swerved 1.3 m away from a cut-in car it was braking
             # 2.9 m/s² for, then 1.7 m across its lane to the other side, and back.
-            braking_will_do = found is not None and (threat is None or threat is found[0]) and need <= p.evade_decel
-            return Decision("emergency", 2, 2, direction, min(target, self._latched),
-                            open_lanes=not braking_will_do)
+            # Once the ego has left its lane centre through the open lanes (0.5 m), they stay
+            # open until the emergency ends: no swerve and back as the need hovers about
+            # evade_decel. Before that the need decides afresh each step.
+            # (REACT's d* may point at another participant ahead, or the road, for a step:
+            # the lead decides; a threat beside or behind still gets the avoidance)
+            # "Will do" is about contact, not comfort: braking at evade_decel stops short of
+            # the lead by _CONTACT_MARGIN (with the 4 m standstill gap a cut-in 9 m ahead
+            # read as a swerve that braking avoided by 3 m).
+            braking_will_do = (found is not None
+                               and required_deceleration(ego.speed, *found[1], _CONTACT_MARGIN) <= p.evade_decel
+                               and (threat is None or _same(threat, found[0]) or _ahead_of(ego, threat)))
+            open_lanes = self._lanes_open or not braking_will_do
+            if open_lanes and _off_centre(ego, road) > 0.5:
+                self._lanes_open = True
+            return Decision("emergency", 2, 2, direction, min(target, self._latched), open_lanes=open_lanes)
         # the latched target, and no faster than following the lead allows (latched at
         # 70 % of 14 m/s, the ego closed on a car at 5.6 m/s into an emergency: CCRm)
         return Decision("decelerate", 1, 1, direction,
@@ -427,17 +469,20 @@ class Supervisor:
                 self._gap_cap = None
             else:
                 cap = min(self._gap_cap, following_speed(*lead, p.follow_decel, p.standstill_gap))
-        return max(cap, ego.speed) if lead[1] >= ego.speed else cap
+        faster = lead[1] >= ego.speed and lead[2] >= -_BRAKING
+        return max(cap, ego.speed) if faster else cap
 
     def _watch(self, ego: EgoState, others: Sequence[Participant]) -> bool:
         """Is the watched threat (see :meth:`_nominal`) still ahead and not pulling away?
         Released for good once it is gone, passed (its centre no longer ahead of the ego's
-        front) or receding."""
+        front), receding, or watched for ``watch_time``."""
         if self._watched is None:
             return False
         now = _same_participant(self._watched, others, self.params.dt)
-        if now is None or not _ahead_of(ego, now) or closing_speed(ego, now) < -self.params.receding_speed:
-            self._watched = None
+        self._watched_for += 1
+        if (now is None or not _ahead_of(ego, now) or closing_speed(ego, now) < -self.params.receding_speed
+                or self._watched_for * self.params.dt > self.params.watch_time):
+            self._watched = None  # ... or watched long enough: a car in the next lane at the ego's speed is never passed
             return False
         self._watched = now
         return True
@@ -461,6 +506,7 @@ class Supervisor:
         p = self.params
         self.state, self._entered_level = state, level
         self._gap_cap = ego.speed + p.gap_ramp * p.dt  # a time gap too short is restored gently from here
+        self._lanes_open = False
         if state == "decelerate":
             self._latched = p.decelerate.speed_factor * min(desired, ego.speed)
         elif state == "emergency":
@@ -479,7 +525,7 @@ class Supervisor:
             self._nominal_target = max(ego.speed, desired)
             self._escaped = self.state == "rear"
             warned = self.state in ("decelerate", "emergency") and self._threat is not None
-            self._watched = self._threat if warned else None
+            self._watched, self._watched_for = (self._threat if warned else None), 0
             self._gap_cap = ego.speed + self.params.gap_ramp * self.params.dt
         self.state = "nominal"
         previous = desired if self._nominal_target is None else self._nominal_target
@@ -509,7 +555,7 @@ class Supervisor:
                 # 8 level changes approaching a slower car (CCRm).
                 following = min(following, ego.speed)
                 if nearness >= 1.0 - self.params.warning_margin:
-                    # REACT is near a warning about it: stop closing. Within the time gap
+                    # REACT is near a warning, d* ahead (the caller passes 0 otherwise): stop closing. Within the time gap
                     # REACT still warned about a lead braking gently in stop-and-go traffic
                     # (its preview keeps the ego's speed): the tailgating it replaced had
                     # matched the lead's speed.

@@ -159,3 +159,9 @@ def test_the_risk_term_s_qp_curvature_is_convex_and_bends_along_its_slope():
     assert np.all(along >= slope**2 / (2.0 * values) - 1e-9)  # the Gauss-Newton curvature of U = (sqrt U)^2
     flat = risk_curvature(hessians, np.zeros((20, 4)), values)  # no slope: the exact curvature's positive part
     assert np.allclose(flat, positive_part(hessians))
+    # U falling to 0 at a finite slope (a participant's energy at its clamp): bounded
+    from react_mpc.ocp.solvers import RISK_FLOOR
+    vanishing = risk_curvature(hessians, gradients, np.zeros(20))
+    assert np.all(np.isfinite(vanishing))
+    assert np.allclose(np.einsum("ki,kij,kj->k", gradients, vanishing - positive_part(hessians), gradients),
+                       slope**2 / (2.0 * RISK_FLOOR))

@@ -227,17 +227,41 @@ def test_an_oncoming_car_gone_by_is_no_rear_threat_but_a_follower_outrun_still_i
     assert d.state == "rear"
 
 
-def test_following_keeps_a_time_gap_and_anticipates_a_braking_lead():
+def _stopping_gap(speed, gap, lead_speed, lead_decel, reaction, decel, dt=0.0005):
+    """Simulate: the lead brakes at ``lead_decel`` to a stop from now; the follower holds
+    ``speed`` for ``reaction``, then brakes at ``decel`` to a stop. The smallest gap."""
+    x_f, v_f, x_l, v_l, t, smallest = 0.0, speed, gap, lead_speed, 0.0, gap
+    while v_f > 0.0 or v_l > 0.0:
+        v_f = v_f if t < reaction else max(v_f - decel * dt, 0.0)
+        v_l = max(v_l - lead_decel * dt, 0.0)
+        x_f, x_l, t = x_f + v_f * dt, x_l + v_l * dt, t + dt
+        smallest = min(smallest, x_l - x_f)
+    return smallest
+
+
+@pytest.mark.parametrize("gap, lead_speed, lead_accel", [(30.0, 10.0, 0.0), (30.0, 10.0, -4.0), (15.0, 6.6, -1.1),
+                                                         (60.0, 25.0, -6.0), (12.0, 0.0, 0.0)])
+def test_following_speed_stops_behind_a_lead_that_brakes_as_hard_and_is_no_more_cautious(gap, lead_speed, lead_accel):
+    # Gipps' assumption: the lead may brake at any moment, at least as hard as the follower
+    # will (follow_decel), or harder if it already does; the follower reacts follow_time later.
+    b, s0, tau = P.follow_decel, P.standstill_gap, P.follow_time
+    cap = following_speed(gap, lead_speed, lead_accel, b, s0, tau)
+    lead_decel = max(b, -lead_accel)
+    assert _stopping_gap(cap, gap, lead_speed, lead_decel, tau, b) >= s0 - 0.05
+    assert _stopping_gap(1.05 * cap + 0.2, gap, lead_speed, lead_decel, tau, b) < s0  # the bound, not a guess
+
+
+def test_following_keeps_a_time_gap():
     b, s0, tau = P.follow_decel, P.standstill_gap, P.follow_time
     for lead_speed in (5.0, 15.0, 30.0):  # the steady gap is s0 + tau * v: there the cap is the lead's speed
         steady = s0 + tau * lead_speed
         assert following_speed(steady, lead_speed, 0.0, b, s0, tau) == pytest.approx(lead_speed)
         assert following_speed(steady - 5.0, lead_speed, 0.0, b, s0, tau) < lead_speed  # closer: open the gap
         assert following_speed(steady + 5.0, lead_speed, 0.0, b, s0, tau) > lead_speed
-    # a lead braking gently far ahead: taken as it will be after the reaction time
-    gentle = following_speed(15.0, 6.6, -1.1, b, s0, tau)
-    assert gentle < following_speed(15.0, 6.6, 0.0, b, s0, tau)
-    assert gentle == pytest.approx(following_speed(15.0 - 0.5 * 1.1 * tau**2, 6.6 - 1.1 * tau, 0.0, b, s0, tau))
+    # a lead braking harder than follow_decel lowers the cap; one braking gently does not
+    # (Gipps already allows for it braking at follow_decel)
+    assert following_speed(30.0, 10.0, -4.0, b, s0, tau) < following_speed(30.0, 10.0, 0.0, b, s0, tau)
+    assert following_speed(30.0, 10.0, -1.0, b, s0, tau) == following_speed(30.0, 10.0, 0.0, b, s0, tau)
 
 
 def test_too_close_behind_a_faster_lead_the_ego_does_not_brake_to_open_the_gap():
@@ -247,6 +271,8 @@ def test_too_close_behind_a_faster_lead_the_ego_does_not_brake_to_open_the_gap()
     assert d.target_speed == pytest.approx(4.5)
     slower = car(10.0, 3.0)  # the same gap to a slower one: the ego slows
     assert decide(Supervisor(P), 0, "F", None, ego(4.5), others=[slower], desired=10.0).target_speed < 3.0
+    braking = car(10.0, 6.0, acceleration=-3.0)  # faster but braking: it will not open the gap
+    assert decide(Supervisor(P), 0, "F", None, ego(4.5), others=[braking], desired=10.0).target_speed < 4.5
 
 
 def test_back_in_nominal_a_short_time_gap_is_restored_gently():
@@ -269,12 +295,17 @@ def test_a_warning_s_threat_still_ahead_is_not_sped_towards_until_passed():
     decide(s, 1, "F", parked, ego(2.6), desired=5.4)
     for _ in range(HOLD + 1):
         d = decide(s, 0, "F", None, ego(2.4), others=[parked], desired=5.4)
-    assert d.state == "nominal" and d.target_speed == pytest.approx(2.4)  # not back to 5.4
-    slower = decide(s, 0, "F", None, ego(2.2), others=[parked], desired=5.4)
-    assert slower.target_speed == pytest.approx(2.2)  # the cap follows the speed down
+    assert d.state == "nominal" and d.max_accel == 0.0  # no speeding up towards it
+    assert d.target_speed == pytest.approx(5.4)  # (the target stays: the speed is held, not lowered)
     passed = decide(s, 0, "F", None, ego(2.2, x=30.0), others=[parked], desired=5.4)
-    assert passed.target_speed > 2.2  # its centre behind the ego's front: released for good
-    assert decide(s, 0, "F", None, ego(2.2), others=[parked], desired=5.4).target_speed > 2.2
+    assert passed.max_accel is None  # its centre behind the ego's front: released for good
+    assert decide(s, 0, "F", None, ego(2.2), others=[parked], desired=5.4).max_accel is None
+    pacing = Supervisor(P)  # a car in the next lane at the ego's speed: released after watch_time
+    beside = car(8.0, 15.0, y=3.5)
+    decide(pacing, 1, "F", beside, ego(15.0), desired=25.0)
+    held = [decide(pacing, 0, "F", None, ego(15.0), others=[car(8.0, 15.0, y=3.5)], desired=25.0).max_accel
+            for _ in range(HOLD + round(P.watch_time / P.dt) + 2)]
+    assert held[HOLD + 1] == 0.0 and held[-1] is None
 
 
 def test_an_emergency_brakes_in_the_lane_when_braking_will_do():
@@ -282,18 +313,27 @@ def test_an_emergency_brakes_in_the_lane_when_braking_will_do():
     d = decide(Supervisor(P), 2, "F", cutting_in, ego(27.8))  # needs 4 m/s²
     assert d.state == "emergency" and not d.open_lanes
     close = Participant(kind="car", x=9.0, y=2.6, heading=-0.15, speed=12.0)  # needs 16 m/s²: swerving may help
-    assert decide(Supervisor(P), 2, "F", close, ego(27.8)).open_lanes
-    beside = car(0.0, 27.0, y=3.5)  # REACT's threat is no lead: the directional avoidance stays
-    assert decide(Supervisor(P), 2, "L", beside, ego(27.8)).open_lanes
+    s = Supervisor(P)
+    assert decide(s, 2, "F", close, ego(27.8)).open_lanes
+    assert not decide(s, 2, "F", cutting_in, ego(27.8)).open_lanes  # not swerved yet: the need decides afresh
+    assert decide(s, 2, "F", close, ego(27.8, y=0.8)).open_lanes  # swerving: 0.8 m off its lane centre
+    assert decide(s, 2, "F", cutting_in, ego(27.8, y=0.8)).open_lanes  # ... so open until the emergency ends
+    lead, beside = car(40.0, 20.0), car(0.0, 27.0, y=3.5)  # REACT's threat is not the lead (the car beside)
+    assert decide(Supervisor(P), 2, "L", beside, ego(27.8), others=[lead, beside]).open_lanes
+    assert not decide(Supervisor(P), 2, "F", lead, ego(27.8), others=[lead, beside]).open_lanes
+    assert not decide(Supervisor(P), 2, "F", None, ego(27.8), others=[lead]).open_lanes  # d* on the road: the lead decides
+    assert decide(Supervisor(P), 2, "F", None, ego(27.8), others=[]).open_lanes  # no lead at all
 
 
 def test_a_held_emergency_about_the_road_for_a_step_still_targets_its_participant():
     s = Supervisor(P)
     lead = car(40.0, 6.5, acceleration=-7.0)  # braking hard 35.5 m ahead
     first = decide(s, 2, "F", lead, ego(10.0))
-    road_step = decide(s, 2, "F", None, ego(10.0), others=[car(41.0, 6.5)])  # d* on the road this step
+    road_step = decide(s, 2, "F", None, ego(10.0), others=[car(40.65, 6.5)])  # d* on the road this step
     assert road_step.state == "emergency" and road_step.target_speed == pytest.approx(first.target_speed)
     assert road_step.target_speed > 6.0  # not a full stop 35 m behind a moving car
+    again = decide(s, 2, "F", None, ego(10.0), others=[car(41.3, 6.5)])  # and the next (no id: found again)
+    assert again.target_speed == pytest.approx(first.target_speed)
 
 
 def test_the_rear_state_never_brakes_and_escapes_no_faster_than_the_lead_allows():
@@ -307,10 +347,12 @@ def test_the_rear_state_never_brakes_and_escapes_no_faster_than_the_lead_allows(
 
 def test_near_a_warning_the_ego_stops_closing_on_its_lead():
     lead = car(17.6, 2.75)  # stop-and-go: 13 m ahead, the ego 1.4 m/s faster
+    near = 1.0 - 0.5 * P.warning_margin
     calm = decide(Supervisor(P), 0, "F", None, ego(4.2), others=[lead], desired=12.0, nearness=0.5)
-    near = decide(Supervisor(P), 0, "F", None, ego(4.2), others=[lead], desired=12.0,
-                  nearness=1.0 - 0.5 * P.warning_margin)
-    assert calm.target_speed > 2.75 and near.target_speed == pytest.approx(2.75)
+    close = decide(Supervisor(P), 0, "F", None, ego(4.2), others=[lead], desired=12.0, nearness=near)
+    assert calm.target_speed > 2.75 and close.target_speed == pytest.approx(2.75)
+    behind = decide(Supervisor(P), 0, "B", None, ego(4.2), others=[lead], desired=12.0, nearness=near)
+    assert behind.target_speed > 2.75  # REACT near a warning about the car behind: no braking for it
 
 
 def test_passing_slower_traffic_on_the_right_is_at_most_undertake_speed_faster():
@@ -329,3 +371,17 @@ def test_passing_slower_traffic_on_the_right_is_at_most_undertake_speed_faster()
     assert undertaking_speed(ego(15.3, y=3.5), [right], ROAD, left_hand) == pytest.approx(8.3 + P.undertake_speed)
     d = decide(Supervisor(P), 0, "F", None, ego(15.3), others=[left], desired=15.3)
     assert d.target_speed == pytest.approx(8.3 + P.undertake_speed)
+    against = EgoState(x=0.0, y=0.0, heading=math.pi, speed=15.3)  # driving against the road's s: its left is lane -1
+    assert undertaking_speed(against, [Participant(kind="car", x=0.0, y=3.5, heading=math.pi, speed=8.3)],
+                             ROAD, P) == math.inf  # to its right: overtaken on the left, as it should be
+    from react_mpc.lanes import ReferencePath
+
+    curve = Road.straight(lanes=2).__class__(Road.straight(lanes=2).lanes,
+                                              path=ReferencePath.from_pieces((0.0, 0.0), 0.0, [(400.0, 1 / 300.0)]))
+    # a left-hand curve, the ego in the left lane: a slower car in the lane to its right 70 m
+    # ahead appears to the left of the ego's heading, and is still overtaken on the left
+    x, y = curve.from_frame(70.0, 0.0)
+    right_ahead = Participant(kind="car", x=float(x), y=float(y), heading=float(curve.heading_at(x, y)), speed=15.0)
+    ex, ey = curve.from_frame(0.0, 3.5)
+    on_curve = EgoState(x=float(ex), y=float(ey), heading=float(curve.heading_at(ex, ey)), speed=25.0)
+    assert undertaking_speed(on_curve, [right_ahead], curve, P) == math.inf
