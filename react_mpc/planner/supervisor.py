@@ -518,9 +518,10 @@ class Supervisor:
     def _nominal(self, ego: EgoState, desired: float, warning: int, others, road, nearness: float = 0.0) -> Decision:
         """Nominal: the desired speed, approached from above at ``target_ramp`` (after a
         rear escape the ego comes back down gently instead of braking at the comfort
-        limit into the car behind), and never above the speed from which a lead in the
-        lane can be followed braking at ``follow_decel`` — without it, once REACT calmed
-        down after an emergency the ego sped up towards the stopped car again."""
+        limit into the car behind), never above :meth:`_following` behind a lead in the
+        lane (without a cap, once REACT calmed down after an emergency the ego sped up
+        towards the stopped car again) nor above :func:`undertaking_speed`; no
+        acceleration while a warning's threat is watched (:meth:`_watch`)."""
         if self.state != "nominal":
             self._nominal_target = max(ego.speed, desired)
             self._escaped = self.state == "rear"
@@ -555,10 +556,10 @@ class Supervisor:
                 # 8 level changes approaching a slower car (CCRm).
                 following = min(following, ego.speed)
                 if nearness >= 1.0 - self.params.warning_margin:
-                    # REACT is near a warning, d* ahead (the caller passes 0 otherwise): stop closing. Within the time gap
-                    # REACT still warned about a lead braking gently in stop-and-go traffic
-                    # (its preview keeps the ego's speed): the tailgating it replaced had
-                    # matched the lead's speed.
+                    # REACT is near a warning, d* ahead (the caller passes 0 otherwise): stop
+                    # closing. Within the time gap REACT still warned about a lead braking
+                    # gently in stop-and-go traffic (its preview keeps the ego's speed): the
+                    # tailgating it replaced had matched the lead's speed.
                     following = min(following, max(lead[1], 0.0))
             target = min(target, following)
         return Decision("nominal", warning, 0, self._direction, target, max_accel=0.0 if watching else None)
