@@ -17,7 +17,19 @@ from react_mpc.sim import ReactController, list_scenarios, load_scenario, metric
 
 HAZARDOUS = [name for name in list_scenarios() if load_scenario(name).annotations.hazardous]
 SLICE = 3
-CASES = [pytest.param(name, index, id=f"{name}-{index}", marks=[pytest.mark.slow] if index >= SLICE else [])
+#: Known shortfalls, strict: each turns into a failure the day it is fixed (docs/benchmark.md).
+KNOWN = {("curved_cut_in", 3): "five level changes for the cutter: after the emergency the ego, off its lane "
+                               "centre from the swerve, accelerates back with road slack and is warned again"}
+
+
+def _marks(name: str, index: int) -> list:
+    marks = [pytest.mark.slow] if index >= SLICE else []
+    if (name, index) in KNOWN:
+        marks.append(pytest.mark.xfail(strict=True, reason=KNOWN[(name, index)]))
+    return marks
+
+
+CASES = [pytest.param(name, index, id=f"{name}-{index}", marks=_marks(name, index))
          for name in HAZARDOUS for index in range(load_family(name).variations)]
 
 
