@@ -363,7 +363,7 @@ class Supervisor:
         # prediction does not see it brake).
         # It lets go with hysteresis: at half the braking that raised it.
         found = _lead(ego, others, road, p.cut_in_time)
-        forced, need = 0, math.inf
+        forced = 0
         if found is not None:
             need = required_deceleration(ego.speed, *found[1], p.standstill_gap)
             limits = (p.nominal.max_brake, p.decelerate.max_brake)
@@ -422,17 +422,14 @@ class Supervisor:
             if lead is not None:  # braking in good time, at the comfort limit, is enough when there is room
                 target = following_speed(*lead, p.emergency_decel, p.standstill_gap)
             # Swerving is for what braking cannot avoid: a lead (in the lane or cutting in)
-            # that braking at evade_decel keeps clear of is braked for in the lane. With
-            # the lanes open, the ego swerved 1.3 m away from a cut-in car it was braking
-            # 2.9 m/s² for, then 1.7 m across its lane to the other side, and back.
-            # Once the ego has left its lane centre through the open lanes (0.5 m), they stay
-            # open until the emergency ends: no swerve and back as the need hovers about
-            # evade_decel. Before that the need decides afresh each step.
-            # (REACT's d* may point at another participant ahead, or the road, for a step:
-            # the lead decides; a threat beside or behind still gets the avoidance)
-            # "Will do" is about contact, not comfort: braking at evade_decel stops short of
-            # the lead by _CONTACT_MARGIN (with the 4 m standstill gap a cut-in 9 m ahead
-            # read as a swerve that braking avoided by 3 m).
+            # that braking at evade_decel stops _CONTACT_MARGIN short of is braked for in the
+            # lane (with the lanes open, the ego swerved 1.3 m away from a cut-in car it was
+            # braking 2.9 m/s² for, then 1.7 m across its lane, and back; judged against the
+            # 4 m standstill gap, a cut-in 9 m ahead read as a swerve that braking avoided by
+            # 3 m). The lead decides even when d* names the road or another participant
+            # ahead for a step; a threat beside or behind keeps the avoidance. Once the ego
+            # has left its lane centre through the open lanes (0.5 m) they stay open until
+            # the emergency ends: no swerve and back as the need hovers about evade_decel.
             braking_will_do = (found is not None
                                and required_deceleration(ego.speed, *found[1], _CONTACT_MARGIN) <= p.evade_decel
                                and (threat is None or _same(threat, found[0]) or _ahead_of(ego, threat)))
@@ -450,12 +447,12 @@ class Supervisor:
     def _following(self, ego: EgoState, lead: tuple[float, float, float] | None) -> float:
         """The speed cap of following ``lead`` (gap, speed, acceleration; None: no lead, no
         cap): Gipps' safe speed, braking at ``follow_decel`` after ``follow_time`` of
-        reaction, whose steady gap is the time gap ``standstill_gap + follow_time × v``,
-        and never beyond braking at ``follow_decel`` from now on. Back in nominal after a
-        warning, a time gap that is too short is restored gently: that part of the cap
-        comes down from the current speed at ``gap_ramp`` (at once, the ego braked 2.5
-        m/s² after a chain-braking emergency, for a gap that needed 0.4, with a car
-        closing behind). Too close behind a faster lead the gap opens by itself: no
+        reaction, whose steady gap is the time gap ``standstill_gap + follow_time × v``.
+        After a state change a time gap that is too short is restored gently: that part of
+        the cap comes down from the speed at the change at ``gap_ramp``, never above
+        braking at ``follow_decel`` from now on (at once, the ego braked 2.5 m/s² after a
+        chain-braking emergency, for a gap that needed 0.4, with a car closing behind).
+        Too close behind a faster lead that is not braking the gap opens by itself: no
         braking to open it (that lowered REACT's reference energy, raised R_t and brought a
         second emergency: R157 cut-in)."""
         if lead is None:
