@@ -102,6 +102,7 @@ class ControllerParameters:
     move_off_time: float
     curve_lateral_accel: float
     curve_decel: float
+    recovery_margin: float
     nominal: ModeParameters
     decelerate: ModeParameters
     emergency: ModeParameters
@@ -128,7 +129,7 @@ class ControllerParameters:
                       "slack_linear", "slack_quadratic", "level_hold", "deadline", "receding_speed",
                       "standstill_speed", "hold_distance", "target_ramp", "follow_decel", "follow_time", "watch_time",
                       "emergency_decel", "evade_decel",
-                      "standstill_gap", "cut_in_time", "follower_time", "move_off_time"):
+                      "standstill_gap", "cut_in_time", "follower_time", "move_off_time", "recovery_margin"):
             check.non_negative(f"{name}.{field}", getattr(self, field))
         for mode in MODES:
             if not isinstance(getattr(self, mode), ModeParameters):

@@ -126,3 +126,22 @@ def select_mode(
         lateral_weight=controller.lateral * mode.lateral_factor,
         risk_weight=controller.risk * mode.risk_factor,
     )
+
+
+def recovery_lateral_accel(speed: float, relative_heading: float, lateral: float, half_width: float,
+                           band: tuple[float, float], curvature: float) -> float:
+    """The lateral acceleration [m/s²] the ego needs to stay in its ``band``: the lane's
+    own, v²·|κ|, plus what stops its drift across the road, v_d = v·sin(ψ − ψ_road) towards
+    the band edge it drifts to, within the room left there: v_d² / (2·room) (a body already
+    at or over that edge needs the most there is: ``inf``).
+
+    ``relative_heading`` is the ego's heading minus the road's s direction, ``lateral`` its
+    road-frame offset (left +) and ``half_width`` half its body's width [m]."""
+    drift = speed * math.sin(relative_heading)
+    if drift >= 0.0:
+        room = band[1] - (lateral + half_width)
+    else:
+        room = (lateral - half_width) - band[0]
+    if room <= 0.0:
+        return math.inf
+    return speed**2 * abs(curvature) + drift**2 / (2.0 * room)

@@ -41,7 +41,7 @@ from ..scene import EgoState, Participant, Road
 from ..vehicle.bicycle import KinematicBicycle, lateral_acceleration, lateral_steer_limit, steer_for_curvature
 from .config import ControllerParameters, controller_parameters
 from .fallback import braking_with_steering, lane_plan, shifted_controls
-from .modes import ConstraintMode, current_lane, select_mode
+from .modes import ConstraintMode, current_lane, recovery_lateral_accel, select_mode
 from .supervisor import Supervisor
 from .plan import LazyCost, Plan
 from .prediction import predict
@@ -214,6 +214,7 @@ class Planner:
             # ... and a curve ahead slower than the ego may be braked for even where the state
             # allows no braking (the rear state): it kept 22 m/s into a curve capped at 13
             mode = dataclasses.replace(mode, min_accel=min(mode.min_accel, -self.parameters.curve_decel))
+        mode = self._recovering(mode, ego, road)
         x0 = np.array([ego.x, ego.y, ego.heading, ego.speed])
         try:
             plan = self._optimise(ego, others, predicted, road, mode, assessment, x0, heading_ref, start, deadline)
@@ -284,6 +285,27 @@ class Planner:
         other = others[result.source]
         bearing = math.atan2(other.y - ego.y, other.x - ego.x) - ego.heading
         return result.level, SECTORS[int(round(math.remainder(bearing, 2 * math.pi) / (math.pi / 4))) % 8], other
+
+    def _recovering(self, mode: ConstraintMode, ego: EgoState, road: Road) -> ConstraintMode:
+        """``mode`` with its lateral-acceleration limit raised, up to the vehicle's, where
+        the ego's own motion needs more to stay in the mode's band (``recovery_margin`` ×
+        :func:`recovery_lateral_accel`). A comfort limit is for the manoeuvres a mode
+        starts, not a reason to leave the lane: back in nominal after an emergency swerve,
+        the ego still crossing its lane at 2 m/s could not stop within 3 m/s², and the plan
+        that had to cross the line sped up at +1.5 m/s² towards the cut-in car it had just
+        braked for, to spend fewer stages over it, into a second warning (curved cut-in)."""
+        margin = self.parameters.recovery_margin
+        if margin <= 0.0:
+            return mode
+        s, lateral = (float(v) for v in road.to_frame(ego.x, ego.y))
+        relative = math.remainder(ego.heading - float(road.reference.heading_at(s)), 2 * math.pi)
+        kappa = float(lane_curvature(road.reference.mean_curvature(s, _CURVE_WINDOW), road.lanes[mode.lane].offset)) \
+            if not road.is_straight else 0.0
+        need = margin * recovery_lateral_accel(ego.speed, relative, lateral, 0.5 * ego.width, mode.lateral_band,
+                                               kappa)
+        if need <= mode.max_lateral_accel:
+            return mode
+        return dataclasses.replace(mode, max_lateral_accel=min(need, self.vehicle.max_lateral_accel))
 
     def _nearness(self, assessment: Assessment) -> float:
         """How near REACT is to a warning: its largest preview R_t over T1' (0 in the DRF

@@ -1,3 +1,5 @@
+import math
+
 import pytest
 
 from react_mpc import Road, controller_parameters, vehicle_parameters
@@ -66,3 +68,23 @@ def test_driving_against_the_road_axis_swaps_the_sides(two_lane_road):
     m = select_mode(2, "FR", 14.0, 14.0, 1, two_lane_road, CONTROLLER, SEDAN, against=True)
     assert m.opened == ("left",) and m.lateral_band == (-1.75, 5.25)
     assert select_mode(2, "FL", 14.0, 14.0, 1, two_lane_road, CONTROLLER, SEDAN, against=True).opened == ()
+
+
+def test_the_recovery_lateral_acceleration_stops_the_drift_at_the_band_edge():
+    from react_mpc.planner.modes import recovery_lateral_accel
+
+    band, half = (-1.75, 1.75), 0.9
+    speed, heading = 20.0, -0.1  # drifting right at 2 m/s
+    need = recovery_lateral_accel(speed, heading, -0.3, half, band, 0.0)
+    # Decelerating the drift at `need`, the body's edge comes to rest exactly on the band's edge.
+    drift, edge, dt = speed * math.sin(heading), -0.3 - half, 1e-4
+    while drift < 0.0:
+        edge += drift * dt + 0.5 * need * dt**2
+        drift += need * dt
+    assert edge == pytest.approx(band[0], abs=1e-3)
+    # the lane's own curvature adds v²|κ|; a drift away from the nearer edge uses the far one
+    assert recovery_lateral_accel(speed, heading, -0.3, half, band, 0.01) == pytest.approx(need + 4.0)
+    assert recovery_lateral_accel(speed, 0.0, -0.3, half, band, 0.0) == 0.0
+    away = recovery_lateral_accel(speed, 0.1, -0.3, half, band, 0.0)
+    assert away == pytest.approx((speed * math.sin(0.1))**2 / (2 * (1.75 - 0.6)))
+    assert recovery_lateral_accel(speed, heading, -0.9, half, band, 0.0) == math.inf  # at the edge already

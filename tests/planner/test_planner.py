@@ -223,3 +223,30 @@ def test_a_plan_that_ends_inside_a_participant_is_not_ok():
     plan = planner.step(ego, [far], None, desired_speed=15.0, predictions=[predicted])
     assert plan.status != "ok"
     assert np.hypot(*(plan.states[-1, :2] - predicted[-1, :2])) > 2.0 or not plan.safe
+
+
+def test_a_drift_across_the_lane_is_caught_within_the_lane_not_by_full_braking():
+    # Nominal, no one about, the ego at 20 m/s heading 0.1 rad towards its lane's right
+    # edge (2 m/s across): stopping that within the lane needs about 3.5 m/s², more than
+    # the nominal mode's 3 m/s² comfort limit. The limit rises to what the drift needs
+    # (choice 50): the plan stays in the lane at its speed. Without it the plan had to
+    # cross the line, and the step fell back to full braking.
+    ego = EgoState(x=0.0, y=-0.3, heading=-0.1, speed=20.0, acceleration=0.0, steering=0.0)
+    road = Road.straight(lanes=2, lane_width=3.5)
+    planner = Planner()
+    plan = planner.step(ego, [], road, desired_speed=20.0)
+    assert plan.status == "ok" and plan.safe, plan.detail
+    half = 0.5 * planner.vehicle.width
+    low, high = plan.limits.lateral_band
+    assert np.all(plan.states[:, 1] - half >= low - 0.05) and np.all(plan.states[:, 1] + half <= high + 0.05)
+    assert plan.controls[:, 0].min() > -0.5  # no braking for it
+    assert plan.limits.max_lateral_accel > controller_parameters().nominal.max_lateral_accel
+
+
+def test_without_the_recovery_rule_the_same_drift_needs_the_fallback():
+    # The counterpart of the test above, so that it keeps meaning something: with the
+    # nominal comfort limit as a hard bound, no plan keeps the lane.
+    ego = EgoState(x=0.0, y=-0.3, heading=-0.1, speed=20.0, acceleration=0.0, steering=0.0)
+    plan = Planner(controller_parameters().replace(recovery_margin=0.0)).step(
+        ego, [], Road.straight(lanes=2, lane_width=3.5), desired_speed=20.0)
+    assert plan.status != "ok" or not plan.safe

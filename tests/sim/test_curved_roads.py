@@ -185,3 +185,26 @@ def test_curved_scenarios_report_bad_roads_and_positions_by_their_key(tmp_path):
         path.write_text(text.replace(old, new, 1), encoding="utf-8")
         with pytest.raises(ScenarioError, match=re.escape(message)):
             load_scenario(path)
+
+
+def test_handed_over_mid_curve_beyond_the_comfort_limit_it_keeps_the_lane_and_slows():
+    # 25 m/s on a 100 m radius: 6.25 m/s² of lateral acceleration, beyond the nominal 3.
+    # The lane's curvature is what the ego needs to stay in it, so the limit rises to it
+    # (choice 50) and the planner brakes, within the nominal mode's comfort braking, towards
+    # the curve speed: no fallback. With the
+    # comfort limit as a hard bound, the first ten steps were fallbacks.
+    radius = 100.0
+    curve = Road(lanes=Road.straight(2, 3.5).lanes,
+                 path=ReferencePath.from_pieces((0.0, 0.0), 0.0, [(20.0, 0.0), (radius * math.pi, 1 / radius)]))
+    x, y = (float(v) for v in curve.from_frame(60.0, 0.0))
+    ego = EgoState(x, y, float(curve.reference.heading_at(60.0)), 25.0)
+    planner = Planner()
+    for _ in range(30):
+        plan = planner.step(ego, [], curve, desired_speed=25.0)
+        assert plan.status == "ok" and plan.safe, plan.detail
+        assert plan.controls[0][0] >= -planner.parameters.nominal.max_brake - 1e-6
+        state = planner.model.step(np.array([ego.x, ego.y, ego.heading, ego.speed]), plan.controls[0])
+        ego = EgoState(*(float(v) for v in state), acceleration=float(plan.controls[0][0]),
+                       steering=float(plan.controls[0][1]))
+        assert abs(float(curve.to_frame(ego.x, ego.y)[1])) < 0.1
+    assert ego.speed < 22.0

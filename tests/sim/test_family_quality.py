@@ -17,16 +17,10 @@ from react_mpc.sim import ReactController, list_scenarios, load_scenario, metric
 
 HAZARDOUS = [name for name in list_scenarios() if load_scenario(name).annotations.hazardous]
 SLICE = 3
-#: Known shortfalls, strict: each turns into a failure the day it is fixed (docs/benchmark.md).
-KNOWN = {("curved_cut_in", 3): "five level changes for the cutter: after the emergency the ego, off its lane "
-                               "centre from the swerve, accelerates back with road slack and is warned again"}
 
 
 def _marks(name: str, index: int) -> list:
-    marks = [pytest.mark.slow] if index >= SLICE else []
-    if (name, index) in KNOWN:
-        marks.append(pytest.mark.xfail(strict=True, reason=KNOWN[(name, index)]))
-    return marks
+    return [pytest.mark.slow] if index >= SLICE else []
 
 
 CASES = [pytest.param(name, index, id=f"{name}-{index}", marks=_marks(name, index))
