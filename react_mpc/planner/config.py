@@ -103,6 +103,10 @@ class ControllerParameters:
     curve_lateral_accel: float
     curve_decel: float
     recovery_margin: float
+    pass_wait: float
+    pass_speed: float
+    pass_gap_time: float
+    pass_clearance: float
     nominal: ModeParameters
     decelerate: ModeParameters
     emergency: ModeParameters
@@ -119,17 +123,20 @@ class ControllerParameters:
         check.in_range(f"{name}.warning_margin", self.warning_margin, 0.0, 0.99)
         if self.undertake_speed != math.inf:  # inf: passing slower traffic on either side is not limited
             check.non_negative(f"{name}.undertake_speed", self.undertake_speed)
+        if self.pass_wait != math.inf:  # inf: never pull out round a stopped car
+            check.non_negative(f"{name}.pass_wait", self.pass_wait)
         for field in ("horizon", "ego_discs", "max_participants", "max_lanes", "max_iterations", "cold_iterations",
                       "qp_max_iterations", "osqp_max_iter", "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))
-        for field in ("dt", "tolerance", "osqp_eps", "ipopt_tolerance", "defect_tolerance", "terminal",
+        for field in ("dt", "pass_speed", "tolerance", "osqp_eps", "ipopt_tolerance", "defect_tolerance", "terminal",
                       "escalation_slack", "road_tolerance", "curve_lateral_accel", "curve_decel"):
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
                       "slack_linear", "slack_quadratic", "level_hold", "deadline", "receding_speed",
                       "standstill_speed", "hold_distance", "target_ramp", "follow_decel", "follow_time", "watch_time",
                       "emergency_decel", "evade_decel",
-                      "standstill_gap", "cut_in_time", "follower_time", "move_off_time", "recovery_margin"):
+                      "standstill_gap", "cut_in_time", "follower_time", "move_off_time", "recovery_margin",
+                      "pass_gap_time", "pass_clearance"):
             check.non_negative(f"{name}.{field}", getattr(self, field))
         for mode in MODES:
             if not isinstance(getattr(self, mode), ModeParameters):

@@ -72,6 +72,7 @@ def select_mode(
     name: str | None = None,
     open_lanes: bool = True,
     min_accel: float | None = None,
+    via: int | None = None,
 ) -> ConstraintMode:
     """The constraint mode for a warning ``level`` and dominant direction ``direction``.
 
@@ -80,7 +81,8 @@ def select_mode(
     planner reaches them at the jerk limit) and ``name`` override the
     level's own — the supervisor's latched targets (``planner/supervisor.py``);
     ``open_lanes=False`` keeps the ego in its lane whatever the level (the supervisor's
-    emergency braking for a lead that braking alone keeps clear of).
+    emergency braking for a lead that braking alone keeps clear of); ``via`` is the lane the
+    ego moves over from into ``lane`` (the supervisor's pass): both are in the band.
     """
     if not controller.mode_selection:
         level = 0
@@ -103,6 +105,8 @@ def select_mode(
     lanes = road.lanes
     here = lanes[lane]
     low, high = here.offset - here.width / 2, here.offset + here.width / 2
+    if via is not None:
+        low, high = min(low, lanes[via].offset - lanes[via].width / 2), max(high, lanes[via].offset + lanes[via].width / 2)
     opened = []
     if mode.open_lanes and open_lanes:
         for side in SAFE_SIDES[direction]:  # the ego's sides, in its own frame
@@ -133,15 +137,13 @@ def recovery_lateral_accel(speed: float, relative_heading: float, lateral: float
     """The lateral acceleration [m/s²] the ego needs to stay in its ``band``: the lane's
     own, v²·|κ|, plus what stops its drift across the road, v_d = v·sin(ψ − ψ_road) towards
     the band edge it drifts to, within the room left there: v_d² / (2·room) (a body already
-    at or over that edge needs the most there is: ``inf``).
+    at or over either edge needs the most there is: ``inf``).
 
     ``relative_heading`` is the ego's heading minus the road's s direction, ``lateral`` its
-    road-frame offset (left +) and ``half_width`` half its body's width [m]."""
+    road-frame offset (left +) and ``half_width`` half its body's extent across the road
+    at that heading [m]."""
     drift = speed * math.sin(relative_heading)
-    if drift >= 0.0:
-        room = band[1] - (lateral + half_width)
-    else:
-        room = (lateral - half_width) - band[0]
-    if room <= 0.0:
+    left, right = band[1] - (lateral + half_width), (lateral - half_width) - band[0]
+    if min(left, right) <= 0.0:
         return math.inf
-    return speed**2 * abs(curvature) + drift**2 / (2.0 * room)
+    return speed**2 * abs(curvature) + drift**2 / (2.0 * (left if drift >= 0.0 else right))

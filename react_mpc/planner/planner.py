@@ -202,12 +202,13 @@ class Planner:
         direction = decision.direction
         self._step_level = decision.warning  # the warning level of the step in progress, for its Plan
         self._step_ignored = max(len(others) - self.parameters.max_participants, 0)
-        lane = current_lane(road, ego.x, ego.y)
+        lane = current_lane(road, ego.x, ego.y) if decision.lane is None else decision.lane
         heading_ref = road.direction_at(ego.x, ego.y, ego.heading)
         against = abs(math.remainder(heading_ref - float(road.heading_at(ego.x, ego.y)), 2 * math.pi)) > math.pi / 2
         mode = select_mode(decision.level, direction, ego.speed, desired, lane, road, self.parameters, self.vehicle,
                            against, target=decision.target_speed, max_accel=decision.max_accel,
-                           name=decision.state, open_lanes=decision.open_lanes, min_accel=decision.min_accel)
+                           name=decision.state, open_lanes=decision.open_lanes, min_accel=decision.min_accel,
+                           via=decision.via)
         if mode.target_speed > curve_speed:  # whatever the state (a rear escape too): no faster than the curve allows
             mode = dataclasses.replace(mode, target_speed=curve_speed)
         if self._curve is not None and float(np.min(self._curve[3])) < ego.speed:
@@ -228,7 +229,7 @@ class Planner:
                 # (an emergency braking in its lane that needs collision slack opens the lanes)
                 target = decision.target_speed if decision.state in ("emergency", "rear") else None
                 emergency = select_mode(2, direction, ego.speed, desired, lane, road, self.parameters,
-                                        self.vehicle, against, target=target)
+                                        self.vehicle, against, target=target, via=decision.via)
                 escalated = self._optimise(ego, others, predicted, road, emergency, assessment, x0, heading_ref,
                                            start, deadline, guess=(plan.states, plan.controls))
                 if not escalated.fallback:  # else keep this step's own (slack-using) plan
@@ -301,8 +302,8 @@ class Planner:
         relative = math.remainder(ego.heading - float(road.reference.heading_at(s)), 2 * math.pi)
         kappa = float(lane_curvature(road.reference.mean_curvature(s, _CURVE_WINDOW), road.lanes[mode.lane].offset)) \
             if not road.is_straight else 0.0
-        need = margin * recovery_lateral_accel(ego.speed, relative, lateral, 0.5 * ego.width, mode.lateral_band,
-                                               kappa)
+        half = 0.5 * (ego.width * abs(math.cos(relative)) + ego.length * abs(math.sin(relative)))
+        need = margin * recovery_lateral_accel(ego.speed, relative, lateral, half, mode.lateral_band, kappa)
         if need <= mode.max_lateral_accel:
             return mode
         return dataclasses.replace(mode, max_lateral_accel=min(need, self.vehicle.max_lateral_accel))

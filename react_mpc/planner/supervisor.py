@@ -16,7 +16,11 @@ hazard. The supervisor is the small state machine between the warning and the mo
        │  │  └──── level ≥ 1, threat behind ──▶ REAR: keep or gain speed, never brake for it
        │  │        (back when REACT is lower for `level_hold`)
        │  └─────── stopped behind a stopped participant ──▶ HOLD: stay stopped
-       │           (back when it moves or leaves the lane)
+       │           (back when it moves or leaves the lane)      │ held `pass_wait`, nothing ahead of it,
+       │                                                        ▼ the next lane clear
+       │                                             PASS: pull out round it through the next lane,
+       │                                             back `pass_clearance` past it (given up while
+       │                                             still in the lane if the next one fills: HOLD)
        └ the nominal target speed comes down to the desired one at `target_ramp`, not at once
 
 Rules, each a failure seen in closed loop:
@@ -68,6 +72,19 @@ Rules, each a failure seen in closed loop:
   way into it (over its edge, or entering within ``move_off_time``) — REACT's field is
   zero between two stopped vehicles, so nothing else stops a creep, and moving off in
   front of a crossing car brought the warning back at once.
+* **Pulling out round a stopped car**: held ``pass_wait`` behind a vehicle that stands
+  within ``hold_distance`` with nobody ahead of it in the lane within that (a broken-down
+  car, not a queue) and nobody on the way into the lane, the ego moves over into a lane
+  beside (the overtaking side first, behind a dashed marking) at up to ``pass_speed`` when
+  that lane is clear: nobody in it beside the ego or ahead of it up to ``pass_clearance``
+  past the stopped car, nobody behind it who would reach the ego within ``pass_gap_time``,
+  nobody ahead coming the other way within that time. ``pass_clearance`` past it, the ego
+  moves back into its first lane. The pass is given up (HOLD) when the lane beside stops
+  being clear while the ego's body is still in its own lane — over the line it goes on,
+  a warning about a car coming up behind answered by the REAR rules in the pass's lanes;
+  an emergency ends it. REACT's warnings about the car being passed do not count during
+  it: the pass is the answer to them. (Without it the ego waited behind a stopped car for
+  ever: CommonRoad's stopped car, the benchmark's CCRs progress.)
 
 The supervisor knows nothing of the optimiser: it maps (level, d*, threat, scene) to a
 :class:`Decision`, and :func:`react_mpc.planner.modes.select_mode` turns that into bounds.
@@ -75,6 +92,7 @@ The supervisor knows nothing of the optimiser: it maps (level, d*, threat, scene
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
@@ -89,8 +107,12 @@ _BRAKING = 0.5
 #: Braking "will do" when it stops this short of the lead [m] (an emergency's swerve test).
 _CONTACT_MARGIN = 1.0
 
+#: The participants a pass goes round: vehicles standing in the lane (never a person on foot
+#: or on a bicycle, who may move at any moment).
+_PASSABLE = ("car", "truck", "bus", "motorcycle", "static_obstacle")
+
 #: The supervisor's states, in the order of the diagram.
-STATES = ("nominal", "decelerate", "emergency", "rear", "hold")
+STATES = ("nominal", "decelerate", "emergency", "rear", "hold", "pass")
 REAR = ("B", "RL", "RR")
 AHEAD = ("F", "FL", "FR")
 
@@ -107,6 +129,8 @@ class Decision:
     max_accel: float | None = None  # a tighter acceleration bound than the mode's [m/s²], or None
     min_accel: float | None = None  # a tighter braking bound than the mode's [m/s²] (negative: braking), or None
     open_lanes: bool = True  # the mode may open the adjacent lanes (False: brake in the lane)
+    lane: int | None = None  # the lane to drive in (None: the one the ego is in) ...
+    via: int | None = None  # ... from this one, both in the band while the ego moves over (a pass)
 
 
 def _ahead_of(ego: EgoState, other: Participant) -> bool:
@@ -293,6 +317,93 @@ def undertaking_speed(ego: EgoState, others: Sequence[Participant], road: Road, 
     return cap
 
 
+def _lead_in(ego: EgoState, others: Sequence[Participant], road: Road, lane: int):
+    """(gap, speed along, acceleration) of the nearest participant ahead in ``lane``, or None."""
+    c, s = math.cos(ego.heading), math.sin(ego.heading)
+    best = None
+    for other in others:
+        ahead = c * (other.x - ego.x) + s * (other.y - ego.y)
+        if ahead > 0.0 and road.lane_index(other.x, other.y) == lane:
+            gap = ahead - 0.5 * (ego.length + other.length)
+            if best is None or gap < best[0]:
+                best = (gap, along_speed(ego, other), other.acceleration)
+    return best
+
+
+def _queued(stopped: Participant, others: Sequence[Participant], road: Road, params: ControllerParameters) -> bool:
+    """Is the stopped participant in a queue: someone ahead of it in its lane within
+    ``hold_distance``? (Then it waits like the ego, and is not passed.)"""
+    lane = road.lane_index(stopped.x, stopped.y)
+    c, s = math.cos(stopped.heading), math.sin(stopped.heading)
+    for other in others:
+        if other is stopped or _same(other, stopped):
+            continue
+        ahead = c * (other.x - stopped.x) + s * (other.y - stopped.y)
+        if 0.0 < ahead <= params.hold_distance + 0.5 * (stopped.length + other.length) \
+                and road.lane_index(other.x, other.y) == lane:
+            return True
+    return False
+
+
+def _passing_lanes(ego: EgoState, road: Road, lane: int | None, traffic_side: str):
+    """The lanes beside ``lane`` that a pass may use, the overtaking side first: behind a
+    dashed marking, on the road."""
+    if lane is None:
+        return
+    against = math.cos(ego.heading - float(road.heading_at(ego.x, ego.y))) < 0.0
+    left = -1 if against else 1  # the index step to the ego's left
+    here = road.lanes[lane]
+    for step in ((left, -left) if traffic_side == "right" else (-left, left)):
+        target = lane + step
+        marking = here.left if step == 1 else here.right
+        if 0 <= target < len(road.lanes) and marking == "dashed":
+            yield target
+
+
+def lane_clear(ego: EgoState, others: Sequence[Participant], road: Road, lane: int, stopped: Participant,
+               params: ControllerParameters) -> bool:
+    """May the ego move into ``lane`` to pass ``stopped``? Nobody in it beside the ego or
+    ahead up to ``pass_clearance`` past the stopped participant; nobody behind in it who
+    would reach the ego within ``pass_gap_time`` (at their speed, plus ``standstill_gap``);
+    nobody ahead in it coming the other way within that time."""
+    c, s = math.cos(ego.heading), math.sin(ego.heading)
+    beyond = c * (stopped.x - ego.x) + s * (stopped.y - ego.y) + 0.5 * stopped.length + params.pass_clearance
+    for other in others:
+        if other is stopped or _same(other, stopped):
+            continue
+        if road.lane_index(other.x, other.y) != lane and not _over_line(other, road, lane):
+            continue
+        along = c * (other.x - ego.x) + s * (other.y - ego.y)
+        reach = 0.5 * (ego.length + other.length)
+        speed = along_speed(ego, other)
+        if along < -reach:  # behind: it must not reach the ego's rear within pass_gap_time
+            if -along - reach < params.standstill_gap + params.pass_gap_time * max(speed, 0.0):
+                return False
+        elif along - reach <= beyond or -speed * params.pass_gap_time >= along - reach - beyond:
+            return False  # beside, within the stretch of the pass, or coming the other way soon
+    return True
+
+
+def _half_extent(vehicle, road: Road) -> float:
+    """Half the lateral extent of a body across the road [m], at its heading."""
+    relative = vehicle.heading - float(road.heading_at(vehicle.x, vehicle.y))
+    return 0.5 * (vehicle.width * abs(math.cos(relative)) + vehicle.length * abs(math.sin(relative)))
+
+
+def _over_line(other: Participant, road: Road, lane: int) -> bool:
+    """Is any part of ``other``'s body in ``lane``?"""
+    _, lateral = road.to_frame(other.x, other.y)
+    here = road.lanes[lane]
+    return abs(float(lateral) - here.offset) < 0.5 * here.width + _half_extent(other, road)
+
+
+def _over(ego: EgoState, road: Road, lane: int) -> bool:
+    """Is any part of the ego's body outside ``lane``?"""
+    _, lateral = road.to_frame(ego.x, ego.y)
+    here = road.lanes[lane]
+    return abs(float(lateral) - here.offset) + _half_extent(ego, road) > 0.5 * here.width
+
+
 def stopped_ahead(ego: EgoState, others: Sequence[Participant], road: Road, params: ControllerParameters) -> bool:
     """Must a stopped ego stay stopped? A participant ahead within ``hold_distance`` is
     stopped in its lane, or is on its way into the lane (over its edge, or crossing it
@@ -328,6 +439,10 @@ class Supervisor:
         self._gap_cap: float | None = None  # back in nominal: the time-gap cap ramping down from the speed then [m/s]
         self._lanes_open = False  # this emergency has opened the adjacent lanes
         self._watched_for = 0  # steps the watched threat has been watched
+        self._held_for = 0  # steps held behind the same stopped participant
+        self._held_behind: Participant | None = None
+        # the pass in progress: (the stopped vehicle, the lane beside, the first lane, moving back)
+        self._passing: tuple[Participant, int, int, bool] | None = None
 
     @property
     def _hold_steps(self) -> int:
@@ -351,6 +466,12 @@ class Supervisor:
         elif closing < -p.receding_speed:
             self._receding = True
         receding = self._receding
+        if self._passing is not None and threat is not None and _same(threat, self._passing[0]):
+            # A warning about the stopped car being passed is the pass itself (at most
+            # pass_speed, the collision rows keeping clear of it), not a new hazard: slowing
+            # for it on the way out made two more level changes for the same car (CCRs), and
+            # REACT's level 2 at 1.2 m/s beside it ended the pass (R157 cut-out).
+            level = 0
         if receding and (level == 1 or (direction in REAR and along_speed(ego, threat) < 0.0)):
             # A warning about a threat that is already pulling away is resolved; so is one
             # behind driving the other way at any level (an oncoming car gone by): escaping
@@ -363,6 +484,8 @@ class Supervisor:
         # prediction does not see it brake).
         # It lets go with hysteresis: at half the braking that raised it.
         found = _lead(ego, others, road, p.cut_in_time)
+        if self._passing is not None and found is not None and _same(found[0], self._passing[0]):
+            found = None  # the car being passed is kept clear of by the collision rows, not braked for
         forced = 0
         if found is not None:
             need = required_deceleration(ego.speed, *found[1], p.standstill_gap)
@@ -378,11 +501,16 @@ class Supervisor:
         # one smooth approach to a slower car).
         pressing = found is not None and ego.speed - found[1][1] > p.receding_speed
         level, direction = self._held_level(level, direction, receding, pressing)
+        if level == 2:
+            self._passing = None  # an emergency ends a pass: its own lanes are d*'s
+        else:
+            self._update_pass(ego, others, road)  # at any level: a lane that stops being clear ends it
         if level == 0:
+            if self._passing is not None:
+                return self._pass(ego, others, road, desired, direction)
             if ego.speed < p.standstill_speed and stopped_ahead(ego, others, road, p):
-                self.state = "hold"
-                self._nominal_target = None
-                return Decision("hold", 0, 0, direction, 0.0, max_accel=0.0)
+                return self._hold(ego, others, road, desired, direction)
+            self._held_for, self._held_behind = 0, None
             return self._nominal(ego, desired, 0, others, road, nearness if direction in AHEAD else 0.0)
         rear = direction in REAR
         state = "rear" if rear else ("emergency" if level == 2 else "decelerate")
@@ -406,7 +534,13 @@ class Supervisor:
             # and no braking at all: braking still in force for an earlier threat is released
             # at the jerk limit (the optimiser's rate cost let it fade over 0.5 s in front of
             # a car closing from behind)
-            return Decision("rear", level, level if level == 2 else 0, direction, target, min_accel=0.0)
+            # Stopped behind a stopped car there is nowhere forward to escape to: it holds (the
+            # escape crept 2.2 m up to a broken-down car while a car passed in the next lane).
+            blocked = (self._passing is None and ego.speed < p.standstill_speed
+                       and stopped_ahead(ego, others, road, p))
+            return self._passed_lanes(Decision("rear", level, level if level == 2 else 0, direction,
+                                               0.0 if blocked else target, min_accel=0.0,
+                                               max_accel=0.0 if blocked else None))
         if state == "emergency":
             if threat is None and self._threat is not None:
                 # d* on the road for a step in a held emergency: still the participant it
@@ -439,11 +573,88 @@ class Supervisor:
             return Decision("emergency", 2, 2, direction, min(target, self._latched), open_lanes=open_lanes)
         # the latched target, and no faster than following the lead allows (latched at
         # 70 % of 14 m/s, the ego closed on a car at 5.6 m/s into an emergency: CCRm)
-        return Decision("decelerate", 1, 1, direction,
-                        min(self._latched, self._following(ego, lead_in_lane(ego, others, road)),
-                            undertaking_speed(ego, others, road, p)))
+        return self._passed_lanes(Decision("decelerate", 1, 1, direction,
+                                           min(self._latched, self._following(ego, lead_in_lane(ego, others, road)),
+                                               undertaking_speed(ego, others, road, p))))
 
     # --- internals ----------------------------------------------------------------------
+    def _hold(self, ego: EgoState, others: Sequence[Participant], road: Road, desired: float,
+              direction: str) -> Decision:
+        """HOLD, and after ``pass_wait`` behind the same stopped vehicle with nobody ahead of
+        it (and nobody on the way into the lane), the start of a pass when a lane beside is
+        clear."""
+        p = self.params
+        if self.state != "hold":
+            self._held_for, self._held_behind = 0, None
+        self.state = "hold"
+        self._nominal_target = None
+        found = _lead(ego, others, road)
+        stopped = None
+        if found is not None and found[1][0] <= p.hold_distance and found[0].kind in _PASSABLE:
+            stopped = found[0]
+        if stopped is None or self._held_behind is None or \
+                not _same(stopped, _same_participant(self._held_behind, others, p.dt) or self._held_behind):
+            self._held_for = 0
+        self._held_behind = stopped
+        self._held_for += 1
+        if (stopped is not None and self._held_for * p.dt >= p.pass_wait and not _queued(stopped, others, road, p)
+                and not any(True for _ in _entering_lane(ego, others, road, p.move_off_time, crossing=True))):
+            origin = road.lane_index(ego.x, ego.y)
+            for lane in _passing_lanes(ego, road, origin, p.traffic_side):
+                if lane_clear(ego, others, road, lane, stopped, p):
+                    self._passing = (stopped, lane, origin, False)
+                    return self._pass(ego, others, road, desired, direction)
+        return Decision("hold", 0, 0, direction, 0.0, max_accel=0.0)
+
+    def _update_pass(self, ego: EgoState, others: Sequence[Participant], road: Road) -> None:
+        """The pass in progress one step on: out into the lane beside until
+        ``pass_clearance`` past the stopped vehicle, then back into the first lane; ended
+        when it moves off or is gone, when the ego is back, or when the lane beside stops
+        being clear while the ego's body is still in its own lane (over the line it goes on:
+        stopping there would leave it across the line)."""
+        if self._passing is None:
+            return
+        p = self.params
+        obstacle, lane, origin, back = self._passing
+        now = _same_participant(obstacle, others, p.dt)
+        if now is None or now.speed > p.standstill_speed:
+            self._passing = None  # it moved off (or is gone): an ordinary lead again
+            return
+        here = road.lane_index(ego.x, ego.y)
+        c, s = math.cos(ego.heading), math.sin(ego.heading)
+        past = -(c * (now.x - ego.x) + s * (now.y - ego.y)) - 0.5 * (ego.length + now.length)
+        if back:
+            if here == origin and _off_centre(ego, road) < 0.5:
+                self._passing = None  # back in its lane: nominal there
+                return
+        elif here == lane and past >= p.pass_clearance:
+            back = True  # past it: back into the first lane (the lane beside may be the other way's)
+        elif not _over(ego, road, origin) and not lane_clear(ego, others, road, lane, now, p):
+            self._passing = None  # not over the line yet and the lane is no longer clear: wait again
+            return
+        self._passing = (now, lane, origin, back)
+
+    def _pass(self, ego: EgoState, others: Sequence[Participant], road: Road, desired: float,
+              direction: str) -> Decision:
+        """The decision of the pass in progress (:meth:`_update_pass`)."""
+        p = self.params
+        if self.state != "pass":
+            self._nominal_target = None
+            self._gap_cap = None
+        self.state = "pass"
+        _, lane, origin, back = self._passing
+        into = origin if back else lane
+        target = min(desired, p.pass_speed, self._following(ego, _lead_in(ego, others, road, into)))
+        return self._passed_lanes(Decision("pass", 0, 0, direction, target))
+
+    def _passed_lanes(self, decision: Decision) -> Decision:
+        """``decision`` in the lanes of a pass in progress (a warning during it keeps them):
+        the lane it moves into, the band spanning both."""
+        if self._passing is None:
+            return decision
+        _, lane, origin, back = self._passing
+        return dataclasses.replace(decision, lane=origin if back else lane, via=lane if back else origin)
+
     def _following(self, ego: EgoState, lead: tuple[float, float, float] | None) -> float:
         """The speed cap of following ``lead`` (gap, speed, acceleration; None: no lead, no
         cap): Gipps' safe speed, braking at ``follow_decel`` after ``follow_time`` of

@@ -38,7 +38,10 @@ Driving quality (what a passenger feels; :func:`driving_quality`):
   from the desired speed at 3 m/s² plus 10 m (body to body), and nobody closing in within
   twice that distance (yielding to crossing traffic is not needless).
 * ``creep`` [m] driven below 1 m/s after a first stop, while a stopped participant is
-  ahead in the lane within 25 m (inching up to a stopped car).
+  ahead in the lane within 25 m (inching up to a stopped car) — unless that stretch (it
+  lasts while one is ahead, whatever the speed) ends with the ego 1 m or more across the
+  road from where it began, or, at the run's end, steering 0.1 rad or more: pulling out
+  round the stopped car is not inching up to it.
 * ``rear_braking_time`` [s] braking below −0.5 m/s² while the level is ≥ 1 with d*
   behind and nobody ahead or alongside within the stopping distance with any part of
   their body in the ego's lane (a car cutting in alongside, its centre still in the next
@@ -176,6 +179,10 @@ def driving_quality(scenario: Scenario, log: Log) -> dict:
     needless = rear_braking = 0  # steps
     creep = 0.0
     stopped_once = False
+    lateral = np.asarray(road.to_frame(log.ego[:, 0], log.ego[:, 1])[1], float)
+    steering = np.nan_to_num(log.control[:, 1])
+    slow, slow_from = 0.0, None  # this stretch's slow distance, and the ego's lateral position at its start
+
     for k in range(len(log.time)):
         distances, speeds = _ahead_in_lane(log, road, k)
         reaching, reaching_speeds, which = _ahead_in_lane_indexed(log, road, k, bodies=True)  # a car cutting in is ahead
@@ -186,10 +193,15 @@ def driving_quality(scenario: Scenario, log: Log) -> dict:
         if (speed[k] < _STOPPED and desired > _STOPPED and gaps.min() > envelope
                 and not np.any(closing & (gaps < 2 * envelope))):
             needless += 1
-        if speed[k] < 0.05 and np.any((distances < 25.0) & (speeds < _STOPPED)):
+        behind_stopped = bool(np.any((distances < 25.0) & (speeds < _STOPPED)))
+        if speed[k] < 0.05 and behind_stopped:
             stopped_once = True
-        elif stopped_once and speed[k] < 1.0 and np.any((distances < 25.0) & (speeds < _STOPPED)):
-            creep += speed[k] * dt
+        if slow_from is not None and (not behind_stopped or speed[k] < 0.05):  # the stretch ends
+            creep += 0.0 if abs(lateral[k] - slow_from) >= 1.0 else slow
+            slow, slow_from = 0.0, None
+        if stopped_once and behind_stopped and speed[k] >= 0.05:
+            slow_from = lateral[k] if slow_from is None else slow_from
+            slow += speed[k] * dt if speed[k] < 1.0 else 0.0
         stopping = speed[k] ** 2 / (2 * _COMFORT_DECEL) + 10.0
         if valid[k] and accel[k] < -0.5 and log.level[k] >= 1 and log.direction[k] in _REAR \
                 and not np.any(reaching < stopping):
@@ -199,6 +211,9 @@ def driving_quality(scenario: Scenario, log: Log) -> dict:
             lead_accels = (reaching_speeds - previous) / dt if k > 0 else np.zeros(which.size)
             if not np.any(_braking_needed(speed[k], reaching, reaching_speeds, lead_accels) >= 0.5):
                 rear_braking += 1
+    if slow_from is not None:  # still going at the end: pulling out if across by 1 m or steering away
+        end = len(log.time) - 1
+        creep += 0.0 if abs(lateral[end] - slow_from) >= 1.0 or abs(steering[end]) >= 0.1 else slow
     travelled = float(np.sum(np.hypot(*np.diff(log.ego[:, :2], axis=0).T)))
     return {
         "level_changes": int(np.count_nonzero(np.diff(log.level))),

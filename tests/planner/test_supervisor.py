@@ -385,3 +385,93 @@ def test_passing_slower_traffic_on_the_right_is_at_most_undertake_speed_faster()
     ex, ey = curve.from_frame(0.0, 3.5)
     on_curve = EgoState(x=float(ex), y=float(ey), heading=float(curve.heading_at(ex, ey)), speed=25.0)
     assert undertaking_speed(on_curve, [right_ahead], curve, P) == math.inf
+
+
+WAIT = round(P.pass_wait / P.dt)
+
+
+def held(s, stopped, others=None, steps=WAIT, e=None):
+    """``steps`` decisions stopped behind ``stopped``; the last one."""
+    others = [stopped] if others is None else others
+    for _ in range(steps):
+        d = decide(s, 0, "F", stopped, e or ego(0.0), others=others)
+    return d
+
+
+def test_held_behind_a_stopped_car_the_ego_pulls_out_round_it_when_the_next_lane_is_clear():
+    s = Supervisor(P)
+    stopped = car(12.0, 0.0)
+    assert held(s, stopped, steps=WAIT - 1).state == "hold"  # waits pass_wait first
+    d = held(s, stopped, steps=1)
+    assert (d.state, d.lane, d.via) == ("pass", 1, 0)  # the overtaking side: the lane to the left
+    assert d.warning == 0 and d.target_speed == pytest.approx(min(14.0, P.pass_speed))
+    # ... and goes on passing while REACT warns about the car it passes, at level 1 or 2
+    assert decide(s, 1, "F", stopped, ego(1.0, x=2.0, y=1.0), others=[stopped]).state == "pass"
+    assert decide(s, 2, "F", stopped, ego(1.5, x=3.0, y=1.5)).state == "pass"
+    # over the line and pass_clearance beyond the car: back into the first lane ...
+    past = 12.0 + 4.5 + P.pass_clearance + 0.1
+    d = decide(s, 0, "F", None, ego(8.0, x=past, y=3.5), others=[stopped])
+    assert (d.state, d.lane, d.via) == ("pass", 0, 1)
+    d = decide(s, 0, "F", None, ego(8.0, x=past + 8.0, y=1.0), others=[stopped])
+    assert (d.state, d.lane) == ("pass", 0)  # still on the way
+    d = decide(s, 0, "F", None, ego(8.0, x=past + 16.0, y=0.2), others=[stopped])
+    assert d.state == "nominal" and d.lane is None  # ... and back in it: nominal there
+
+
+def test_no_pass_round_a_queue_a_car_coming_in_the_next_lane_or_from_a_lane_change():
+    stopped = car(12.0, 0.0)
+    queued = held(Supervisor(P), stopped, others=[stopped, car(25.0, 0.0)], steps=WAIT + 5)
+    assert queued.state == "hold"  # someone ahead of it: a queue, not a broken-down car
+    coming = car(-60.0, 20.0, y=3.5)  # 3 s behind in the next lane, less than pass_gap_time
+    assert held(Supervisor(P), stopped, others=[stopped, coming], steps=WAIT + 5).state == "hold"
+    far = car(-300.0, 20.0, y=3.5)  # 15 s behind
+    assert held(Supervisor(P), stopped, others=[stopped, far], steps=WAIT).state == "pass"
+    beside = car(-2.0, 0.0, y=3.5)  # a car standing beside the ego in the next lane
+    assert held(Supervisor(P), stopped, others=[stopped, beside], steps=WAIT + 5).state == "hold"
+    oncoming = Participant(kind="car", x=220.0, y=3.5, heading=math.pi, speed=20.0)  # reaches the pass in 9.6 s
+    assert held(Supervisor(P), stopped, others=[stopped, oncoming], steps=WAIT + 5).state == "hold"
+    walker = Participant(kind="pedestrian", x=8.0, y=0.0, heading=0.0, speed=0.0)
+    assert held(Supervisor(P), walker, steps=WAIT + 5).state == "hold"  # people are not driven round
+    crossing = Participant(kind="pedestrian", x=8.0, y=-2.5, heading=math.pi / 2, speed=1.2)
+    far_ahead = car(24.0, 0.0)  # a lone stopped car ahead, but the ego holds for the crossing walker
+    assert held(Supervisor(P), far_ahead, others=[far_ahead, crossing], steps=WAIT + 5).state == "hold"
+
+
+def test_a_pass_is_given_up_before_the_line_and_ended_by_an_emergency():
+    s = Supervisor(P)
+    stopped = car(12.0, 0.0)
+    assert held(s, stopped).state == "pass"
+    late = car(-40.0, 20.0, y=3.5)  # comes up in the next lane while the ego is still in its own
+    d = decide(s, 0, "F", None, ego(0.3, x=0.2, y=0.3), others=[stopped, late])
+    assert d.state == "hold" and d.lane is None
+    s = Supervisor(P)
+    held(s, stopped)
+    other = car(-8.0, 15.0, y=3.5)
+    d = decide(s, 2, "RL", other, ego(1.0, x=1.0, y=0.8), others=[stopped, other])
+    assert d.state == "rear" and d.lane is None and s._passing is None  # an emergency about someone else ends it
+    s = Supervisor(P)
+    held(s, stopped)
+    coming = car(-40.0, 20.0, y=3.5)  # REACT warns (level 1) about a car coming up in the lane beside
+    d = decide(s, 1, "RL", coming, ego(0.3, x=0.2, y=0.2), others=[stopped, coming])
+    assert s._passing is None and d.lane is None  # still in its own lane: the pass is given up
+    s = Supervisor(P)
+    held(s, stopped)
+    over = ego(1.0, x=2.0, y=1.2)  # the body over the line already
+    d = decide(s, 1, "RL", coming, over, others=[stopped, coming])
+    assert (d.state, d.lane, d.via) == ("rear", 1, 0) and d.min_accel == 0.0  # goes on, never braking
+
+
+def test_a_pass_takes_the_other_side_when_the_overtaking_side_has_no_lane():
+    stopped = car(12.0, 0.0, y=3.5)  # the ego in the left lane of two: no lane further left
+    d = held(Supervisor(P), stopped, e=ego(0.0, y=3.5))
+    assert (d.state, d.lane, d.via) == ("pass", 0, 1)
+    never = controller_parameters().replace(pass_wait=math.inf)
+    assert held(Supervisor(never), car(12.0, 0.0), steps=WAIT * 4).state == "hold"
+
+
+def test_a_threat_behind_while_stopped_behind_a_stopped_car_is_no_reason_to_creep_forward():
+    stopped, behind = car(12.0, 0.0), car(-30.0, 20.0, y=3.5)
+    d = decide(Supervisor(P), 1, "RL", behind, ego(0.0), others=[stopped, behind])
+    assert d.state == "rear" and d.max_accel == 0.0 and d.target_speed == 0.0 and d.min_accel == 0.0
+    free = decide(Supervisor(P), 1, "RL", behind, ego(0.0), others=[behind])  # nothing ahead: escape forward
+    assert free.max_accel is None and free.target_speed >= 0.0

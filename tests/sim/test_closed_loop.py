@@ -173,3 +173,25 @@ def test_a_cut_in_too_late_to_avoid_is_met_braking_not_coasting():
         used = min((lateral_acceleration(speed, steer, vehicle) / vehicle.max_lateral_accel) ** 2, 1.0)
         full = -vehicle.max_brake * np.sqrt(1.0 - used)
         assert accel[k] <= max(accel[k - 1] - step, full) + 1e-6, (k, accel[k - 1], accel[k], full)
+
+
+def test_stopped_behind_a_broken_down_car_the_ego_pulls_out_round_it_and_drives_on():
+    # CCRs run on for 40 s: the ego stops behind the stationary car, holds pass_wait, pulls
+    # out round it through the free lane and comes back up to its desired speed — without
+    # touching it, creeping up to it, or more than the approach's level changes.
+    import dataclasses
+
+    scenario = dataclasses.replace(load_scenario("ccr_stationary"), duration=40.0)
+    result = simulate(scenario, ReactController())
+    log, m = result.log, metrics(scenario, result.log)
+    assert not m["collision"] and m["min_gap"] > 1.0
+    notes = list(log.note)
+    assert "hold" in notes and "pass" in notes and notes.index("hold") < notes.index("pass")
+    held = np.flatnonzero(log.note == "hold")
+    assert (held[-1] - held[0] + 2) * log.dt >= 5.0 - 1e-9  # pass_wait first (the pass starts on its last step)
+    target = log.participants[0, 0]
+    assert log.ego[-1, 0] > target[0] + 100.0  # well past it
+    assert log.ego[-1, 3] == pytest.approx(scenario.desired_speed, abs=0.5)
+    assert m["creep"] < 0.1 and m["level_changes_per_hazard"] <= 4 and m["quick_reversals"] <= 1
+    passing = log.control[log.note == "pass", 0]
+    assert passing.min() >= -2.5 - 1e-6 and passing.max() <= 1.5 + 1e-6  # within the nominal comfort limits

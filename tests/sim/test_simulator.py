@@ -1,4 +1,5 @@
 import dataclasses
+import math
 import os
 import subprocess
 import sys
@@ -170,3 +171,38 @@ def test_level_changes_are_counted_per_hazard_by_the_participant_dominant_in_eac
     assert type(m["level_changes_per_hazard"]) is int  # a plain int: the sweep stores the metrics as JSON
     dominant[40:50] = 0  # the same participant warned of twice: its changes add up
     assert metrics(scenario, dataclasses.replace(log, level=level, dominant=dominant))["level_changes_per_hazard"] == 5
+
+
+def test_inching_up_to_a_stopped_car_is_creep_pulling_out_round_it_is_not():
+    # A synthetic log on the CCRs road: the ego stops 10 m behind the stopped target, then
+    # moves at 0.5 m/s for 2 s — straight on and stopping again (creep), or steering out
+    # into the next lane (a pass).
+    scenario = load_scenario("ccr_stationary")
+    log = simulate(scenario, CruiseController()).log
+    steps, dt = len(log.time), log.dt  # the cruising ego's log: 51 steps, to its collision
+    log = dataclasses.replace(log, control=np.zeros((steps, 2)), level=np.zeros(steps, int),
+                              direction=np.zeros(steps, int), dominant=np.full(steps, -1))
+    target = float(log.participants[0, 0, 0])  # it stands still
+    speed = np.zeros(steps)
+    speed[10:30] = 0.5
+
+    def creep(lateral_rate: float, speed: np.ndarray, steering: float = 0.0):
+        ego = np.zeros((steps, 4))
+        ego[:, 0] = target - 14.5 + np.concatenate([[0.0], np.cumsum(speed[:-1] * dt)])
+        ego[:, 1] = np.concatenate([[0.0], np.cumsum(np.where(speed[:-1] > 0, lateral_rate, 0.0) * dt)])
+        ego[:, 2] = np.where(speed > 0, math.atan2(lateral_rate, 0.5), 0.0)
+        ego[:, 3] = speed
+        participants = log.participants.copy()
+        participants[:, 0, :4] = [target, 0.0, 0.0, 0.0]
+        control = np.column_stack([np.zeros(steps), np.full(steps, steering)])
+        return metrics(scenario, dataclasses.replace(log, ego=ego, participants=participants, control=control))["creep"]
+
+    assert creep(0.0, speed) == pytest.approx(1.0, abs=0.06)  # 2 s at 0.5 m/s, stopped again: inched up 1 m
+    assert creep(0.6, speed) == 0.0  # steering out: 1.2 m across the road
+    faster = speed.copy()
+    faster[20:30] = 1.2  # ... faster than 1 m/s for a second, still straight at the car: still creep
+    assert creep(0.0, faster) == pytest.approx(0.5, abs=0.06)
+    ending = speed.copy()
+    ending[10:] = 0.5  # still going at the run's end: creep, unless steering away
+    assert creep(0.0, ending) > 1.0
+    assert creep(0.0, ending, steering=0.3) == 0.0
