@@ -34,7 +34,7 @@ REAR = ("B", "RL", "RR")
 class ConstraintMode:
     """The bounds and weights one planning step uses."""
 
-    name: str  # "nominal", "decelerate" or "emergency"
+    name: str  # the supervisor's state that chose it: "nominal", "decelerate", "emergency", "rear", "hold" or "pass"
     level: int  # the warning level that selected it
     min_accel: float  # [m/s²], negative: the braking bound
     max_accel: float  # [m/s²]
@@ -106,7 +106,8 @@ def select_mode(
     here = lanes[lane]
     low, high = here.offset - here.width / 2, here.offset + here.width / 2
     if via is not None:
-        low, high = min(low, lanes[via].offset - lanes[via].width / 2), max(high, lanes[via].offset + lanes[via].width / 2)
+        other = lanes[via]
+        low, high = min(low, other.offset - other.width / 2), max(high, other.offset + other.width / 2)
     opened = []
     if mode.open_lanes and open_lanes:
         for side in SAFE_SIDES[direction]:  # the ego's sides, in its own frame
