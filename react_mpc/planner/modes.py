@@ -34,7 +34,7 @@ REAR = ("B", "RL", "RR")
 class ConstraintMode:
     """The bounds and weights one planning step uses."""
 
-    name: str  # the supervisor's state that chose it: "nominal", "decelerate", "emergency", "rear", "hold" or "pass"
+    name: str  # the supervisor's state that chose it (planner/supervisor.py STATES); an escalated plan's: "emergency"
     level: int  # the warning level that selected it
     min_accel: float  # [m/s²], negative: the braking bound
     max_accel: float  # [m/s²]

@@ -61,7 +61,7 @@ class Plan:
     controls: np.ndarray
     dt: float
     level: int  # the level that selected the mode: REACT's after the planner's hold (assessment.level is REACT's own); the DRF's in the DRF ablation
-    mode: str  # the supervisor state whose constraint mode was used (planner/supervisor.py STATES)
+    mode: str  # the supervisor state whose constraint mode was used (supervisor.py STATES; escalated: "emergency")
     status: str
     detail: str  # solver message, or what the fallback did and why
     backend: str

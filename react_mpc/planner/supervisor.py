@@ -20,7 +20,7 @@ hazard. The supervisor is the small state machine between the warning and the mo
        │                                                        ▼ the next lane clear
        │                                             PASS: pull out round it through the next lane,
        │                                             back `pass_clearance` past it (given up while
-       │                                             still in the lane if the next one fills: HOLD)
+       │                                             still in its lane if the next one fills)
        └ the nominal target speed comes down to the desired one at `target_ramp`, not at once
 
 Rules, each a failure seen in closed loop:
@@ -79,10 +79,12 @@ Rules, each a failure seen in closed loop:
   that lane is clear: nobody in it beside the ego or ahead of it up to ``pass_clearance``
   past the stopped car, nobody behind it who would reach the ego within ``pass_gap_time``,
   nobody ahead coming the other way within that time. ``pass_clearance`` past it, the ego
-  moves back into its first lane. The pass is given up (HOLD) when the lane beside stops
-  being clear while the ego's body is still in its own lane — over the line it goes on,
-  a warning about a car coming up behind answered by the REAR rules in the pass's lanes;
-  an emergency ends it. REACT's warnings about the car being passed do not count during
+  moves back into its first lane — and so it does when the stopped car moves off while
+  it is over the line. The pass is given up (HOLD, or nominal if it is moving) when the
+  lane beside stops being clear while the ego's body is still in its own lane — over the
+  line it goes on, a warning about a car coming up behind (level 2 too) answered by the
+  REAR rules in the pass's lanes; any other emergency ends it. Leaving HOLD restarts
+  ``pass_wait``, which counts from entering HOLD (below ``standstill_speed``). REACT's warnings about the car being passed do not count during
   it: the pass is the answer to them. (Without it the ego waited behind a stopped car for
   ever: CommonRoad's stopped car, the benchmark's CCRs progress.)
 
@@ -441,7 +443,8 @@ class Supervisor:
         self._watched_for = 0  # steps the watched threat has been watched
         self._held_for = 0  # steps held behind the same stopped participant
         self._held_behind: Participant | None = None
-        # the pass in progress: (the stopped vehicle, the lane beside, the first lane, moving back)
+        # the pass in progress: (the stopped vehicle — None once it has moved off —, the lane
+        # beside, the first lane, moving back)
         self._passing: tuple[Participant, int, int, bool] | None = None
 
     @property
@@ -466,7 +469,8 @@ class Supervisor:
         elif closing < -p.receding_speed:
             self._receding = True
         receding = self._receding
-        if self._passing is not None and threat is not None and _same(threat, self._passing[0]):
+        if self._passing is not None and threat is not None and self._passing[0] is not None \
+                and _same(threat, self._passing[0]):
             # A warning about the stopped car being passed is the pass itself (at most
             # pass_speed, the collision rows keeping clear of it), not a new hazard: slowing
             # for it on the way out made two more level changes for the same car (CCRs), and
@@ -484,7 +488,8 @@ class Supervisor:
         # prediction does not see it brake).
         # It lets go with hysteresis: at half the braking that raised it.
         found = _lead(ego, others, road, p.cut_in_time)
-        if self._passing is not None and found is not None and _same(found[0], self._passing[0]):
+        if self._passing is not None and found is not None and self._passing[0] is not None \
+                and _same(found[0], self._passing[0]):
             found = None  # the car being passed is kept clear of by the collision rows, not braked for
         forced = 0
         if found is not None:
@@ -501,8 +506,12 @@ class Supervisor:
         # one smooth approach to a slower car).
         pressing = found is not None and ego.speed - found[1][1] > p.receding_speed
         level, direction = self._held_level(level, direction, receding, pressing)
-        if level == 2:
-            self._passing = None  # an emergency ends a pass: its own lanes are d*'s
+        if level == 2 and not (direction in REAR and self._passing is not None
+                               and _over(ego, road, self._passing[2])):
+            # An emergency ends a pass, its own lanes d*'s — except one from behind once the
+            # ego is over the line: the rear rules answer it in the pass's lanes (its band
+            # back to the first lane left the ego braking-free 4.5 m behind the stopped car)
+            self._passing = None
         else:
             self._update_pass(ego, others, road)  # at any level: a lane that stops being clear ends it
         if level == 0:
@@ -608,30 +617,34 @@ class Supervisor:
 
     def _update_pass(self, ego: EgoState, others: Sequence[Participant], road: Road) -> None:
         """The pass in progress one step on: out into the lane beside until
-        ``pass_clearance`` past the stopped vehicle, then back into the first lane; ended
-        when it moves off or is gone, when the ego is back, or when the lane beside stops
-        being clear while the ego's body is still in its own lane (over the line it goes on:
-        stopping there would leave it across the line)."""
+        ``pass_clearance`` past the stopped vehicle, then back into the first lane (at once
+        if the vehicle moves off or is gone while the ego is over the line); ended when the
+        ego is back, or when the lane beside stops being clear while the ego's body is still
+        in its own lane (over the line it goes on: stopping there would leave it across the
+        line)."""
         if self._passing is None:
             return
         p = self.params
         obstacle, lane, origin, back = self._passing
-        now = _same_participant(obstacle, others, p.dt)
-        if now is None or now.speed > p.standstill_speed:
-            self._passing = None  # it moved off (or is gone): an ordinary lead again
-            return
         here = road.lane_index(ego.x, ego.y)
-        c, s = math.cos(ego.heading), math.sin(ego.heading)
-        past = -(c * (now.x - ego.x) + s * (now.y - ego.y)) - 0.5 * (ego.length + now.length)
-        if back:
-            if here == origin and _off_centre(ego, road) < 0.5:
-                self._passing = None  # back in its lane: nominal there
-                return
-        elif here == lane and past >= p.pass_clearance:
-            back = True  # past it: back into the first lane (the lane beside may be the other way's)
-        elif not _over(ego, road, origin) and not lane_clear(ego, others, road, lane, now, p):
-            self._passing = None  # not over the line yet and the lane is no longer clear: wait again
+        if back and here == origin and _off_centre(ego, road) < 0.5:
+            self._passing = None  # back in its lane: nominal there
             return
+        now = None if obstacle is None else _same_participant(obstacle, others, p.dt)
+        if now is None or now.speed > p.standstill_speed:
+            # it moved off (or is gone): an ordinary participant again, and the ego, if it
+            # is over the line, moves back (it stayed in the lane beside, the other way's
+            # perhaps)
+            self._passing = (None, lane, origin, True) if _over(ego, road, origin) else None
+            return
+        if not back:
+            c, s = math.cos(ego.heading), math.sin(ego.heading)
+            past = -(c * (now.x - ego.x) + s * (now.y - ego.y)) - 0.5 * (ego.length + now.length)
+            if here == lane and past >= p.pass_clearance:
+                back = True  # past it: back into the first lane (the lane beside may be the other way's)
+            elif not _over(ego, road, origin) and not lane_clear(ego, others, road, lane, now, p):
+                self._passing = None  # not over the line yet and the lane is no longer clear: wait again
+                return
         self._passing = (now, lane, origin, back)
 
     def _pass(self, ego: EgoState, others: Sequence[Participant], road: Road, desired: float,

@@ -39,9 +39,9 @@ Driving quality (what a passenger feels; :func:`driving_quality`):
   twice that distance (yielding to crossing traffic is not needless).
 * ``creep`` [m] driven below 1 m/s after a first stop, while a stopped participant is
   ahead in the lane within 25 m (inching up to a stopped car) — unless that stretch (it
-  lasts while one is ahead, whatever the speed) ends with the ego 1 m or more across the
-  road from where it began, or, at the run's end, steering 0.1 rad or more: pulling out
-  round the stopped car is not inching up to it.
+  lasts while one is ahead, whatever the speed) ends with the ego out of line behind it,
+  1 m or more across the road from where the stretch began, or, at the run's end,
+  steering 0.1 rad or more: pulling out round the stopped car is not inching up to it.
 * ``rear_braking_time`` [s] braking below −0.5 m/s² while the level is ≥ 1 with d*
   behind and nobody ahead or alongside within the stopping distance with any part of
   their body in the ego's lane (a car cutting in alongside, its centre still in the next
@@ -197,7 +197,8 @@ def driving_quality(scenario: Scenario, log: Log) -> dict:
         if speed[k] < 0.05 and behind_stopped:
             stopped_once = True
         if slow_from is not None and (not behind_stopped or speed[k] < 0.05):  # the stretch ends
-            creep += 0.0 if abs(lateral[k] - slow_from) >= 1.0 else slow
+            pulled_out = not behind_stopped and abs(lateral[k] - slow_from) >= 1.0
+            creep += 0.0 if pulled_out else slow
             slow, slow_from = 0.0, None
         if stopped_once and behind_stopped and speed[k] >= 0.05:
             slow_from = lateral[k] if slow_from is None else slow_from

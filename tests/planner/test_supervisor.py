@@ -444,11 +444,22 @@ def test_a_pass_is_given_up_before_the_line_and_ended_by_an_emergency():
     late = car(-40.0, 20.0, y=3.5)  # comes up in the next lane while the ego is still in its own
     d = decide(s, 0, "F", None, ego(0.3, x=0.2, y=0.3), others=[stopped, late])
     assert d.state == "hold" and d.lane is None
+    over = EgoState(x=3.0, y=1.6, heading=0.3, speed=2.0)  # pulling out, the body over the line
+    oncoming = Participant(kind="car", x=60.0, y=3.5, heading=math.pi, speed=15.0)
     s = Supervisor(P)
     held(s, stopped)
-    other = car(-8.0, 15.0, y=3.5)
-    d = decide(s, 2, "RL", other, ego(1.0, x=1.0, y=0.8), others=[stopped, other])
-    assert d.state == "rear" and d.lane is None and s._passing is None  # an emergency about someone else ends it
+    d = decide(s, 2, "F", oncoming, over, others=[stopped, oncoming])
+    assert d.state == "emergency" and d.lane is None and s._passing is None  # an emergency ahead ends it
+    s = Supervisor(P)
+    held(s, stopped)
+    behind = car(-12.0, 12.0, y=3.5)
+    d = decide(s, 2, "RL", behind, over, others=[stopped, behind])
+    assert (d.state, d.lane, d.via) == ("rear", 1, 0) and d.min_accel == 0.0  # from behind, over the line: goes on
+    assert s._passing is not None
+    s = Supervisor(P)
+    held(s, stopped)
+    d = decide(s, 2, "RL", behind, ego(0.3, x=0.2, y=0.2), others=[stopped, behind])
+    assert s._passing is None and d.lane is None  # ... still in its own lane: the emergency ends it
     s = Supervisor(P)
     held(s, stopped)
     coming = car(-40.0, 20.0, y=3.5)  # REACT warns (level 1) about a car coming up in the lane beside
@@ -474,4 +485,18 @@ def test_a_threat_behind_while_stopped_behind_a_stopped_car_is_no_reason_to_cree
     d = decide(Supervisor(P), 1, "RL", behind, ego(0.0), others=[stopped, behind])
     assert d.state == "rear" and d.max_accel == 0.0 and d.target_speed == 0.0 and d.min_accel == 0.0
     free = decide(Supervisor(P), 1, "RL", behind, ego(0.0), others=[behind])  # nothing ahead: escape forward
-    assert free.max_accel is None and free.target_speed >= 0.0
+    assert free.state == "rear" and free.max_accel is None
+
+
+def test_a_car_that_moves_off_while_the_ego_is_out_in_the_lane_beside_sends_it_back():
+    s = Supervisor(P)
+    stopped = car(12.0, 0.0)
+    held(s, stopped)
+    out = ego(5.0, x=8.0, y=2.6)  # over the line, its centre in the lane beside
+    assert decide(s, 0, "F", None, out, others=[stopped]).lane == 1
+    moving = car(12.5, 1.0)
+    d = decide(s, 0, "F", None, out, others=[moving])
+    assert (d.state, d.lane, d.via) == ("pass", 0, 1)  # back into the first lane, not on in the lane beside
+    assert decide(s, 1, "F", moving, out, others=[moving]).warning == 1  # and its warnings count again
+    d = decide(s, 0, "F", None, ego(5.0, x=30.0, y=0.1), others=[moving])
+    assert d.state != "pass" and d.lane is None

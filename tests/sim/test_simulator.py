@@ -198,7 +198,8 @@ def test_inching_up_to_a_stopped_car_is_creep_pulling_out_round_it_is_not():
         return metrics(scenario, dataclasses.replace(log, ego=ego, participants=participants, control=control))["creep"]
 
     assert creep(0.0, speed) == pytest.approx(1.0, abs=0.06)  # 2 s at 0.5 m/s, stopped again: inched up 1 m
-    assert creep(0.6, speed) == 0.0  # steering out: 1.2 m across the road
+    assert creep(1.0, speed) == 0.0  # steering out: 2 m across the road, out of line behind the car
+    assert creep(0.6, speed) == pytest.approx(1.0, abs=0.06)  # a 1.2 m sidestep, stopped again behind it: creep
     faster = speed.copy()
     faster[20:30] = 1.2  # ... faster than 1 m/s for a second, still straight at the car: still creep
     assert creep(0.0, faster) == pytest.approx(0.5, abs=0.06)
