@@ -84,9 +84,10 @@ Rules, each a failure seen in closed loop:
   lane beside stops being clear while the ego's body is still in its own lane — over the
   line it goes on, a warning about a car coming up behind (level 2 too) answered by the
   REAR rules in the pass's lanes; any other emergency ends it. Leaving HOLD restarts
-  ``pass_wait``, which counts from entering HOLD (below ``standstill_speed``). REACT's warnings about the car being passed do not count during
-  it: the pass is the answer to them. (Without it the ego waited behind a stopped car for
-  ever: CommonRoad's stopped car, the benchmark's CCRs progress.)
+  ``pass_wait``, which counts from entering HOLD (below ``standstill_speed``). REACT's
+  warnings about the car being passed do not count during it: the pass is the answer to
+  them. (Without it the ego waited behind a stopped car for ever: CommonRoad's stopped
+  car, the benchmark's CCRs progress.)
 
 The supervisor knows nothing of the optimiser: it maps (level, d*, threat, scene) to a
 :class:`Decision`, and :func:`react_mpc.planner.modes.select_mode` turns that into bounds.
@@ -445,7 +446,7 @@ class Supervisor:
         self._held_behind: Participant | None = None
         # the pass in progress: (the stopped vehicle — None once it has moved off —, the lane
         # beside, the first lane, moving back)
-        self._passing: tuple[Participant, int, int, bool] | None = None
+        self._passing: tuple[Participant | None, int, int, bool] | None = None
 
     @property
     def _hold_steps(self) -> int:
