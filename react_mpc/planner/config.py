@@ -107,6 +107,7 @@ class ControllerParameters:
     pass_speed: float
     pass_gap_time: float
     pass_clearance: float
+    pass_lateral_accel: float
     nominal: ModeParameters
     decelerate: ModeParameters
     emergency: ModeParameters
@@ -129,7 +130,8 @@ class ControllerParameters:
                       "qp_max_iterations", "osqp_max_iter", "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))
         for field in ("dt", "pass_speed", "tolerance", "osqp_eps", "ipopt_tolerance", "defect_tolerance", "terminal",
-                      "escalation_slack", "road_tolerance", "curve_lateral_accel", "curve_decel"):
+                      "escalation_slack", "road_tolerance", "curve_lateral_accel", "curve_decel",
+                      "pass_lateral_accel"):
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
                       "slack_linear", "slack_quadratic", "level_hold", "deadline", "receding_speed",

@@ -73,13 +73,15 @@ def select_mode(
     open_lanes: bool = True,
     min_accel: float | None = None,
     via: int | None = None,
+    max_lateral_accel: float | None = None,
 ) -> ConstraintMode:
     """The constraint mode for a warning ``level`` and dominant direction ``direction``.
 
     ``against``: the ego drives against the road's s axis, so its left is the road's right.
-    ``target`` [m/s], ``max_accel`` and ``min_accel`` [m/s²] (tighter bounds; the
-    planner reaches them at the jerk limit) and ``name`` override the
-    level's own — the supervisor's latched targets (``planner/supervisor.py``);
+    ``target`` [m/s], ``max_accel``, ``min_accel`` and ``max_lateral_accel`` [m/s²]
+    (tighter bounds; the planner reaches the longitudinal ones at the jerk limit) and
+    ``name`` override the level's own — the supervisor's latched targets and its pass's
+    lane-change limit (``planner/supervisor.py``);
     ``open_lanes=False`` keeps the ego in its lane whatever the level (the supervisor's
     emergency braking for a lead that braking alone keeps clear of); ``via`` is the lane the
     ego moves over from into ``lane`` (the supervisor's pass): both are in the band.
@@ -123,7 +125,8 @@ def select_mode(
         level=level,
         min_accel=max(-min(mode.max_brake, vehicle.max_brake), -math.inf if min_accel is None else min_accel),
         max_accel=max_accel,
-        max_lateral_accel=min(mode.max_lateral_accel, vehicle.max_lateral_accel),
+        max_lateral_accel=min(mode.max_lateral_accel, vehicle.max_lateral_accel,
+                              math.inf if max_lateral_accel is None else max_lateral_accel),
         target_speed=target,
         lane=lane,
         lateral_band=(low, high),

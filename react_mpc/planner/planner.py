@@ -208,7 +208,7 @@ class Planner:
         mode = select_mode(decision.level, direction, ego.speed, desired, lane, road, self.parameters, self.vehicle,
                            against, target=decision.target_speed, max_accel=decision.max_accel,
                            name=decision.state, open_lanes=decision.open_lanes, min_accel=decision.min_accel,
-                           via=decision.via)
+                           via=decision.via, max_lateral_accel=decision.max_lateral_accel)
         if mode.target_speed > curve_speed:  # whatever the state (a rear escape too): no faster than the curve allows
             mode = dataclasses.replace(mode, target_speed=curve_speed)
         if self._curve is not None and float(np.min(self._curve[3])) < ego.speed:

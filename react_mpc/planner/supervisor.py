@@ -75,8 +75,9 @@ Rules, each a failure seen in closed loop:
 * **Pulling out round a stopped car**: held ``pass_wait`` behind a vehicle that stands
   within ``hold_distance`` with nobody ahead of it in the lane within that (a broken-down
   car, not a queue) and nobody on the way into the lane, the ego moves over into a lane
-  beside (the overtaking side first, behind a dashed marking) at up to ``pass_speed`` when
-  that lane is clear: nobody in it beside the ego or ahead of it up to ``pass_clearance``
+  beside (the overtaking side first, behind a dashed marking) at up to ``pass_speed``,
+  moving over as a planned lane change (at most ``pass_lateral_accel``), when that lane
+  is clear: nobody in it beside the ego or ahead of it up to ``pass_clearance``
   past the stopped car, nobody behind it who would reach the ego within ``pass_gap_time``,
   nobody ahead coming the other way within that time. ``pass_clearance`` past it, the ego
   moves back into its first lane — and so it does when the stopped car moves off while
@@ -110,6 +111,11 @@ _BRAKING = 0.5
 #: Braking "will do" when it stops this short of the lead [m] (an emergency's swerve test).
 _CONTACT_MARGIN = 1.0
 
+#: Back in its first lane, a pass is over once the ego drifts across the road slower than
+#: this [m/s]: handed over to nominal at 1.5 m/s sideways, the ego snapped into the lane at
+#: nominal's 3 m/s² and overshot its centre (CCRs).
+_SETTLED_DRIFT = 0.25
+
 #: The participants a pass goes round: vehicles standing in the lane (never a person on foot
 #: or on a bicycle, who may move at any moment).
 _PASSABLE = ("car", "truck", "bus", "motorcycle", "static_obstacle")
@@ -134,6 +140,7 @@ class Decision:
     open_lanes: bool = True  # the mode may open the adjacent lanes (False: brake in the lane)
     lane: int | None = None  # the lane to drive in (None: the one the ego is in) ...
     via: int | None = None  # ... from this one, both in the band while the ego moves over (a pass)
+    max_lateral_accel: float | None = None  # a tighter lateral-acceleration bound than the mode's [m/s²], or None
 
 
 def _ahead_of(ego: EgoState, other: Participant) -> bool:
@@ -628,8 +635,9 @@ class Supervisor:
         p = self.params
         obstacle, lane, origin, back = self._passing
         here = road.lane_index(ego.x, ego.y)
-        if back and here == origin and _off_centre(ego, road) < 0.5:
-            self._passing = None  # back in its lane: nominal there
+        if back and here == origin and _off_centre(ego, road) < 0.5 \
+                and abs(ego.speed * math.sin(ego.heading - float(road.heading_at(ego.x, ego.y)))) < _SETTLED_DRIFT:
+            self._passing = None  # back in its lane and settled there: nominal there
             return
         now = None if obstacle is None else _same_participant(obstacle, others, p.dt)
         if now is None or now.speed > p.standstill_speed:
@@ -658,8 +666,12 @@ class Supervisor:
         self.state = "pass"
         _, lane, origin, back = self._passing
         into = origin if back else lane
-        target = min(desired, p.pass_speed, self._following(ego, _lead_in(ego, others, road, into)))
-        return self._passed_lanes(Decision("pass", 0, 0, direction, target))
+        # pass_speed is for going past the stopped car: past it, on the way back, the ego
+        # speeds up as it moves over (held to 30 km/h until it had settled in its lane, it
+        # braked for the cap and then sped up: an acceleration reversal within 1 s)
+        cap = desired if back else min(desired, p.pass_speed)
+        target = min(cap, self._following(ego, _lead_in(ego, others, road, into)))
+        return self._passed_lanes(Decision("pass", 0, 0, direction, target, max_lateral_accel=p.pass_lateral_accel))
 
     def _passed_lanes(self, decision: Decision) -> Decision:
         """``decision`` in the lanes of a pass in progress (a warning during it keeps them):

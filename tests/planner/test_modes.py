@@ -52,6 +52,14 @@ def test_a_threat_from_behind_allows_forward_acceleration(two_lane_road):
     assert mode(2, "F", two_lane_road).max_accel == 0.0
 
 
+def test_a_lateral_acceleration_override_only_tightens_the_modes_limit(two_lane_road):
+    # the supervisor's pass moves over as a planned lane change, within its own limit
+    tight = select_mode(0, "F", 8.0, 14.0, 0, two_lane_road, CONTROLLER, SEDAN, max_lateral_accel=1.5)
+    assert tight.max_lateral_accel == 1.5 < mode(0, "F", two_lane_road).max_lateral_accel
+    loose = select_mode(0, "F", 8.0, 14.0, 0, two_lane_road, CONTROLLER, SEDAN, max_lateral_accel=50.0)
+    assert loose.max_lateral_accel == CONTROLLER.nominal.max_lateral_accel
+
+
 def test_without_mode_selection_every_level_plans_nominally(two_lane_road):
     plain = controller_parameters("no_risk")
     assert mode(2, "F", two_lane_road, controller=plain).name == "nominal"

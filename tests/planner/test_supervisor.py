@@ -405,6 +405,7 @@ def test_held_behind_a_stopped_car_the_ego_pulls_out_round_it_when_the_next_lane
     d = held(s, stopped, steps=1)
     assert (d.state, d.lane, d.via) == ("pass", 1, 0)  # the overtaking side: the lane to the left
     assert d.warning == 0 and d.target_speed == pytest.approx(min(14.0, P.pass_speed))
+    assert d.max_lateral_accel == P.pass_lateral_accel < P.nominal.max_lateral_accel  # a lane change, not a swerve
     # ... and goes on passing while REACT warns about the car it passes, at level 1 or 2
     assert decide(s, 1, "F", stopped, ego(1.0, x=2.0, y=1.0), others=[stopped]).state == "pass"
     assert decide(s, 2, "F", stopped, ego(1.5, x=3.0, y=1.5)).state == "pass"
@@ -412,10 +413,15 @@ def test_held_behind_a_stopped_car_the_ego_pulls_out_round_it_when_the_next_lane
     past = 12.0 + 4.5 + P.pass_clearance + 0.1
     d = decide(s, 0, "F", None, ego(8.0, x=past, y=3.5), others=[stopped])
     assert (d.state, d.lane, d.via) == ("pass", 0, 1)
+    assert d.target_speed == pytest.approx(14.0)  # past it, no longer held to pass_speed
+    assert d.max_lateral_accel == P.pass_lateral_accel
     d = decide(s, 0, "F", None, ego(8.0, x=past + 8.0, y=1.0), others=[stopped])
     assert (d.state, d.lane) == ("pass", 0)  # still on the way
+    drifting = EgoState(x=past + 16.0, y=0.2, heading=-0.1, speed=8.0)  # in the lane, 0.8 m/s across it
+    assert decide(s, 0, "F", None, drifting, others=[stopped]).state == "pass"  # not settled yet
     d = decide(s, 0, "F", None, ego(8.0, x=past + 16.0, y=0.2), others=[stopped])
-    assert d.state == "nominal" and d.lane is None  # ... and back in it: nominal there
+    assert d.state == "nominal" and d.lane is None  # ... and settled in it: nominal there
+    assert d.max_lateral_accel is None
 
 
 def test_no_pass_round_a_queue_a_car_coming_in_the_next_lane_or_from_a_lane_change():

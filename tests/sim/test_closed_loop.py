@@ -181,6 +181,9 @@ def test_stopped_behind_a_broken_down_car_the_ego_pulls_out_round_it_and_drives_
     # touching it, creeping up to it, or more than the approach's level changes.
     import dataclasses
 
+    from react_mpc import controller_parameters, vehicle_parameters
+    from react_mpc.vehicle.bicycle import lateral_acceleration
+
     scenario = dataclasses.replace(load_scenario("ccr_stationary"), duration=40.0)
     result = simulate(scenario, ReactController())
     log, m = result.log, metrics(scenario, result.log)
@@ -195,3 +198,10 @@ def test_stopped_behind_a_broken_down_car_the_ego_pulls_out_round_it_and_drives_
     assert m["creep"] < 0.1 and m["level_changes_per_hazard"] <= 4 and m["quick_reversals"] <= 1
     passing = log.control[log.note == "pass", 0]
     assert passing.min() >= -2.5 - 1e-6 and passing.max() <= 1.5 + 1e-6  # within the nominal comfort limits
+    # out and back as a planned lane change: within pass_lateral_accel but where the
+    # recovery rule lifts it for a few steps to stop the drift (at the nominal limit the ego
+    # came back across the lane at 2.9 m/s² for 1 s)
+    vehicle, limit = vehicle_parameters(), controller_parameters().pass_lateral_accel
+    moving = (log.note == "pass") & (log.ego[:, 3] > 2.0)
+    lateral = np.abs(lateral_acceleration(log.ego[moving, 3], log.control[moving, 1], vehicle))
+    assert np.percentile(lateral, 90) <= 1.02 * limit, np.percentile(lateral, 90)
