@@ -80,11 +80,14 @@ Rules, each a failure seen in closed loop:
   is clear: nobody in it beside the ego or ahead of it up to ``pass_clearance``
   past the stopped car, nobody behind it who would reach the ego within ``pass_gap_time``,
   nobody ahead coming the other way within that time. ``pass_clearance`` past it, the ego
-  moves back into its first lane — and so it does when the stopped car moves off while
-  it is over the line. The pass is given up (HOLD, or nominal if it is moving) when the
-  lane beside stops being clear while the ego's body is still in its own lane — over the
-  line it goes on, a warning about a car coming up behind (level 2 too) answered by the
-  REAR rules in the pass's lanes; any other emergency ends it. Leaving HOLD restarts
+  moves back into its first lane, no longer held to ``pass_speed`` (but following a slower
+  car in the lane beside while it is still over the line) — and so it does when the
+  stopped car moves off while it is over the line; the pass ends once the ego has settled
+  in its first lane (near its centre, drifting across it slower than ``_SETTLED_DRIFT``).
+  The pass is given up (HOLD, or nominal if it is moving) when the lane beside stops
+  being clear while the ego's body is still in its own lane — over the line it goes on,
+  a warning about a car coming up behind (level 2 too) answered by the REAR rules in the
+  pass's lanes; any other emergency ends it. Leaving HOLD restarts
   ``pass_wait``, which counts from entering HOLD (below ``standstill_speed``). REACT's
   warnings about the car being passed do not count during it: the pass is the answer to
   them. (Without it the ego waited behind a stopped car for ever: CommonRoad's stopped
@@ -246,6 +249,12 @@ def _off_centre(ego: EgoState, road: Road) -> float:
         return 0.0
     _, lateral = road.to_frame(ego.x, ego.y)
     return abs(float(lateral) - road.lanes[lane].offset)
+
+
+def _settled(ego: EgoState, road: Road, lane: int) -> bool:
+    """Is the ego's body in ``lane`` and its drift across the road below ``_SETTLED_DRIFT``?"""
+    drift = ego.speed * math.sin(ego.heading - float(road.heading_at(ego.x, ego.y)))
+    return not _over(ego, road, lane) and abs(drift) < _SETTLED_DRIFT
 
 
 def _same(a: Participant, b: Participant) -> bool:
@@ -635,16 +644,15 @@ class Supervisor:
         p = self.params
         obstacle, lane, origin, back = self._passing
         here = road.lane_index(ego.x, ego.y)
-        if back and here == origin and _off_centre(ego, road) < 0.5 \
-                and abs(ego.speed * math.sin(ego.heading - float(road.heading_at(ego.x, ego.y)))) < _SETTLED_DRIFT:
+        if back and here == origin and _off_centre(ego, road) < 0.5 and _settled(ego, road, origin):
             self._passing = None  # back in its lane and settled there: nominal there
             return
         now = None if obstacle is None else _same_participant(obstacle, others, p.dt)
         if now is None or now.speed > p.standstill_speed:
             # it moved off (or is gone): an ordinary participant again, and the ego, if it
             # is over the line, moves back (it stayed in the lane beside, the other way's
-            # perhaps)
-            self._passing = (None, lane, origin, True) if _over(ego, road, origin) else None
+            # perhaps) — or, still moving across its lane, settles in it first
+            self._passing = None if _settled(ego, road, origin) else (None, lane, origin, True)
             return
         if not back:
             c, s = math.cos(ego.heading), math.sin(ego.heading)
@@ -671,6 +679,12 @@ class Supervisor:
         # braked for the cap and then sped up: an acceleration reversal within 1 s)
         cap = desired if back else min(desired, p.pass_speed)
         target = min(cap, self._following(ego, _lead_in(ego, others, road, into)))
+        beside = _lead_in(ego, others, road, lane) if back and _over(ego, road, origin) else None
+        if beside is not None:
+            # still partly in the lane beside on the way back: a slower car ahead there is
+            # followed too (speeding up towards one at walking pace brought REACT's level 2
+            # half-way back, which ended the pass)
+            target = min(target, following_speed(*beside, p.follow_decel, p.standstill_gap, p.follow_time))
         return self._passed_lanes(Decision("pass", 0, 0, direction, target, max_lateral_accel=p.pass_lateral_accel))
 
     def _passed_lanes(self, decision: Decision) -> Decision:

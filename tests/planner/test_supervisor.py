@@ -506,3 +506,30 @@ def test_a_car_that_moves_off_while_the_ego_is_out_in_the_lane_beside_sends_it_b
     assert decide(s, 1, "F", moving, out, others=[moving]).warning == 1  # and its warnings count again
     d = decide(s, 0, "F", None, ego(5.0, x=30.0, y=0.1), others=[moving])
     assert d.state != "pass" and d.lane is None
+    # moved off while the ego, its body back in its lane, still drifts across it: it
+    # settles there first (the pass's limits), then nominal
+    s = Supervisor(P)
+    held(s, stopped)
+    decide(s, 0, "F", None, out, others=[stopped])
+    drifting = EgoState(x=2.0, y=0.3, heading=-0.15, speed=5.0)  # in its lane, 0.75 m/s across it
+    away = car(14.0, 6.0)  # the stopped car, moving off faster than the ego
+    d = decide(s, 0, "F", None, drifting, others=[away])
+    assert (d.state, d.lane) == ("pass", 0) and d.max_lateral_accel == P.pass_lateral_accel
+    assert decide(s, 0, "F", None, ego(5.0, x=2.5, y=0.2), others=[away]).state == "nominal"
+
+
+def test_on_the_way_back_a_slow_car_ahead_in_the_lane_beside_is_followed():
+    s = Supervisor(P)
+    stopped = car(12.0, 0.0)
+    held(s, stopped)
+    past = 12.0 + 4.5 + P.pass_clearance + 0.1
+    out = ego(8.0, x=past, y=3.5)
+    slow = car(past + 20.0, 3.0, y=3.5)  # at walking pace in the lane beside, 15.5 m ahead
+    d = decide(s, 0, "F", None, out, others=[stopped, slow])
+    assert (d.state, d.lane) == ("pass", 0)
+    assert d.target_speed == pytest.approx(following_speed(20.0 - 4.5, 3.0, 0.0, P.follow_decel, P.standstill_gap,
+                                                           P.follow_time))
+    assert d.target_speed < 8.0  # not up to the desired speed towards it
+    alone = Supervisor(P)
+    held(alone, stopped)
+    assert decide(alone, 0, "F", None, out, others=[stopped]).target_speed == pytest.approx(14.0)
