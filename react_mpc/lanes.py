@@ -512,6 +512,14 @@ def lane_curvature(curvature, offset):
         if np.ndim(curvature) or np.ndim(offset) else curvature / max(1.0 - curvature * offset, 0.05)
 
 
+def half_extent(width, length, relative_heading):
+    """Half the extent across the road [m] of a width × length body at ``relative_heading``
+    [rad] to the road's direction (numpy arrays or floats): what it covers of a lane."""
+    if np.ndim(relative_heading) or np.ndim(width) or np.ndim(length):
+        return 0.5 * (width * np.abs(np.cos(relative_heading)) + length * np.abs(np.sin(relative_heading)))
+    return 0.5 * (width * abs(math.cos(relative_heading)) + length * abs(math.sin(relative_heading)))
+
+
 def frame_lateral(frame, px, py):
     """The lateral coordinate (left +) of a point in a tangent frame (x0, y0, heading): numpy
     or CasADi, the one formula the OCP's lane tracking, road rows and road field, the

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from react_mpc.lanes import ReferencePath, Segment, frame_lateral
+from react_mpc.lanes import ReferencePath, Segment, frame_lateral, half_extent
 from react_mpc.scene import Lane, Road
 
 S_CURVE = ReferencePath.from_pieces((5.0, -3.0), 0.4, [(30.0, 0.0), (40.0, 1 / 25), (20.0, 0.0), (60.0, -1 / 40)])
@@ -181,3 +181,14 @@ def test_the_segment_at_a_time_projection_agrees_with_the_all_segments_one():
     best = np.argmin(distance, axis=-1)
     assert looped[0] == pytest.approx(all_s[np.arange(len(x)), best], abs=1e-9)
     assert looped[1] == pytest.approx(all_d[np.arange(len(x)), best], abs=1e-9)
+
+
+def test_half_extent_is_half_the_width_along_the_road_and_half_the_length_across_it():
+    assert half_extent(1.8, 4.5, 0.0) == pytest.approx(0.9)
+    assert half_extent(1.8, 4.5, math.pi / 2) == pytest.approx(2.25)
+    assert half_extent(1.8, 4.5, math.pi) == pytest.approx(0.9)  # driving the other way covers the same
+    headings = np.array([0.0, 0.3, -0.3, math.pi / 2])
+    assert np.allclose(half_extent(np.full(4, 1.8), np.full(4, 4.5), headings),
+                       [half_extent(1.8, 4.5, float(h)) for h in headings])
+    assert half_extent(1.8, 4.5, 0.3) == pytest.approx(half_extent(1.8, 4.5, -0.3))
+    assert half_extent(1.8, 4.5, 0.3) > 0.9  # a car at an angle covers more of the lane

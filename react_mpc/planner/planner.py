@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import _validate as check
 from .._repr import summary as _summary
-from ..lanes import lane_curvature
+from ..lanes import half_extent, lane_curvature
 from ..ocp.problem import (COST_GROUPS, WEIGHTS, AvoidanceProblem, ProblemSize, cached_problem, disc_geometry,
                            grip_usage)
 from ..ocp.solvers import BACKENDS, SolverResult
@@ -302,7 +302,7 @@ class Planner:
         relative = math.remainder(ego.heading - float(road.reference.heading_at(s)), 2 * math.pi)
         kappa = float(lane_curvature(road.reference.mean_curvature(s, _CURVE_WINDOW), road.lanes[mode.lane].offset)) \
             if not road.is_straight else 0.0
-        half = 0.5 * (ego.width * abs(math.cos(relative)) + ego.length * abs(math.sin(relative)))
+        half = half_extent(ego.width, ego.length, relative)
         need = margin * recovery_lateral_accel(ego.speed, relative, lateral, half, mode.lateral_band, kappa)
         if need <= mode.max_lateral_accel:
             return mode

@@ -105,6 +105,7 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+from ..lanes import half_extent
 from ..scene import EgoState, Participant, Road
 from .config import ControllerParameters
 from .prediction import LANE_ALIGNED
@@ -172,10 +173,10 @@ def lead_in_lane(ego: EgoState, others: Sequence[Participant], road: Road) -> tu
     return None if found is None else found[1]
 
 
-def _ahead_in_lane(ego: EgoState, others: Sequence[Participant], road: Road):
+def _ahead_in_lane(ego: EgoState, others: Sequence[Participant], road: Road, lane: int | None = None):
     """(participant, distance ahead of the ego's centre [m]) of every participant ahead of
-    the ego in its lane (none when the ego is off the road)."""
-    lane = road.lane_index(ego.x, ego.y)
+    the ego in ``lane`` (default: its own; none when the ego is off the road)."""
+    lane = road.lane_index(ego.x, ego.y) if lane is None else lane
     if lane is None:  # off the road: no lane to share
         return
     c, s = math.cos(ego.heading), math.sin(ego.heading)
@@ -204,7 +205,7 @@ def _entering_lane(ego: EgoState, others: Sequence[Participant], road: Road, wit
         if ahead <= 0.0 or (not crossing and math.cos(relative) < math.cos(LANE_ALIGNED)):
             continue
         _, lateral = road.to_frame(other.x, other.y)
-        half = 0.5 * (other.width * abs(math.cos(relative)) + other.length * abs(math.sin(relative)))
+        half = half_extent(other.width, other.length, relative)
         across = other.speed * math.sin(relative)  # lateral speed, road frame
         outside = float(lateral) - half - high if float(lateral) > high else low - float(lateral) - half
         toward = -across if float(lateral) > high else across
@@ -338,14 +339,11 @@ def undertaking_speed(ego: EgoState, others: Sequence[Participant], road: Road, 
 
 def _lead_in(ego: EgoState, others: Sequence[Participant], road: Road, lane: int):
     """(gap, speed along, acceleration) of the nearest participant ahead in ``lane``, or None."""
-    c, s = math.cos(ego.heading), math.sin(ego.heading)
     best = None
-    for other in others:
-        ahead = c * (other.x - ego.x) + s * (other.y - ego.y)
-        if ahead > 0.0 and road.lane_index(other.x, other.y) == lane:
-            gap = ahead - 0.5 * (ego.length + other.length)
-            if best is None or gap < best[0]:
-                best = (gap, along_speed(ego, other), other.acceleration)
+    for other, ahead in _ahead_in_lane(ego, others, road, lane):
+        gap = ahead - 0.5 * (ego.length + other.length)
+        if best is None or gap < best[0]:
+            best = (gap, along_speed(ego, other), other.acceleration)
     return best
 
 
@@ -405,8 +403,7 @@ def lane_clear(ego: EgoState, others: Sequence[Participant], road: Road, lane: i
 
 def _half_extent(vehicle, road: Road) -> float:
     """Half the lateral extent of a body across the road [m], at its heading."""
-    relative = vehicle.heading - float(road.heading_at(vehicle.x, vehicle.y))
-    return 0.5 * (vehicle.width * abs(math.cos(relative)) + vehicle.length * abs(math.sin(relative)))
+    return half_extent(vehicle.width, vehicle.length, vehicle.heading - float(road.heading_at(vehicle.x, vehicle.y)))
 
 
 def _over_line(other: Participant, road: Road, lane: int) -> bool:

@@ -57,6 +57,7 @@ import math
 
 import numpy as np
 
+from ..lanes import half_extent
 from ..params import vehicle_parameters
 from ..risk.riskmap import SECTORS
 from .scenario import Scenario
@@ -125,8 +126,7 @@ def _ahead_in_lane_indexed(log: Log, road, k: int, bodies: bool = False):
         here = road.lanes[lane]
         _, lateral = road.to_frame(others[:, 0], others[:, 1])
         relative = others[:, 2] - road.heading_at(others[:, 0], others[:, 1])
-        half = 0.5 * (log.participant_sizes[:, 1] * np.abs(np.cos(relative))
-                      + log.participant_sizes[:, 0] * np.abs(np.sin(relative)))
+        half = half_extent(log.participant_sizes[:, 1], log.participant_sizes[:, 0], relative)
         same |= np.abs(lateral - here.offset) < here.width / 2 + half
         ahead = gaps > -(log.ego_size[0] + log.participant_sizes[:, 0])  # alongside counts as ahead
     keep = ahead & same
