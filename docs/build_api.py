@@ -19,6 +19,7 @@ OUT = Path(__file__).resolve().parent / "api.md"
 #: The packages in the order a reader meets them (the layout's dependency order).
 MODULES = (
     ("react_mpc", "The names most users need, re-exported at the top level."),
+    ("react_mpc.traffic", "Who is where on the road: the step's road-frame snapshot and its lane queries."),
     ("react_mpc.risk", "REACT's risk model: the field, the map over Ω, the runtime risk and the warning."),
     ("react_mpc.vehicle", "The kinematic bicycle model shared by the planner and the simulator."),
     ("react_mpc.ocp", "The optimal-control problem and its solvers."),

@@ -497,6 +497,12 @@ def _segment_along(a, px, py):
     return np.where(arc, turned / safe, u_line)
 
 
+#: The one curvature policy for speed and steering: the path's turn over this many metres
+#: [m] (:meth:`ReferencePath.mean_curvature`; map data's short arcs are noisy) — the curve
+#: speed, the OCP's feed-forward steering, the recovery limit.
+CURVE_WINDOW = 10.0
+
+
 def lane_length_ratio(curvature, offset):
     """ds_lane / ds: a lane at offset d beside a curve of curvature κ is (1 − κd) as long as
     the reference path (floored at 0.1 for points far inside a curve, off any road) — the

@@ -1,12 +1,19 @@
-"""Safe plans for when the optimiser cannot be trusted.
+"""Safe plans for when the optimiser cannot be trusted, and the mitigation of a
+collision no plan avoids.
 
-The control loop must always get a finite, applicable plan. Two candidates, in order:
+The control loop must always get a finite, applicable plan. Two candidates, in order
+(:func:`candidates`):
 
 1. the previous plan shifted by one stage and re-simulated from the current state, if
    it still satisfies the collision constraints for the current predictions;
 2. maximum braking along the current lane, steering with the lane-keeping law of
    ``vehicle/lane_keeping.py``
    (:func:`lane_plan`, which also gives the planner its cold-start guesses).
+
+A failed solve takes the first that is collision-free and drivable
+(:func:`fallback_choice`); an optimiser's plan that fails verification takes the first
+that verifies, else the one reaching first contact at the lowest speed
+(:func:`mitigation`).
 """
 
 from __future__ import annotations
@@ -16,10 +23,12 @@ import math
 import numpy as np
 
 from ..lanes import frame_lateral
+from ..ocp.instance import Instance
+from ..ocp.verification import Tolerances, collision_free, contact_speed, verified, within_limits
 from ..scene import Road
+from ..traffic import travels_against
 from ..vehicle.bicycle import KinematicBicycle, lateral_acceleration, lateral_steer_limit
 from ..vehicle.lane_keeping import curve_feedforward, lane_keeping_steer
-
 
 
 def shifted_controls(controls: np.ndarray) -> np.ndarray:
@@ -43,7 +52,7 @@ def lane_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, acceleratio
     vehicle = model.parameters
     frame = road.frame_at(x0[0], x0[1])
     road_heading = float(road.heading_at(x0[0], x0[1]))
-    against = math.cos(heading_reference - road_heading) < 0.0
+    against = travels_against(heading_reference, road_heading)
     feedforward = 0.0
     jerk, steer_rate = vehicle.max_jerk * model.dt, vehicle.max_steer_rate * model.dt
     previous = np.zeros(2) if applied is None else np.asarray(applied, float)
@@ -113,3 +122,66 @@ def braking_with_steering(model: KinematicBicycle, x0: np.ndarray, steering: np.
         previous = controls[-1]
         states.append(model.step(states[-1], controls[-1]))
     return np.array(states), np.array(controls)
+
+
+def driven(model: KinematicBicycle, x0: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """States and controls of ``controls`` driven by the plant from ``x0``: the braking
+    that takes effect ends at standstill."""
+    controls = np.array(controls)
+    states = model.rollout(x0, controls)
+    controls[:, 0] = np.diff(states[:, 3]) / model.dt
+    return states, controls
+
+
+def candidates(model: KinematicBicycle, x0: np.ndarray, previous_controls: np.ndarray | None, road: Road,
+               lane: int, heading_ref: float, applied: np.ndarray, horizon: int):
+    """(states, controls, what) of the fallback candidates, in order: the previous plan's
+    ``previous_controls`` (None: there is no optimiser's plan to shift) shifted one stage
+    and re-simulated, then full braking in ``lane`` from the inputs in force."""
+    if previous_controls is not None:
+        yield (*driven(model, x0, shifted_controls(np.asarray(previous_controls))), "shifted previous plan")
+    states, controls = lane_plan(model, x0, horizon, -model.parameters.max_brake, road, road.lanes[lane].offset,
+                                 heading_ref, applied)
+    yield states, controls, f"full braking in lane {lane}"
+
+
+def fallback_choice(instance: Instance | None, options: list, vehicle) -> tuple[np.ndarray, np.ndarray, str]:
+    """The fallback for a failed solve: the shifted previous plan if it is collision-free
+    and still drivable in ``instance`` (None: no problem to check against), else full
+    braking in the lane."""
+    if instance is not None and len(options) == 2:
+        states, controls, what = options[0]
+        if collision_free(instance, states, controls) and within_limits(instance, states, controls, vehicle):
+            return options[0]
+    return options[-1]
+
+
+def mitigation(instance: Instance, states: np.ndarray, controls: np.ndarray, options: list, model: KinematicBicycle,
+               tolerances: Tolerances):
+    """The replacement of an optimiser's plan (``states``, ``controls``) that failed
+    verification: (states, controls, what, verified, contact speed [m/s]). The first
+    fallback of ``options`` that verifies; if none does, a collision is predicted
+    whatever the ego does, and of the optimiser's plan (``what`` None), its steering
+    under full braking and full braking in the lane, the one reaching the first contact
+    at the lowest speed.
+
+    The optimiser alone does not mitigate: its exact penalty weighs how deep the
+    ellipses overlap, not how fast, and it chose to coast past a slow car cutting in
+    (contact at 14 m/s) over braking behind it."""
+    vehicle = model.parameters
+    for option_states, option_controls, what in options:
+        if verified(instance, option_states, option_controls, vehicle, tolerances):
+            return option_states, option_controls, what, True, 0.0
+    braking_states, braking_controls, braking = options[-1]
+    # the optimiser's steering is within the steering and rate limits already
+    choices = [(states, controls, None),
+               (*braking_with_steering(model, instance.x0, controls[:, 1], instance.applied),
+                "the optimiser's steering under full braking"),
+               (braking_states, braking_controls, braking)]
+    # Only plans the tyres can drive: one real-time iteration may leave the optimiser's
+    # plan beyond the friction ellipse, which the linearised rows kept only to first order.
+    feasible = [choice for choice in choices if within_limits(instance, choice[0], choice[1], vehicle)]
+    choices = feasible or choices
+    speeds = [contact_speed(instance, s, c) for s, c, _ in choices]
+    best = int(np.argmin(speeds))  # the first of equals: the optimiser's plan
+    return (*choices[best], False, speeds[best])

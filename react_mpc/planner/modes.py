@@ -15,36 +15,24 @@ A mode is only numbers — bounds and weight factors for the one compiled proble
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
 
+import numpy as np
+
+from ..lanes import CURVE_WINDOW, half_extent, lane_curvature
+from ..ocp.instance import ConstraintMode
 from ..params import VehicleParameters
-from ..scene import Road
+from ..risk.riskmap import REAR_SECTORS
+from ..scene import EgoState, Road
 from .config import ControllerParameters
+from .supervisor import Decision
 
 #: Sides the emergency mode may open for each dominant direction: away from the threat.
 #: A threat straight ahead may be passed on either side; one straight behind is escaped
 #: forward, not sideways.
 SAFE_SIDES = {"F": ("left", "right"), "FL": ("right",), "L": ("right",), "RL": ("right",),
               "B": (), "RR": ("left",), "R": ("left",), "FR": ("left",)}
-REAR = ("B", "RL", "RR")
-
-
-@dataclass(frozen=True)
-class ConstraintMode:
-    """The bounds and weights one planning step uses."""
-
-    name: str  # the supervisor's state that chose it (planner/supervisor.py STATES); an escalated plan's: "emergency"
-    level: int  # the warning level that selected it
-    min_accel: float  # [m/s²], negative: the braking bound
-    max_accel: float  # [m/s²]
-    max_lateral_accel: float  # [m/s²] on v² tan δ / L
-    target_speed: float  # v_ref [m/s]
-    lane: int  # index of the lane being tracked
-    lateral_band: tuple[float, float]  # road-frame band the body must stay in [m]
-    opened: tuple[str, ...]  # sides opened beyond the current lane ("left", "right" of the ego)
-    lateral_weight: float
-    risk_weight: float
 
 
 def current_lane(road: Road, x: float, y: float) -> int:
@@ -56,62 +44,37 @@ def current_lane(road: Road, x: float, y: float) -> int:
     return min(range(len(road.lanes)), key=lambda i: abs(float(lateral) - road.lanes[i].offset))
 
 
-def select_mode(
-    level: int,
-    direction: str,
-    speed: float,
-    desired_speed: float,
-    lane: int,
-    road: Road,
-    controller: ControllerParameters,
-    vehicle: VehicleParameters,
-    against: bool = False,
-    *,
-    target: float | None = None,
-    max_accel: float | None = None,
-    name: str | None = None,
-    open_lanes: bool = True,
-    min_accel: float | None = None,
-    via: int | None = None,
-    max_lateral_accel: float | None = None,
-) -> ConstraintMode:
-    """The constraint mode for a warning ``level`` and dominant direction ``direction``.
+def select_mode(decision: Decision, lane: int, road: Road, controller: ControllerParameters,
+                vehicle: VehicleParameters, against: bool = False) -> ConstraintMode:
+    """The constraint mode of the supervisor's ``decision`` (``planner/supervisor.py``),
+    the one source of the mode: its level picks the bounds and weights of
+    ``models/controller.toml``, its d* opens the lanes on the side away from the threat,
+    its target, acceleration and lateral limits tighten them.
 
-    ``against``: the ego drives against the road's s axis, so its left is the road's right.
-    ``target`` [m/s], ``max_accel``, ``min_accel`` and ``max_lateral_accel`` [m/s²]
-    (tighter bounds; the planner reaches the longitudinal ones at the jerk limit) and
-    ``name`` override the level's own — the supervisor's latched targets and its pass's
-    lane-change limit (``planner/supervisor.py``);
-    ``open_lanes=False`` keeps the ego in its lane whatever the level (the supervisor's
-    emergency braking for a lead that braking alone keeps clear of); ``via`` is the lane the
-    ego moves over from into ``lane`` (the supervisor's pass): both are in the band.
+    ``lane`` is the lane tracked (the decision's, else the ego's); ``against``: the ego
+    drives against the road's s axis, so its left is the road's right. The decision's
+    ``max_accel``, ``min_accel`` and ``max_lateral_accel`` [m/s²] only tighten the mode's
+    (the planner reaches the longitudinal ones at the jerk limit); ``open_lanes=False``
+    keeps the ego in its lane whatever the level; ``via`` is the lane the ego moves over
+    from into ``lane`` (a pass): both are in the band.
     """
-    if not controller.mode_selection:
-        level = 0
-    target_override, accel_override = target, max_accel
+    level = decision.level if controller.mode_selection else 0
+    direction = decision.direction
     mode = controller.mode(level)
-    rear_threat = level > 0 and direction in REAR and mode.rear_accel > 0.0
+    rear_threat = level > 0 and direction in REAR_SECTORS and mode.rear_accel > 0.0
     max_accel = min(mode.rear_accel if rear_threat else mode.max_accel, vehicle.max_accel)
-    if mode.target == "desired":
-        target = desired_speed
-    else:
-        target = mode.speed_factor * min(desired_speed, speed)
-    if rear_threat:
-        target = speed + mode.rear_speed_gain
-    if target_override is not None:
-        target = target_override
-    if accel_override is not None:
-        max_accel = min(max_accel, accel_override)
-    target = min(target, vehicle.max_speed)
+    if decision.max_accel is not None:
+        max_accel = min(max_accel, decision.max_accel)
+    target = min(decision.target_speed, vehicle.max_speed)
 
     lanes = road.lanes
     here = lanes[lane]
     low, high = here.offset - here.width / 2, here.offset + here.width / 2
-    if via is not None:
-        other = lanes[via]
+    if decision.via is not None:
+        other = lanes[decision.via]
         low, high = min(low, other.offset - other.width / 2), max(high, other.offset + other.width / 2)
     opened = []
-    if mode.open_lanes and open_lanes:
+    if mode.open_lanes and decision.open_lanes:
         for side in SAFE_SIDES[direction]:  # the ego's sides, in its own frame
             road_left = (side == "left") != against
             if road_left and here.left == "dashed" and lane + 1 < len(lanes):
@@ -120,13 +83,14 @@ def select_mode(
             elif not road_left and here.right == "dashed" and lane > 0:
                 low = lanes[lane - 1].offset - lanes[lane - 1].width / 2
                 opened.append(side)
+    tighter = math.inf if decision.max_lateral_accel is None else decision.max_lateral_accel
     return ConstraintMode(
-        name=name or mode.name,
+        name=decision.state.value,
         level=level,
-        min_accel=max(-min(mode.max_brake, vehicle.max_brake), -math.inf if min_accel is None else min_accel),
+        min_accel=max(-min(mode.max_brake, vehicle.max_brake),
+                      -math.inf if decision.min_accel is None else decision.min_accel),
         max_accel=max_accel,
-        max_lateral_accel=min(mode.max_lateral_accel, vehicle.max_lateral_accel,
-                              math.inf if max_lateral_accel is None else max_lateral_accel),
+        max_lateral_accel=min(mode.max_lateral_accel, vehicle.max_lateral_accel, tighter),
         target_speed=target,
         lane=lane,
         lateral_band=(low, high),
@@ -134,6 +98,47 @@ def select_mode(
         lateral_weight=controller.lateral * mode.lateral_factor,
         risk_weight=controller.risk * mode.risk_factor,
     )
+
+
+def for_the_road(mode: ConstraintMode, ego: EgoState, road: Road, curve, controller: ControllerParameters,
+                 vehicle: VehicleParameters) -> ConstraintMode:
+    """``mode`` fitted to the road ahead, whatever the state chose — the one adjustment
+    after :func:`select_mode`: no faster than the ``curve`` allows (:class:`CurveProfile`,
+    None on a straight road; a rear escape too), braking allowed for a curve ahead slower
+    than the ego even where the state allows none (the rear state kept 22 m/s into a curve
+    capped at 13), and the lateral limit raised where the ego's own drift needs more to
+    stay in the band (:func:`recovery_lateral_accel`, design choice 50)."""
+    changes = {}
+    if curve is not None:
+        if mode.target_speed > curve.speed[0]:
+            changes["target_speed"] = float(curve.speed[0])
+        if float(np.min(curve.speed)) < ego.speed:
+            changes["min_accel"] = min(mode.min_accel, -controller.curve_decel)
+    if changes:
+        mode = dataclasses.replace(mode, **changes)
+    return _recovering(mode, ego, road, controller.recovery_margin, vehicle)
+
+
+def _recovering(mode: ConstraintMode, ego: EgoState, road: Road, margin: float,
+                vehicle: VehicleParameters) -> ConstraintMode:
+    """``mode`` with its lateral-acceleration limit raised, up to the vehicle's, where
+    the ego's own motion needs more to stay in the mode's band (``recovery_margin`` ×
+    :func:`recovery_lateral_accel`). A comfort limit is for the manoeuvres a mode
+    starts, not a reason to leave the lane: back in nominal after an emergency swerve,
+    the ego still crossing its lane at 2 m/s could not stop within 3 m/s², and the plan
+    that had to cross the line sped up at +1.5 m/s² towards the cut-in car it had just
+    braked for, to spend fewer stages over it, into a second warning (curved cut-in)."""
+    if margin <= 0.0:
+        return mode
+    s, lateral = (float(v) for v in road.to_frame(ego.x, ego.y))
+    relative = math.remainder(ego.heading - float(road.reference.heading_at(s)), 2 * math.pi)
+    kappa = float(lane_curvature(road.reference.mean_curvature(s, CURVE_WINDOW), road.lanes[mode.lane].offset)) \
+        if not road.is_straight else 0.0
+    half = half_extent(ego.width, ego.length, relative)
+    need = margin * recovery_lateral_accel(ego.speed, relative, lateral, half, mode.lateral_band, kappa)
+    if need <= mode.max_lateral_accel:
+        return mode
+    return dataclasses.replace(mode, max_lateral_accel=min(need, vehicle.max_lateral_accel))
 
 
 def recovery_lateral_accel(speed: float, relative_heading: float, lateral: float, half_width: float,

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..lanes import lane_length_ratio
 from ..scene import Participant, Road
+from ..traffic import LANE_ALIGNED, Body, Traffic, project
 
 #: Columns of a prediction.
 POSE = ("x", "y", "heading", "speed")
@@ -54,25 +55,25 @@ def constant_turn_rate(participant: Participant, times: np.ndarray) -> np.ndarra
     return np.column_stack([x, y, heading, np.full_like(times, v)])
 
 
-#: A participant within this angle of the road's direction follows its lanes [rad].
-LANE_ALIGNED = math.radians(30.0)
 #: Lateral speeds below this are no lane change [m/s].
 _LATERAL_DEADBAND = 0.1
 
 
-def lane_following(participant: Participant, times: np.ndarray, road: Road) -> np.ndarray:
+def lane_following(participant: Participant, times: np.ndarray, road: Road, body: Body | None = None) -> np.ndarray:
     """Constant speed along the road; a lateral motion ends at the next lane centre.
 
     A participant driving along the road (within :data:`LANE_ALIGNED` of either road
     direction) keeps its lateral speed only until it reaches the centre of the lane it is
     moving into, then follows that lane: a lane change ends in the target lane instead of
     drifting on across the road, as the constant-velocity model has it. Anyone else —
-    crossing, turning, off the road — moves at constant velocity.
+    crossing, turning, off the road — moves at constant velocity. ``body`` is the
+    participant in the road frame, if the caller has it (:func:`react_mpc.traffic.project`).
     """
-    road_heading = float(road.heading_at(participant.x, participant.y))  # the lane's beside it, on curves too
+    body = project(road, participant) if body is None else body
+    road_heading = body.road_heading  # the lane's beside it, on curves too
     relative = math.remainder(participant.heading - road_heading, 2 * math.pi)
     along, across = participant.speed * math.cos(relative), participant.speed * math.sin(relative)
-    s0, l0 = (float(v) for v in road.to_frame(participant.x, participant.y))
+    s0, l0 = body.s, body.d
     centres = [lane.offset for lane in road.lanes]
     on_road = centres[0] - road.lanes[0].width / 2 <= l0 <= centres[-1] + road.lanes[-1].width / 2
     keeping = abs(across) < _LATERAL_DEADBAND
@@ -150,13 +151,14 @@ def external_prediction(trajectory, n_points: int, dt: float, where: str, headin
 
 def predict(
     participants: Sequence[Participant], horizon: int, dt: float, model: str = "constant_velocity",
-    supplied: Sequence | None = None, road: Road | None = None,
+    supplied: Sequence | None = None, road: Road | None = None, traffic: Traffic | None = None,
 ) -> np.ndarray:
     """Predictions of all participants, shape (n, horizon+1, 4).
 
     ``supplied`` (optional) is aligned with ``participants``; an entry that is ``None``
     falls back to ``model``. It is checked here, at the API boundary. ``road`` is needed
-    by ``lane_following`` only.
+    by ``lane_following`` only; ``traffic``, the step's snapshot of ``participants`` on
+    ``road``, saves projecting them again.
     """
     if model not in MODELS:
         raise ValueError(f"prediction model must be one of {', '.join(MODELS)}; got {model!r}")
@@ -186,7 +188,8 @@ def predict(
         if given is not None:
             out[i] = external_prediction(given, horizon + 1, dt, f"predictions[{i}]", participant.heading)
         elif along_lanes:
-            out[i] = lane_following(participant, times, road)
+            body = None if traffic is None else traffic.body(participant)
+            out[i] = lane_following(participant, times, road, body)
         elif model != "constant_velocity":
             out[i] = MODELS[model](participant, times)
     return out

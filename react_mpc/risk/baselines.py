@@ -38,6 +38,7 @@ from .. import _validate as check
 from ..params import vehicle_parameters, from_table
 from ..resources import parameter_set
 from ..scene import EgoState, Participant, Road, participants_tuple
+from ..traffic import Traffic
 from .field import NUMPY
 
 INF = math.inf
@@ -150,15 +151,6 @@ def baseline_parameters(name: str = "default") -> BaselineParameters:
 # --- lead selection (TTC, THW, RSS) -----------------------------------------------------
 
 
-def _footprint_sl(road: Road, x: float, y: float, heading: float, length: float, width: float):
-    """(s_min, s_max, l_min, l_max) of a rotated rectangle in road coordinates."""
-    c, s = math.cos(heading), math.sin(heading)
-    du = np.array([1, 1, -1, -1]) * length / 2
-    dv = np.array([1, -1, 1, -1]) * width / 2
-    along, across = road.to_frame(x + c * du - s * dv, y + s * du + c * dv)
-    return along.min(), along.max(), across.min(), across.max()
-
-
 def _along(road: Road, velocity: np.ndarray, x: float, y: float) -> float:
     """The speed along the road beside (x, y)."""
     heading = float(road.heading_at(x, y))
@@ -170,23 +162,10 @@ def find_lead(ego: EgoState, participants: Sequence[Participant], road: Road) ->
 
     A participant belongs to the lane that holds its centre, as highD's ``precedingId``
     does; so a car cutting in becomes the lead only once its centre crosses the line —
-    the longitudinal-only limitation Table 1 and Fig. 3 of the paper describe.
+    the longitudinal-only limitation Table 1 and Fig. 3 of the paper describe
+    (:meth:`react_mpc.traffic.Traffic.lead_by_road`).
     """
-    lane_index = road.lane_index(ego.x, ego.y)
-    if lane_index is None:  # the ego is off the road: it has no lane, hence no lead
-        return None
-    _, ego_front, _, _ = _footprint_sl(road, ego.x, ego.y, ego.heading, ego.length, ego.width)
-    ego_s, _ = road.to_frame(ego.x, ego.y)
-    best = None
-    for i, p in enumerate(participants):
-        rear, _, _, _ = _footprint_sl(road, p.x, p.y, p.heading, p.length, p.width)
-        centre_s, _ = road.to_frame(p.x, p.y)
-        if road.lane_index(p.x, p.y) != lane_index or centre_s <= ego_s:
-            continue
-        gap = max(float(rear - ego_front), 0.0)
-        if best is None or gap < best[1]:
-            best = (i, gap)
-    return best
+    return Traffic(ego, participants, road).lead_by_road()
 
 
 def _time_level(value: float, t: _TimeThresholds) -> int:

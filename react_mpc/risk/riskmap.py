@@ -53,11 +53,16 @@ import numpy as np
 from ..lanes import lane_length_ratio
 from ..params import RiskParameters
 from ..scene import EgoState, Participant, Road
+from ..traffic import travels_against
 from .._repr import energy as _energy, extent as _extent, plural as _plural, summary as _summary
 from .field import NUMPY, N_ROW, boundary_weights, participant_field, road_field
 
 #: Sector names counter-clockwise from straight ahead (45° apart).
 SECTORS = ("F", "FL", "L", "RL", "B", "RR", "R", "FR")
+#: The sectors ahead of the ego and behind it (the supervisor's rear state, the emergency's
+#: forward escape, the metrics' braking for a threat behind): one definition.
+AHEAD_SECTORS = ("F", "FL", "FR")
+REAR_SECTORS = ("B", "RL", "RR")
 
 
 def participant_rows(participants: tuple[Participant, ...]) -> np.ndarray:
@@ -129,7 +134,7 @@ def frame_heading(ego: EgoState, road: Road) -> float:
     """Heading of Ω's frame: the road's direction beside the ego (its lane's tangent on a
     curve), or its reverse when the ego faces against it."""
     heading = float(road.heading_at(ego.x, ego.y))
-    return heading if math.cos(ego.heading - heading) >= 0.0 else heading + math.pi
+    return heading + math.pi if travels_against(ego.heading, heading) else heading
 
 
 @functools.lru_cache(maxsize=64)
@@ -273,7 +278,7 @@ def ego_track(ego: EgoState, road: Road, times) -> tuple[np.ndarray, np.ndarray,
         return ego.x + vx * t, ego.y + vy * t, np.full(t.shape, heading)
     s0, d0 = (float(v) for v in road.to_frame(ego.x, ego.y))
     reference = road.reference
-    sign = 1.0 if math.cos(heading - float(reference.heading_at(s0))) >= 0.0 else -1.0
+    sign = -1.0 if travels_against(heading, float(reference.heading_at(s0))) else 1.0
     kappa = float(reference.curvature_at(s0))
     s = s0 + sign * ego.speed * t / lane_length_ratio(kappa, d0)  # at the ego's speed along its own lane
     x, y = road.from_frame(s, np.full(t.shape, d0))

@@ -17,6 +17,7 @@ import numpy as np
 from ..lanes import lane_length_ratio
 from ..resources import parameter_set
 from ..scene import EgoState, Participant
+from ..traffic import travels_against
 from .scenario import Behaviour, ParticipantSpec
 
 
@@ -141,7 +142,7 @@ class LaneFollow:
         s, d = road.to_frame(start.x, start.y)
         self.s, self.d0 = float(s), float(d)
         lane_heading = float(road.heading_at(start.x, start.y))
-        self.sign = 1.0 if math.cos(start.heading - lane_heading) >= 0.0 else -1.0
+        self.sign = -1.0 if travels_against(start.heading, lane_heading) else 1.0
         # Its heading off the lane's at the start (≤ 30°, checked on loading) fades out over
         # a second instead of snapping to the lane's in one step.
         self.skew = math.remainder(start.heading - lane_heading, math.pi)

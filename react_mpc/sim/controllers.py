@@ -20,6 +20,7 @@ from ..planner import Plan, Planner
 from ..resources import parameter_set
 from ..risk.baselines import find_lead
 from ..scene import EgoState, Road
+from ..traffic import Traffic, along_speed
 from ..vehicle.lane_keeping import curve_feedforward, lane_keeping_steer as steer_law
 from .behaviours import idm_acceleration, idm_parameters
 from .geometry import corners, overlap
@@ -182,31 +183,29 @@ class MirrorDriver(HumanDriver):
         self.escape_accel, self.escape_gain = p["escape_accel"], p["escape_gain_kmh"] / 3.6
         self.free_headway = p["free_headway"]
 
-    def _rear_threat(self, ego, participants, road) -> bool:
-        c, s = math.cos(ego.heading), math.sin(ego.heading)
-        lane = road.lane_index(ego.x, ego.y)
-        for other in participants:
-            behind = -(c * (other.x - ego.x) + s * (other.y - ego.y)) - 0.5 * (ego.length + other.length)
-            closing = c * other.velocity[0] + s * other.velocity[1] - ego.speed
+    def _rear_threat(self, traffic: Traffic) -> bool:
+        """A car closing from behind in the lane, seen in the mirror within ``mirror_ttc``."""
+        ego = traffic.ego
+        for other in traffic.others:
+            behind = -traffic.ahead(other) - 0.5 * (ego.length + other.length)
+            closing = along_speed(ego, other) - ego.speed
             if (0.0 < behind <= self.mirror_range and closing > 0.1 and behind / closing < self.mirror_ttc
-                    and road.lane_index(other.x, other.y) == lane):
+                    and traffic.body(other).lane == traffic.me.lane):
                 return True
         return False
 
-    def _room_ahead(self, ego, participants, road) -> bool:
-        c, s = math.cos(ego.heading), math.sin(ego.heading)
-        lane = road.lane_index(ego.x, ego.y)
-        for other in participants:
-            ahead = c * (other.x - ego.x) + s * (other.y - ego.y) - 0.5 * (ego.length + other.length)
-            if 0.0 < ahead < self.free_headway * max(ego.speed, 1.0) and road.lane_index(other.x, other.y) == lane:
-                return False
-        return True
+    def _room_ahead(self, traffic: Traffic) -> bool:
+        """Nobody in the lane ahead within ``free_headway`` (at least 1 s at 1 m/s)."""
+        ego = traffic.ego
+        return not any(0.0 < traffic.gap(other, traffic.ahead(other)) < self.free_headway * max(ego.speed, 1.0)
+                       and traffic.body(other).lane == traffic.me.lane for other in traffic.others)
 
     def act(self, t, ego, participants, road, desired_speed, braking) -> Action:
         action = super().act(t, ego, participants, road, desired_speed, braking)
-        if action.responding or not self._rear_threat(ego, participants, road):
+        traffic = Traffic(ego, participants, road)
+        if action.responding or not self._rear_threat(traffic):
             return action
-        if not self._room_ahead(ego, participants, road) or ego.speed >= desired_speed + self.escape_gain:
+        if not self._room_ahead(traffic) or ego.speed >= desired_speed + self.escape_gain:
             return action
         accel = min(self.escape_accel, self.vehicle.max_accel)
         return Action(np.array([accel, action.control[1]]), note="human: escaping forward", responding=True)

@@ -59,14 +59,14 @@ import numpy as np
 
 from ..lanes import half_extent
 from ..params import vehicle_parameters
-from ..risk.riskmap import SECTORS
+from ..risk.riskmap import REAR_SECTORS, SECTORS
 from .scenario import Scenario
 from .simulator import Log
 
 _DEADBAND = 0.1  # |a| below this has no sign [m/s²]
 _COMFORT_DECEL = 3.0  # [m/s²]
 _STOPPED = 0.5  # [m/s]
-_REAR = tuple(SECTORS.index(d) for d in ("B", "RL", "RR"))
+_REAR = tuple(SECTORS.index(d) for d in REAR_SECTORS)
 
 
 def _ttc(log: Log) -> float:

@@ -2,15 +2,21 @@ import math
 
 import pytest
 
-from react_mpc import Road, controller_parameters, vehicle_parameters
+from react_mpc import EgoState, Road, controller_parameters, vehicle_parameters
 from react_mpc.planner.modes import current_lane, select_mode
+from react_mpc.planner.supervisor import Decision, State, Supervisor
 
 CONTROLLER = controller_parameters()
 SEDAN = vehicle_parameters()
+LEVEL_STATES = (State.NOMINAL, State.DECELERATE, State.EMERGENCY)
 
 
-def mode(level, direction, road, lane=0, speed=14.0, desired=14.0, controller=CONTROLLER):
-    return select_mode(level, direction, speed, desired, lane, road, controller, SEDAN)
+def decision(level, direction, target=14.0, **limits):
+    return Decision(LEVEL_STATES[level], level, level, direction, target, **limits)
+
+
+def mode(level, direction, road, lane=0, controller=CONTROLLER, against=False, **decided):
+    return select_mode(decision(level, direction, **decided), lane, road, controller, SEDAN, against)
 
 
 def test_level_0_is_comfortable_and_keeps_the_lane(two_lane_road):
@@ -21,12 +27,25 @@ def test_level_0_is_comfortable_and_keeps_the_lane(two_lane_road):
     assert m.target_speed == 14.0
 
 
-def test_level_1_forbids_acceleration_and_lowers_the_target(two_lane_road):
-    m = mode(1, "F", two_lane_road, desired=20.0)
+def test_level_1_forbids_acceleration_and_keeps_the_supervisors_target(two_lane_road):
+    m = mode(1, "F", two_lane_road, target=9.8)
     assert m.name == "decelerate" and m.max_accel == 0.0
     assert m.min_accel < -CONTROLLER.nominal.max_brake  # stronger braking than nominal
-    assert m.target_speed == pytest.approx(CONTROLLER.decelerate.speed_factor * 14.0)  # min(desired, v)
+    assert m.target_speed == 9.8  # the decision's: select_mode has no target rule of its own
     assert m.lateral_band == (-1.75, 1.75)
+    assert mode(0, "F", two_lane_road, target=99.0).target_speed == SEDAN.max_speed  # but the vehicle's top speed
+
+
+def test_an_escalation_is_the_supervisors_emergency_of_the_same_direction():
+    supervisor, ego = Supervisor(CONTROLLER), EgoState(x=0.0, y=0.0, heading=0.0, speed=14.0)
+    ahead = supervisor.escalated(decision(1, "F", target=9.8, lane=1, via=0), ego, 20.0)
+    assert (ahead.state, ahead.level, ahead.warning) == (State.EMERGENCY, 2, 1)
+    assert ahead.target_speed == pytest.approx(CONTROLLER.emergency.speed_factor * 14.0)  # min(desired, v)
+    assert (ahead.lane, ahead.via, ahead.open_lanes) == (1, 0, True)  # a pass's lanes kept, the lanes open
+    behind = supervisor.escalated(decision(0, "B"), ego, 14.0)
+    assert behind.target_speed == pytest.approx(14.0 + CONTROLLER.emergency.rear_speed_gain)  # forward
+    held = Decision(State.EMERGENCY, 2, 2, "F", 3.0, open_lanes=False)
+    assert supervisor.escalated(held, ego, 14.0).target_speed == 3.0  # the emergency's own target stays
 
 
 def test_level_2_opens_the_safe_side_behind_a_dashed_marking(two_lane_road):
@@ -48,21 +67,29 @@ def test_level_2_never_crosses_a_solid_line_or_the_road_edge():
 
 def test_a_threat_from_behind_allows_forward_acceleration(two_lane_road):
     rear = mode(2, "B", two_lane_road)
-    assert rear.max_accel == SEDAN.max_accel and rear.target_speed > 14.0
+    assert rear.max_accel == SEDAN.max_accel
     assert mode(2, "F", two_lane_road).max_accel == 0.0
 
 
 def test_a_lateral_acceleration_override_only_tightens_the_modes_limit(two_lane_road):
     # the supervisor's pass moves over as a planned lane change, within its own limit
-    tight = select_mode(0, "F", 8.0, 14.0, 0, two_lane_road, CONTROLLER, SEDAN, max_lateral_accel=1.5)
+    tight = mode(0, "F", two_lane_road, max_lateral_accel=1.5)
     assert tight.max_lateral_accel == 1.5 < mode(0, "F", two_lane_road).max_lateral_accel
-    loose = select_mode(0, "F", 8.0, 14.0, 0, two_lane_road, CONTROLLER, SEDAN, max_lateral_accel=50.0)
+    loose = mode(0, "F", two_lane_road, max_lateral_accel=50.0)
     assert loose.max_lateral_accel == CONTROLLER.nominal.max_lateral_accel
+    assert mode(0, "F", two_lane_road, max_accel=0.5).max_accel == 0.5
+    assert mode(0, "F", two_lane_road, min_accel=0.0).min_accel == 0.0  # the rear state: no braking
+    assert mode(2, "F", two_lane_road, open_lanes=False).opened == ()  # braking will do: the lane only
 
 
 def test_without_mode_selection_every_level_plans_nominally(two_lane_road):
     plain = controller_parameters("no_risk")
-    assert mode(2, "F", two_lane_road, controller=plain).name == "nominal"
+    m = mode(2, "F", two_lane_road, controller=plain)
+    assert m.level == 0 and (m.min_accel, m.opened) == (-plain.nominal.max_brake, ())  # nominal's bounds
+    ego = EgoState(x=0.0, y=0.0, heading=0.0, speed=14.0)
+    from react_mpc.traffic import Traffic
+
+    assert Supervisor(plain).decide(2, "F", None, Traffic(ego, [], two_lane_road), 14.0).state == State.NOMINAL
     assert plain.risk == 0.0
 
 
@@ -73,9 +100,9 @@ def test_current_lane_falls_back_to_the_nearest_lane_off_the_road(two_lane_road)
 
 def test_driving_against_the_road_axis_swaps_the_sides(two_lane_road):
     # Westbound in lane 1: the ego's right is the road's left (no lane there), its left is lane 0.
-    m = select_mode(2, "FR", 14.0, 14.0, 1, two_lane_road, CONTROLLER, SEDAN, against=True)
+    m = mode(2, "FR", two_lane_road, lane=1, against=True)
     assert m.opened == ("left",) and m.lateral_band == (-1.75, 5.25)
-    assert select_mode(2, "FL", 14.0, 14.0, 1, two_lane_road, CONTROLLER, SEDAN, against=True).opened == ()
+    assert mode(2, "FL", two_lane_road, lane=1, against=True).opened == ()
 
 
 def test_the_recovery_lateral_acceleration_stops_the_drift_at_the_band_edge():

@@ -1,11 +1,14 @@
 """The mode supervisor's states and transitions, on their own (no solver)."""
 
+import dataclasses
 import math
 
 import pytest
 
 from react_mpc import EgoState, Participant, Road, controller_parameters
-from react_mpc.planner.supervisor import Supervisor, following_speed
+from react_mpc.planner.following import following_speed
+from react_mpc.planner.supervisor import Supervisor
+from react_mpc.traffic import Traffic
 
 P = controller_parameters()
 ROAD = Road.straight(lanes=2)
@@ -22,7 +25,7 @@ def car(x, speed, y=0.0, acceleration=0.0):
 
 def decide(s, level, direction, threat, e, others=None, desired=14.0, nearness=0.0):
     others = [threat] if others is None and threat is not None else (others or [])
-    return s.decide(level, direction, threat, e, others, ROAD, desired, nearness)
+    return s.decide(level, direction, threat, Traffic(e, others, ROAD), desired, nearness)
 
 
 def test_a_warning_ahead_enters_decelerate_with_a_target_latched_at_entry():
@@ -356,24 +359,26 @@ def test_near_a_warning_the_ego_stops_closing_on_its_lead():
 
 
 def test_passing_slower_traffic_on_the_right_is_at_most_undertake_speed_faster():
-    from react_mpc.planner.supervisor import undertaking_speed
+    from react_mpc.planner.following import undertaking_speed
 
     left = car(0.0, 8.3, y=3.5)  # alongside, in the lane to the left (right-hand traffic)
-    assert undertaking_speed(ego(15.3), [left], ROAD, P) == pytest.approx(8.3 + P.undertake_speed)
+    assert undertaking_speed(Traffic(ego(15.3), [left], ROAD), P) == pytest.approx(8.3 + P.undertake_speed)
     ahead = car(10.0, 8.3, y=3.5)  # 5.5 m ahead
-    assert 8.3 + P.undertake_speed < undertaking_speed(ego(15.3), [ahead], ROAD, P) < 15.3  # slowing in good time
+    slowing = undertaking_speed(Traffic(ego(15.3), [ahead], ROAD), P)
+    assert 8.3 + P.undertake_speed < slowing < 15.3  # slowing in good time
     right = car(0.0, 8.3, y=0.0)  # the ego in the left lane overtakes it on the left: no limit
-    assert undertaking_speed(ego(15.3, y=3.5), [right], ROAD, P) == math.inf
+    assert undertaking_speed(Traffic(ego(15.3, y=3.5), [right], ROAD), P) == math.inf
     passed = car(-6.0, 8.3, y=3.5)
-    assert undertaking_speed(ego(15.3), [passed], ROAD, P) == math.inf
+    assert undertaking_speed(Traffic(ego(15.3), [passed], ROAD), P) == math.inf
     left_hand = P.replace(traffic_side="left")
-    assert undertaking_speed(ego(15.3), [left], ROAD, left_hand) == math.inf
-    assert undertaking_speed(ego(15.3, y=3.5), [right], ROAD, left_hand) == pytest.approx(8.3 + P.undertake_speed)
+    assert undertaking_speed(Traffic(ego(15.3), [left], ROAD), left_hand) == math.inf
+    assert undertaking_speed(Traffic(ego(15.3, y=3.5), [right], ROAD), left_hand) == \
+        pytest.approx(8.3 + P.undertake_speed)
     d = decide(Supervisor(P), 0, "F", None, ego(15.3), others=[left], desired=15.3)
     assert d.target_speed == pytest.approx(8.3 + P.undertake_speed)
     against = EgoState(x=0.0, y=0.0, heading=math.pi, speed=15.3)  # driving against the road's s: its left is lane -1
-    assert undertaking_speed(against, [Participant(kind="car", x=0.0, y=3.5, heading=math.pi, speed=8.3)],
-                             ROAD, P) == math.inf  # to its right: overtaken on the left, as it should be
+    beside = Participant(kind="car", x=0.0, y=3.5, heading=math.pi, speed=8.3)
+    assert undertaking_speed(Traffic(against, [beside], ROAD), P) == math.inf  # to its right: overtaken on the left
     from react_mpc.lanes import ReferencePath
 
     curve = Road.straight(lanes=2).__class__(Road.straight(lanes=2).lanes,
@@ -384,7 +389,7 @@ def test_passing_slower_traffic_on_the_right_is_at_most_undertake_speed_faster()
     right_ahead = Participant(kind="car", x=float(x), y=float(y), heading=float(curve.heading_at(x, y)), speed=15.0)
     ex, ey = curve.from_frame(0.0, 3.5)
     on_curve = EgoState(x=float(ex), y=float(ey), heading=float(curve.heading_at(ex, ey)), speed=25.0)
-    assert undertaking_speed(on_curve, [right_ahead], curve, P) == math.inf
+    assert undertaking_speed(Traffic(on_curve, [right_ahead], curve), P) == math.inf
 
 
 WAIT = round(P.pass_wait / P.dt)
@@ -455,22 +460,22 @@ def test_a_pass_is_given_up_before_the_line_and_ended_by_an_emergency():
     s = Supervisor(P)
     held(s, stopped)
     d = decide(s, 2, "F", oncoming, over, others=[stopped, oncoming])
-    assert d.state == "emergency" and d.lane is None and s._passing is None  # an emergency ahead ends it
+    assert d.state == "emergency" and d.lane is None and s.passing is None  # an emergency ahead ends it
     s = Supervisor(P)
     held(s, stopped)
     behind = car(-12.0, 12.0, y=3.5)
     d = decide(s, 2, "RL", behind, over, others=[stopped, behind])
     assert (d.state, d.lane, d.via) == ("rear", 1, 0) and d.min_accel == 0.0  # from behind, over the line: goes on
-    assert s._passing is not None
+    assert s.passing is not None
     s = Supervisor(P)
     held(s, stopped)
     d = decide(s, 2, "RL", behind, ego(0.3, x=0.2, y=0.2), others=[stopped, behind])
-    assert s._passing is None and d.lane is None  # ... still in its own lane: the emergency ends it
+    assert s.passing is None and d.lane is None  # ... still in its own lane: the emergency ends it
     s = Supervisor(P)
     held(s, stopped)
     coming = car(-40.0, 20.0, y=3.5)  # REACT warns (level 1) about a car coming up in the lane beside
     d = decide(s, 1, "RL", coming, ego(0.3, x=0.2, y=0.2), others=[stopped, coming])
-    assert s._passing is None and d.lane is None  # still in its own lane: the pass is given up
+    assert s.passing is None and d.lane is None  # still in its own lane: the pass is given up
     s = Supervisor(P)
     held(s, stopped)
     over = ego(1.0, x=2.0, y=1.2)  # the body over the line already
@@ -533,3 +538,33 @@ def test_on_the_way_back_a_slow_car_ahead_in_the_lane_beside_is_followed():
     alone = Supervisor(P)
     held(alone, stopped)
     assert decide(alone, 0, "F", None, out, others=[stopped]).target_speed == pytest.approx(14.0)
+
+
+def test_the_docstring_shows_the_machines_own_table():
+    import react_mpc.planner.supervisor as module
+
+    assert module.transition_table() in module.__doc__  # regenerate the docstring's table when TRANSITIONS change
+    assert {row.state for row in module.TRANSITIONS} == set(module.State)  # every state has its row
+
+
+def test_the_state_is_the_first_row_that_holds():
+    from react_mpc.planner.supervisor import Situation, State, next_state
+
+    assert next_state(Situation(level=0, behind=False, passing=True, held=True)) is State.PASS
+    assert next_state(Situation(level=0, behind=True, passing=False, held=True)) is State.HOLD
+    assert next_state(Situation(level=0, behind=True, passing=False, held=False)) is State.NOMINAL
+    assert next_state(Situation(level=1, behind=True, passing=True, held=False)) is State.REAR
+    assert next_state(Situation(level=2, behind=False, passing=True, held=False)) is State.EMERGENCY
+    assert next_state(Situation(level=1, behind=False, passing=False, held=True)) is State.DECELERATE
+
+
+def test_a_pass_is_a_value_with_an_explicit_phase():
+    from react_mpc.planner.passing import Pass, Phase
+
+    stopped = car(12.0, 0.0)
+    s = Supervisor(P)
+    d = held(s, stopped)
+    assert d.state == "pass" and s.passing == Pass(stopped, 1, 0, Phase.OUT)
+    assert (s.passing.into, s.passing.via) == (1, 0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.passing.phase = Phase.BACK
