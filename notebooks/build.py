@@ -139,7 +139,7 @@ X, Y = np.meshgrid(xs, ys)
 def field_around(participant, ego_speed):
     """U_ij [J] on the grid for an ego driving east at ego_speed at every grid point."""
     row = participant_rows((participant,))[0]
-    return participant_field(X, Y, ego_speed, 0.0, sedan.length, sedan.width, row, params, NUMPY)
+    return participant_field(X, Y, ego_speed, 0.0, sedan.length, sedan.width, row, params.field, NUMPY)
 
 
 fields, peaks = {}, {}
@@ -151,7 +151,7 @@ for kind in KINDS:
         fields[kind, case] = (p, field_around(p, ego_speed))
         peaks[kind, case] = float(fields[kind, case][1].max())
 
-print(f"Fig. 2 — peak of U_ij on the grid [kJ] (sedan ego; beta = {params.beta:g})")
+print(f"Fig. 2 — peak of U_ij on the grid [kJ] (sedan ego; beta = {params.field.beta:g})")
 print(f"{'type':<16}{'lambda':>7}{'mass kg':>9}" + "".join(f"{c:>24}" for c in CASES))
 for kind in KINDS:
     p = fields[kind, "stopped; ego at 10 m/s"][0]
@@ -193,7 +193,7 @@ risk Ū of Ω (eq. 9), R_t and the level of the scene *now* (the preview switche
 same scene), and with the default 3 s preview the level and the look-ahead τ of the predicted scene that sets it."""),
 ("code", '''road3 = Road.straight(lanes=3, lane_width=3.5)                 # lanes centred at y = 0, 3.5, 7 m
 ego = EgoState(x=0.0, y=3.5, heading=0.0, speed=10.0)           # middle lane
-now_only = dataclasses.replace(params, preview_time=0.0)        # the current scene only
+now_only = params.replace(preview_time=0.0)                     # the current scene only
 
 
 def ahead(kind, gap=10.0, speed=5.0, **body):
@@ -234,7 +234,7 @@ paper = risk_parameters("paper")
 def road_profile(road, speed, p):
     offsets, markings = zip(*road.boundaries())
     lateral = np.linspace(offsets[0] - 1.0, offsets[-1] + 1.0, 1201)
-    u = road_field(lateral, speed, sedan.mass, sedan.width, offsets, boundary_weights(markings, p), p, NUMPY)
+    u = road_field(lateral, speed, sedan.mass, sedan.width, offsets, boundary_weights(markings, p.field), p.field, NUMPY)
     return lateral, u, offsets, markings
 
 
@@ -308,7 +308,7 @@ MODEL_COLOURS = {"REACT": "tab:red", "TTC": "tab:blue", "THW": "tab:green", "RSS
 
 def normalised(score, model):
     ratio = np.clip(np.asarray(score, float) / MODELS[model].warning, 0.0, 1e6)
-    return 1.0 - (1.0 - params.T1) ** ratio
+    return 1.0 - (1.0 - params.warning.T1) ** ratio
 
 
 def first_at(times, levels, level):
@@ -377,7 +377,7 @@ for number, name in ((3, "highway_cut_in"), (4, "highway_chain_braking")):
     for m in MODELS:
         ax.plot(times, normalised(score[m], m), color=MODEL_COLOURS[m], lw=2.2 if m == "REACT" else 1.5, label=m)
     ax.plot(times, react_rt[name], color="tab:red", ls="--", lw=1, label="REACT R_t, unscaled")
-    ax.axhline(params.T1, color="0.3", ls=":", lw=1.2, label="each model's level-1 threshold")
+    ax.axhline(params.warning.T1, color="0.3", ls=":", lw=1.2, label="each model's level-1 threshold")
     ax.axvline(t_f, color="black", ls="--", lw=1)
     ax.set(ylabel="normalised risk n [-]", ylim=(0, 1.5), yticks=np.linspace(0, 1, 6),
            title="(c) risk, n = 1 − (1 − T1)^(score / threshold)")
@@ -502,8 +502,8 @@ for case, name in HAZARDS.items():
     ax = axes[2]
     ax.plot(human.time, human.risk, color="tab:blue", lw=3.5, alpha=0.6, label="R_t, REACT monitoring the human")
     ax.plot(react.time, react.risk, color="tab:red", lw=1.8, label="R_t, REACT planner")
-    ax.axhline(params.T1, color="tab:orange", ls=":", lw=1.2, label="T1 = 0.3 (warning)")
-    ax.axhline(params.T2, color="darkred", ls=":", lw=1.2, label="T2 = 0.7 (emergency)")
+    ax.axhline(params.warning.T1, color="tab:orange", ls=":", lw=1.2, label="T1 = 0.3 (warning)")
+    ax.axhline(params.warning.T2, color="darkred", ls=":", lw=1.2, label="T2 = 0.7 (emergency)")
     ax.set(ylabel="runtime risk R_t [-]", ylim=(0, 1.02), xlabel="time [s]")
     marks = [(t_f, "black", "--", f"t_f = {t_f:.1f} s"),
              (r["first_warning_time"], "tab:red", "-.", "t_w (REACT)"), (h["first_response_time"], "tab:blue", "-.", "t_d (human brakes)")]

@@ -1,7 +1,8 @@
 """react-mpc: REACT runtime collision-risk assessment and risk-aware MPC avoidance planning."""
 
 from .planner import ControllerParameters, Plan, Planner, controller_parameters
-from .params import RiskParameters, VehicleParameters, risk_parameters, vehicle_parameters
+from .params import (FieldParameters, GridParameters, NormalisationParameters, RiskParameters, VehicleParameters,
+                     WarningParameters, risk_parameters, vehicle_parameters)
 from .risk import Assessment, assess
 from .scene import EgoState, Lane, Participant, Road
 
@@ -9,13 +10,17 @@ __all__ = [
     "Assessment",
     "ControllerParameters",
     "EgoState",
+    "FieldParameters",
+    "GridParameters",
     "Lane",
+    "NormalisationParameters",
     "Participant",
     "Plan",
     "Planner",
     "RiskParameters",
     "Road",
     "VehicleParameters",
+    "WarningParameters",
     "assess",
     "controller_parameters",
     "risk_parameters",

@@ -66,7 +66,7 @@ def test_an_empty_scene_and_its_preview_batch_print_short(road):
     text = summary(a)
     assert "level=0 (safe)" in text and "dominant=road" in text and "0 participants" in text
     ego, others, road_, params = resolve_scene(ego_at(10.0), [car(20.0, 0.0, 5.0)], road, "default")
-    batch = preview(ego, others, road_, params, preview_times(params))
+    batch = preview(ego, others, road_, params, preview_times(params.grid))
     text = summary(batch, max_lines=1)
     assert f"{batch.times.size} scenes" in text and "1/1 participants near Ω" in text
 

@@ -108,14 +108,15 @@ def test_assess_refuses_malformed_calls():
 
 def test_parameter_sets_load_by_name_and_validate():
     default, paper = risk_parameters("default"), risk_parameters("paper")
-    assert (default.T1, default.T2, default.k_long, default.epsilon) == (0.3, 0.7, 0.2, 1e-6)  # Table 2, eq. 3, eq. 5
-    assert paper.lateral_scale == 5.0 and paper.cos_convention == "paper" and not paper.stationary_fix
+    assert (default.warning.T1, default.warning.T2) == (0.3, 0.7)  # Table 2
+    assert (default.field.k_long, default.field.epsilon) == (0.2, 1e-6)  # eq. 3, eq. 5
+    assert paper.field.lateral_scale == 5.0 and paper.field.cos_convention == "paper" and not paper.field.stationary_fix
     assert vehicle_parameters("sedan").wheelbase > 0
-    with pytest.raises(ValueError, match="RiskParameters.T1"):
+    with pytest.raises(ValueError, match="WarningParameters.T1"):
         default.replace(T1=0.9)
-    with pytest.raises(ValueError, match="RiskParameters.cos_convention"):
+    with pytest.raises(ValueError, match="FieldParameters.cos_convention"):
         default.replace(cos_convention="sideways")
-    with pytest.raises(ValueError, match="RiskParameters.n_long"):
+    with pytest.raises(ValueError, match="GridParameters.n_long"):
         default.replace(n_long=0)
 
 

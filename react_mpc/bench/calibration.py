@@ -226,8 +226,9 @@ def rank_key(row: dict) -> tuple:
 def parse_grid(items: list[str]) -> dict:
     """``["beta=64,128", "preview_time=0"]`` → ``{"beta": (64.0, 128.0), "preview_time": (0.0,)}``.
 
-    Keys are :class:`RiskParameters` fields; a key not given keeps the ``default`` set's value."""
-    known = set(risk_parameters().__dataclass_fields__)
+    Keys are :class:`RiskParameters` parameters by their own names (of any group: ``RiskParameters.replace``
+    routes each); a key not given keeps the ``default`` set's value."""
+    known = set(risk_parameters().flat())
     grid = {}
     for item in items:
         key, sep, values = item.partition("=")

@@ -80,7 +80,7 @@ def summary(samples: np.ndarray) -> dict[str, float]:
 def assessment_latency(counts=(1, 8, 32), repeats: int = 2000, seed: int = 0, road: str = "straight") -> list[dict]:
     rng = np.random.default_rng(seed)
     params = risk_parameters()
-    cells = params.n_long * params.n_lat
+    cells = params.grid.n_long * params.grid.n_lat
     rows = []
     for n in counts:
         ego, others, lanes = random_scene(n, rng, road)

@@ -201,12 +201,12 @@ def closest_approach(episode: Episode) -> float:
 
 def config_key(risk_set: str, ngsim: Path | None = None) -> str:
     """What the stored rows depend on besides the episode: the risk parameters' values (not
-    only the set's name), the NGSIM files and :data:`STUDY_VERSION`."""
-    import dataclasses
+    only the set's name; flat, by their own names, so the key did not change when they were
+    grouped), the NGSIM files and :data:`STUDY_VERSION`."""
     import hashlib
 
     files = sorted((p.name, p.stat().st_size) for p in ngsim_folder(ngsim).glob("*.csv"))
-    blob = json.dumps([dataclasses.asdict(risk_parameters(risk_set)), files, STUDY_VERSION], sort_keys=True)
+    blob = json.dumps([risk_parameters(risk_set).flat(), files, STUDY_VERSION], sort_keys=True)
     return f"{risk_set}:{hashlib.sha256(blob.encode()).hexdigest()[:12]}"
 
 

@@ -49,7 +49,7 @@ import numpy as np
 
 from .._casadi import NumpyFunction
 from ..lanes import frame_lateral
-from ..params import RiskParameters
+from ..params import FieldParameters
 from ..risk.baselines import DRFParameters, drf_height
 from ..risk.field import CASADI, N_ROW, total_field_expression
 from ..vehicle.bicycle import KinematicBicycle, lateral_acceleration
@@ -137,8 +137,10 @@ def _grip_function(vehicle):
 class AvoidanceProblem:
     """Symbols, functions and index layout of the OCP for one :class:`ProblemSize`."""
 
-    def __init__(self, vehicle: KinematicBicycle, risk: RiskParameters, size: ProblemSize,
+    def __init__(self, vehicle: KinematicBicycle, risk: FieldParameters, size: ProblemSize,
                  drf: DRFParameters | None = None):
+        if not isinstance(risk, FieldParameters):  # the field is all of REACT that is compiled in
+            raise ValueError(f"risk must be FieldParameters (RiskParameters.field), got {type(risk).__name__}")
         self.vehicle, self.risk, self.size = vehicle, risk, size
         if size.risk_model == "drf" and drf is None:
             raise ValueError("a DRF problem needs the DRF parameters")
@@ -270,7 +272,7 @@ class AvoidanceProblem:
             ["z", "p"], ["H", "q", "risk_gradient", "risk_hessian", "risk", "g", "J", "f"])
 
     @staticmethod
-    def _stage_functions(risk: RiskParameters, size: ProblemSize, drf: DRFParameters | None, P, discs: int):
+    def _stage_functions(risk: FieldParameters, size: ProblemSize, drf: DRFParameters | None, P, discs: int):
         """(field, rows): the soft cost U of one stage's pose, and its collision and road
         rows ‖disc − participant‖_E + s^col ≥ 1, l(disc) ± s^road, as CasADi functions."""
         S, B = size.slots, size.boundaries
@@ -415,14 +417,15 @@ def build_count() -> int:
     return _builds[0]
 
 
-def cached_problem(vehicle: KinematicBicycle, risk: RiskParameters, size: ProblemSize,
+def cached_problem(vehicle: KinematicBicycle, risk: FieldParameters, size: ProblemSize,
                    drf: DRFParameters | None = None) -> AvoidanceProblem:
     """The problem for these parameters and size, built on first request in this thread.
 
     Everything compiled into a problem is in the key — the vehicle and its time step, the
-    risk parameters, the size and, for the DRF cost, its parameters — and everything else
-    (weights, references, bounds, modes) is a run-time parameter, so planners of different
-    controller sets share problems.
+    REACT field's parameters (``RiskParameters.field``), the size and, for the DRF cost, its
+    parameters — and everything else (weights, references, bounds, modes) is a run-time
+    parameter, so planners of different controller sets, and of risk sets that differ only
+    in Ω, R_t or the warning, share problems.
     """
     cache = getattr(_built, "problems", None)
     if cache is None:

@@ -132,7 +132,7 @@ class Planner:
     def warm_up(self) -> None:
         """Build every problem and solver ``step`` can need (idempotent)."""
         boundaries = {self.parameters.max_lanes + 1}
-        if self.risk.road_field == "paper":
+        if self.risk.field.road_field == "paper":
             boundaries.add(2)  # eq. 7's one-lane road cannot be padded (risk/field.py)
         for slots in slot_counts(self.parameters.max_participants):
             for count in sorted(boundaries):
@@ -382,7 +382,7 @@ class Planner:
 
     def _boundaries(self, road: Road) -> int:
         """The boundary count of the problem for ``road`` (see :func:`padded_boundaries`)."""
-        if self.risk.road_field == "paper" and len(road.lanes) == 1:
+        if self.risk.field.road_field == "paper" and len(road.lanes) == 1:
             return 2
         return self.parameters.max_lanes + 1
 
@@ -390,7 +390,7 @@ class Planner:
         key = (slots, boundaries)
         if key not in self._problems:
             size = ProblemSize(self.horizon, slots, boundaries, self.parameters.ego_discs, self.parameters.risk_model)
-            problem = cached_problem(self.model, self.risk, size, self.baselines.drf)
+            problem = cached_problem(self.model, self.risk.field, size, self.baselines.drf)
             p = self.parameters
             if self.backend == "rti":
                 solver = BACKENDS["rti"](problem, qp_solver=p.qp_solver, tolerance=p.tolerance, eps=p.osqp_eps,
@@ -463,8 +463,8 @@ class Planner:
                 agents[4:8, slot, :] = np.array([other.severity, other.mass, other.length, other.width])[:, None]
                 active[:, slot] = True
         offsets, markings = zip(*road.boundaries())
-        offsets, lambdas = padded_boundaries(offsets, boundary_weights(markings, self.risk),
-                                             problem.size.boundaries, self.risk)
+        offsets, lambdas = padded_boundaries(offsets, boundary_weights(markings, self.risk.field),
+                                             problem.size.boundaries, self.risk.field)
         frames, heading_refs, steer_refs, stage_s = stages
         speed_refs = np.full(N, mode.target_speed)
         self._curve_caps = None
@@ -474,7 +474,7 @@ class Planner:
             speed_refs = np.minimum(speed_refs, self._curve_caps)
         weights = dict(lateral=mode.lateral_weight, heading=c.heading, speed=c.speed, accel=c.accel,
                        steer=c.steer, accel_rate=c.accel_rate, steer_rate=c.steer_rate,
-                       risk=mode.risk_weight / (reference_energy(ego.speed, ego.mass, self.risk)
+                       risk=mode.risk_weight / (reference_energy(ego.speed, ego.mass, self.risk.normalisation)
                                                 if self.parameters.risk_model == "react" else self.baselines.drf.emergency),
                        terminal=c.terminal)
         p = problem.pack(

@@ -10,7 +10,7 @@ import numpy as np
 
 from .. import _validate as check
 from .._repr import energy as _energy, num as _num, summary as _summary, text as _text
-from ..params import RiskParameters
+from ..params import NormalisationParameters, RiskParameters
 from ..scene import EgoState, Participant, Road
 from .inputs import resolve_scene
 from .riskmap import (SECTORS, RiskMap, frame_heading, mean_risk, preview, preview_times, sector_means, sector_of,
@@ -67,10 +67,10 @@ def normalise(raw_risk, ego: EgoState, params: RiskParameters):
     energy; κ (``reference_fraction``) is the fraction that maps to 1 − 1/e ≈ 0.63. The
     exponential keeps R_t in [0, 1) so the paper's thresholds T1 = 0.3, T2 = 0.7 apply.
     """
-    return 1.0 - np.exp(-np.asarray(raw_risk) / reference_energy(ego.speed, ego.mass, params))
+    return 1.0 - np.exp(-np.asarray(raw_risk) / reference_energy(ego.speed, ego.mass, params.normalisation))
 
 
-def reference_energy(speed: float, mass: float, params: RiskParameters) -> float:
+def reference_energy(speed: float, mass: float, params: NormalisationParameters) -> float:
     """E_ref = κ·½·m·max(v, v_floor)² [J]: the risk energy that R_t maps to 1 − 1/e.
 
     The planner divides its REACT cost by the same quantity, so the cost weight means
@@ -99,10 +99,10 @@ def assess(
     if desired_speed is not None:
         delta_v = 3.6 * (check.non_negative("desired_speed", desired_speed) - ego.speed)
 
-    times = preview_times(params)
+    times = preview_times(params.grid)
     batch = preview(ego, others, road, params, times)
     risks = normalise(batch.mean_risks(), ego, params)
-    t1, t2 = thresholds(params, braking, delta_v)
+    t1, t2 = thresholds(params.warning, braking, delta_v)
     levels = [level_of(float(r), t1, t2, braking) for r in risks]
     level = max(levels)
     governing = levels.index(level)  # the earliest scene that reaches the level: now, when nothing does

@@ -46,7 +46,7 @@ import casadi as ca
 import numpy as np
 
 from ..lanes import frame_lateral
-from ..params import RiskParameters
+from ..params import FieldParameters
 
 #: Layout of one participant's parameter row, shared by the grid and the MPC.
 PARTICIPANT_ROW = ("x", "y", "heading", "speed", "severity", "mass", "length", "width")
@@ -72,7 +72,7 @@ NUMPY = Ops(np.exp, np.sqrt, np.cos, np.sin, np.maximum, np.where)
 CASADI = Ops(ca.exp, ca.sqrt, ca.cos, ca.sin, ca.fmax, ca.if_else)
 
 
-def participant_field(px, py, ego_vx, ego_vy, ego_length, ego_width, row, params: RiskParameters, ops: Ops):
+def participant_field(px, py, ego_vx, ego_vy, ego_length, ego_width, row, params: FieldParameters, ops: Ops):
     """Interaction risk field U_ij of participant j at points (px, py) [J] (eq. 1–5).
 
     ``row`` is a sequence ordered as :data:`PARTICIPANT_ROW`. The point is where the ego
@@ -110,7 +110,7 @@ def participant_field(px, py, ego_vx, ego_vy, ego_length, ego_width, row, params
     return 0.5 * severity * mass * energy * ops.exp(-r_tilde_sq)
 
 
-def boundary_weights(markings: tuple[str, ...], params: RiskParameters) -> tuple[float, ...]:
+def boundary_weights(markings: tuple[str, ...], params: FieldParameters) -> tuple[float, ...]:
     """λ_lane of each boundary (eq. 6): dashed 1, solid 1.5 (paper); road edge λ_edge.
 
     In the ``band`` road field the outermost boundaries are the road's limits whatever
@@ -123,7 +123,7 @@ def boundary_weights(markings: tuple[str, ...], params: RiskParameters) -> tuple
     return tuple(weights)
 
 
-def padded_boundaries(offsets, weights, count: int, params: RiskParameters) -> tuple[tuple, tuple]:
+def padded_boundaries(offsets, weights, count: int, params: FieldParameters) -> tuple[tuple, tuple]:
     """The boundaries (``offsets``, ``weights``) extended to ``count`` entries without
     changing :func:`road_field` anywhere, so one compiled problem serves every road up
     to ``count − 1`` lanes.
@@ -146,7 +146,7 @@ def padded_boundaries(offsets, weights, count: int, params: RiskParameters) -> t
     return (offsets[:1] + (offsets[0],) * extra + offsets[1:], weights[:1] + (0.0,) * extra + weights[1:])
 
 
-def road_field(lateral, ego_speed, ego_mass, ego_width, offsets, weights, params: RiskParameters, ops: Ops):
+def road_field(lateral, ego_speed, ego_mass, ego_width, offsets, weights, params: FieldParameters, ops: Ops):
     """Road-constrained spring field U_E,a at road-frame lateral positions [J] (eq. 6–7).
 
     ``offsets`` and ``weights`` are the lane boundaries right to left and their λ_lane
@@ -175,7 +175,7 @@ def road_field(lateral, ego_speed, ego_mass, ego_width, offsets, weights, params
     return scale * total
 
 
-def total_field_expression(point, ego_velocity, ego_body, rows, road_frame, offsets, weights, params: RiskParameters):
+def total_field_expression(point, ego_velocity, ego_body, rows, road_frame, offsets, weights, params: FieldParameters):
     """Total field U_a (eq. 8) as a CasADi expression of symbolic or numeric arguments.
 
     ``point`` (2,) and ``ego_velocity`` (2,) are the ego's; ``ego_body`` is (length,
@@ -193,10 +193,10 @@ def total_field_expression(point, ego_velocity, ego_body, rows, road_frame, offs
     return total + road_field(lateral, speed, mass, width, offsets, weights, params, CASADI)
 
 
-def field_function(params: RiskParameters, n_participants: int, n_boundaries: int) -> ca.Function:
+def field_function(params: FieldParameters, n_participants: int, n_boundaries: int) -> ca.Function:
     """``casadi.Function`` U_a(p, v, body, agents, road, offsets, weights) and its force −∇_p U_a.
 
-    Built once per (parameter set, problem size) and cached by the callers; evaluating
+    Built once per (field parameters, problem size) and cached by the callers; evaluating
     it numerically, differentiating it or embedding it in an NLP all use the same
     expression graph as the risk map.
     """

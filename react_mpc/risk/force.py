@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..params import RiskParameters
+from ..params import FieldParameters, RiskParameters
 from ..scene import EgoState, Participant, Road
 from .field import boundary_weights, field_function
 from .inputs import resolve_scene
@@ -20,7 +20,7 @@ from .riskmap import participant_rows
 
 
 @lru_cache(maxsize=32)
-def _compiled(params: RiskParameters, n_participants: int, n_boundaries: int):
+def _compiled(params: FieldParameters, n_participants: int, n_boundaries: int):
     return field_function(params, n_participants, n_boundaries)
 
 
@@ -34,11 +34,11 @@ def field_and_force(
     """(U_a [J], F_a = −∇U_a [J/m]) at the ego's position and velocity."""
     ego, others, road, params = resolve_scene(ego, participants, road, parameters)
     offsets, markings = zip(*road.boundaries())
-    function = _compiled(params, len(others), len(offsets))
+    function = _compiled(params.field, len(others), len(offsets))
     rows = participant_rows(others).T
     u, force = function(
         np.array([ego.x, ego.y]), ego.velocity, np.array([ego.length, ego.width, ego.mass]), rows,
         np.array(road.frame_at(ego.x, ego.y)), np.array(offsets),
-        np.array(boundary_weights(markings, params)),
+        np.array(boundary_weights(markings, params.field)),
     )
     return float(u), np.asarray(force).ravel()

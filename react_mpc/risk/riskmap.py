@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..lanes import lane_length_ratio
-from ..params import RiskParameters
+from ..params import FieldParameters, GridParameters, RiskParameters
 from ..scene import EgoState, Participant, Road
 from .._repr import energy as _energy, extent as _extent, plural as _plural, summary as _summary
 from .field import NUMPY, N_ROW, boundary_weights, participant_field, road_field
@@ -110,7 +110,7 @@ class RiskMap:
                 f"reachable {int(reachable.sum())}/{reachable.size})")
 
 
-def reach(ego: EgoState, params: RiskParameters) -> tuple[float, float]:
+def reach(ego: EgoState, params: GridParameters) -> tuple[float, float]:
     """(ahead, behind) extent of Ω [m]: ``max(min, v·time)`` each (a fixed length when the times are 0)."""
     return (
         max(params.ahead_min, ego.speed * params.ahead_time),
@@ -133,8 +133,8 @@ def frame_heading(ego: EgoState, road: Road) -> float:
 
 
 @functools.lru_cache(maxsize=64)
-def _geometry(params: RiskParameters, ahead: float, behind: float):
-    """Ω's cells in its own frame, which depend on the parameters and Ω's extent only:
+def _geometry(params: GridParameters, ahead: float, behind: float):
+    """Ω's cells in its own frame, which depend on the grid parameters and Ω's extent only:
     the (along, across) axes, their grids, each cell's sector and the (cells, 8) sector
     membership — computed once, not at every assessment."""
     step_long = (ahead + behind) / params.n_long
@@ -149,14 +149,14 @@ def _geometry(params: RiskParameters, ahead: float, behind: float):
     return along, across, grid_along, grid_across, sector, members
 
 
-def _cells(ego: EgoState, params: RiskParameters, heading: float):
+def _cells(ego: EgoState, params: GridParameters, heading: float):
     """Cell centres of Ω in its frame (``heading``): (along, across) axes, and in the world."""
     along, across, grid_along, grid_across, _, _ = _geometry(params, *reach(ego, params))
     c, s = math.cos(heading), math.sin(heading)
     return along, across, ego.x + c * grid_along - s * grid_across, ego.y + s * grid_along + c * grid_across
 
 
-def _field_on(world_x, world_y, ego: EgoState, rows: np.ndarray, road: Road, params: RiskParameters,
+def _field_on(world_x, world_y, ego: EgoState, rows: np.ndarray, road: Road, params: FieldParameters,
               ego_velocity=None):
     """Participant fields (..., P, n_lat, n_long), road field and reachability on Ω's cells.
 
@@ -219,7 +219,8 @@ class PreviewBatch:
 
     def risk_map(self, index: int) -> RiskMap:
         """The :class:`RiskMap` of scene ``index`` (the participants of the batch, all of them)."""
-        along, across, _, _, sector, members = _geometry(self.params, *reach(self.ego, self.params))
+        grid = self.params.grid
+        along, across, _, _, sector, members = _geometry(grid, *reach(self.ego, grid))
         per_participant = np.zeros((len(self.near),) + sector.shape)
         per_participant[self.near] = self.field[index]
         reachable = self.reachable[index]
@@ -250,7 +251,7 @@ def preview(ego: EgoState, participants: tuple[Participant, ...], road: Road, pa
         rows[..., 1] += speed * np.sin(course) * t[:, None]
     if not road.is_straight:
         return _curved_preview(ego, rows, road, params, t, heading)
-    _, _, world_x, world_y = _cells(ego, params, heading)
+    _, _, world_x, world_y = _cells(ego, params.grid, heading)
     vx, vy = ego.speed * ego_course(ego, road)
     near = np.zeros(len(participants), bool)
     if len(participants):
@@ -258,7 +259,7 @@ def preview(ego: EgoState, participants: tuple[Participant, ...], road: Road, pa
         rows = rows[:, near]
     world_x = world_x + vx * t[:, None, None]
     world_y = world_y + vy * t[:, None, None]
-    field, road_risk, reachable = _field_on(world_x, world_y, ego, rows, road, params)
+    field, road_risk, reachable = _field_on(world_x, world_y, ego, rows, road, params.field)
     return PreviewBatch(ego, t, heading, world_x, world_y, near, field, road_risk, reachable, params)
 
 
@@ -284,7 +285,7 @@ def _curved_preview(ego: EgoState, rows: np.ndarray, road: Road, params: RiskPar
                     heading: float) -> PreviewBatch:
     """The preview on a curved road: Ω travels along the ego's lane and turns with it."""
     x, y, headings = ego_track(ego, road, t)
-    _, _, grid_along, grid_across, _, _ = _geometry(params, *reach(ego, params))
+    _, _, grid_along, grid_across, _, _ = _geometry(params.grid, *reach(ego, params.grid))
     c, s = np.cos(headings)[:, None, None], np.sin(headings)[:, None, None]
     world_x = x[:, None, None] + c * grid_along - s * grid_across
     world_y = y[:, None, None] + s * grid_along + c * grid_across
@@ -294,7 +295,7 @@ def _curved_preview(ego: EgoState, rows: np.ndarray, road: Road, params: RiskPar
         rows = rows[:, near]
     turned = ego.heading + (headings - heading)  # the ego keeps its heading relative to the lane
     velocity = (ego.speed * np.cos(turned), ego.speed * np.sin(turned))
-    field, road_risk, reachable = _field_on(world_x, world_y, ego, rows, road, params, velocity)
+    field, road_risk, reachable = _field_on(world_x, world_y, ego, rows, road, params.field, velocity)
     return PreviewBatch(ego, t, heading, world_x, world_y, near, field, road_risk, reachable, params)
 
 
@@ -303,7 +304,7 @@ def build_risk_map(ego: EgoState, participants: tuple[Participant, ...], road: R
     return preview(ego, participants, road, params, np.zeros(1)).risk_map(0)
 
 
-def preview_times(params: RiskParameters) -> np.ndarray:
+def preview_times(params: GridParameters) -> np.ndarray:
     """τ = 0, Δτ, 2Δτ, … ≤ ``preview_time``: the times ahead at which the scene is assessed [s]."""
     count = int(math.floor(params.preview_time / params.preview_step + 1e-9))
     return params.preview_step * np.arange(count + 1)
@@ -355,12 +356,13 @@ def _near_omega(ego: EgoState, rows: np.ndarray, shift_x, shift_y, heading, para
     dx = rows[..., 0] - (ego.x + shift_x)
     dy = rows[..., 1] - (ego.y + shift_y)
     along, across = c * dx + s * dy, -s * dx + c * dy
-    ahead, behind = reach(ego, params)
+    ahead, behind = reach(ego, params.grid)
     gap_along = np.maximum(np.maximum(along - ahead, -behind - along), 0.0)
-    gap_across = np.maximum(np.abs(across) - params.half_width, 0.0)
+    gap_across = np.maximum(np.abs(across) - params.grid.half_width, 0.0)
     # |v_j − v_i| ≤ |v_j| + |v_i| bounds the relative axis (axis_speed = "relative")
-    speed = rows[..., 3] + (ego.speed + math.sqrt(params.epsilon) if params.axis_speed == "relative" else 0.0)
-    axis = np.maximum(params.k_long * speed, params.lateral_scale)
+    field = params.field
+    speed = rows[..., 3] + (ego.speed + math.sqrt(field.epsilon) if field.axis_speed == "relative" else 0.0)
+    axis = np.maximum(field.k_long * speed, field.lateral_scale)
     axis = np.maximum(axis, 0.5 * (np.maximum(rows[..., 6], rows[..., 7]) + max(ego.length, ego.width)))
     return ((gap_along**2 + gap_across**2) <= _FAR * axis**2).any(axis=0)
 

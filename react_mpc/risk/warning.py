@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from ..params import RiskParameters
+from ..params import WarningParameters
 from ..scene import EgoState, Participant
 
 #: Human-readable names of the sectors.
@@ -35,7 +35,7 @@ DIRECTION_NAMES = {
 _FULL_BRAKING = 1.0 - 1e-9
 
 
-def thresholds(params: RiskParameters, braking: float, delta_v_kmh: float) -> tuple[float, float]:
+def thresholds(params: WarningParameters, braking: float, delta_v_kmh: float) -> tuple[float, float]:
     """Dynamic thresholds (T1', T2') of eq. 11."""
     t2 = params.T2 * (1.0 - braking)
     t1 = params.T1 * (1.0 + delta_v_kmh / params.dv_scale)

@@ -56,7 +56,7 @@ def test_an_oversensitive_set_false_alarms_and_a_deaf_one_misses(episodes):
 
 
 def test_candidates_are_ranked_false_alarms_first(NGSIM):  # noqa: N803
-    kappa = risk_parameters().reference_fraction
+    kappa = risk_parameters().normalisation.reference_fraction
     rows = calibration(NGSIM, {"reference_fraction": (1e-3, kappa)}, scenarios=SCENARIOS)
     ranked = [(r["name"], r["changes"].get("reference_fraction")) for r in rows]
     assert ranked.index((None, kappa)) < ranked.index((None, 1e-3))

@@ -214,8 +214,8 @@ def test_the_preview_batch_equals_assessing_each_predicted_scene():
     ego = EgoState(x=0.0, y=0.0, heading=0.1, speed=8.0)
     others = (car(15.0, 1.0, 3.0, heading=0.3), car(-12.0, -3.0, 12.0, kind="truck"))
     params = risk_parameters()
-    times = preview_times(params)
-    assert times[-1] == pytest.approx(params.preview_time) and len(times) > 1
+    times = preview_times(params.grid)
+    assert times[-1] == pytest.approx(params.grid.preview_time) and len(times) > 1
     one_by_one = [mean_risk(m.total, m) for m in (build_risk_map(*predicted(ego, others, road, t), road, params)
                                                     for t in times)]
     np.testing.assert_allclose(preview_mean_risks(ego, others, road, params, times), one_by_one, rtol=1e-12)
@@ -241,7 +241,7 @@ def test_leaving_out_far_participants_changes_nothing_measurable(monkeypatch):
     others = (car(18.0, 3.0, 15.0), car(-9.0, 0.0, 26.0, kind="truck"), car(160.0, 3.5, 10.0),
               car(-120.0, 7.0, 30.0), car(30.0, 40.0, 12.0, heading=-math.pi / 2))
     params = risk_parameters()
-    times = riskmap.preview_times(params)
+    times = riskmap.preview_times(params.grid)
     rows = riskmap.participant_rows(others)[None]
     near = riskmap._near_omega(ego, rows, 0.0, 0.0, riskmap.frame_heading(ego, road), params)
     assert near.tolist() == [True, True, False, False, False]

@@ -18,11 +18,12 @@ def field_at(point, ego_velocity, participant, params=DEFAULT, ego=None):
     ego = ego or EgoState(x=0, y=0, heading=0, speed=0)
     row = participant_rows((participant,))[0]
     return float(participant_field(point[0], point[1], ego_velocity[0], ego_velocity[1], ego.length, ego.width,
-                                   row, params, NUMPY))
+                                   row, params.field, NUMPY))
 
 
 def reference_field(px, py, evx, evy, p: Participant, params, ego_length=4.5, ego_width=1.8):
-    """Eq. 1–5 transcribed independently, one point at a time, with this project's documented choices."""
+    """Eq. 1–5 transcribed independently, one point at a time, with this project's documented choices
+    (``params``: the field's, ``RiskParameters.field``)."""
     vj = np.array([p.speed * math.cos(p.heading), p.speed * math.sin(p.heading)])
     r = np.array([px - p.x, py - p.y])
     rotation = np.array([[math.cos(p.heading), math.sin(p.heading)], [-math.sin(p.heading), math.cos(p.heading)]])
@@ -113,14 +114,14 @@ def test_grid_matches_an_independent_transcription_and_the_symbolic_backend():
         i, k = rng.integers(grid.world_x.shape[0]), rng.integers(grid.world_x.shape[1])
         px, py = grid.world_x[i, k], grid.world_y[i, k]
         for j, p in enumerate(others):
-            expected = reference_field(px, py, *ego.velocity, p, DEFAULT)
+            expected = reference_field(px, py, *ego.velocity, p, DEFAULT.field)
             assert grid.participant_risk[j, i, k] == pytest.approx(expected, rel=1e-10, abs=1e-9)
             symbolic = participant_field(ca.DM(px), ca.DM(py), ego.velocity[0], ego.velocity[1], ego.length,
-                                         ego.width, [ca.DM(v) for v in rows[j]], DEFAULT, CASADI)
+                                         ego.width, [ca.DM(v) for v in rows[j]], DEFAULT.field, CASADI)
             assert float(symbolic) == pytest.approx(expected, rel=1e-10, abs=1e-9)
 
 
-def reference_road(lateral, speed, mass=1500.0, half=0.9, params=DEFAULT, lane_width=3.5, lanes=2):
+def reference_road(lateral, speed, mass=1500.0, half=0.9, params=DEFAULT.field, lane_width=3.5, lanes=2):
     """Band road field transcribed by hand for a straight road with lane 0 on y = 0."""
     edges = (-lane_width / 2, -lane_width / 2 + lanes * lane_width)
     springs = 0.0
@@ -136,8 +137,8 @@ def reference_road(lateral, speed, mass=1500.0, half=0.9, params=DEFAULT, lane_w
 def test_road_field_is_zero_inside_the_lane_and_a_spring_outside(lateral):
     road = Road.straight(lanes=2)
     offsets, markings = zip(*road.boundaries())
-    value = float(road_field(np.array(lateral), 10.0, 1500.0, 1.8, offsets, boundary_weights(markings, DEFAULT),
-                             DEFAULT, NUMPY))
+    value = float(road_field(np.array(lateral), 10.0, 1500.0, 1.8, offsets,
+                             boundary_weights(markings, DEFAULT.field), DEFAULT.field, NUMPY))
     # |l − line| is smoothed as √((l − line)² + 1e-9) so the bump is differentiable at the line.
     assert value == pytest.approx(reference_road(lateral, 10.0), rel=1e-4, abs=1e-3)
     if abs(lateral) <= 0.85 or abs(lateral - 3.5) <= 0.85:
@@ -149,7 +150,7 @@ def test_road_field_is_zero_inside_the_lane_and_a_spring_outside(lateral):
 def test_padded_boundaries_leave_the_road_field_unchanged_everywhere(parameters, lanes):
     # One compiled planner problem serves every road up to max_lanes: its extra
     # boundaries must add nothing, on the road and off it.
-    params = risk_parameters(parameters)
+    params = risk_parameters(parameters).field
     offsets, markings = zip(*Road.straight(lanes=lanes, lane_width=3.5, origin=(0.0, -1.75)).boundaries())
     weights = boundary_weights(markings, params)
     lateral = np.linspace(offsets[0] - 4.0, offsets[-1] + 4.0, 997)
@@ -168,13 +169,13 @@ def test_padded_boundaries_leave_the_road_field_unchanged_everywhere(parameters,
 def test_road_field_solid_line_is_stiffer_than_dashed_and_the_paper_form_is_not_zero_at_the_centre():
     dashed, solid = Road.straight(lanes=2, inner="dashed"), Road.straight(lanes=2, inner="solid")
 
-    def at(road, lateral, params=DEFAULT):
+    def at(road, lateral, params=DEFAULT.field):
         offsets, markings = zip(*road.boundaries())
         return float(road_field(np.array(lateral), 10.0, 1500.0, 1.8, offsets,
                                 boundary_weights(markings, params), params, NUMPY))
 
     assert at(solid, 1.75) == pytest.approx(1.5 * at(dashed, 1.75))
-    literal = risk_parameters("paper")
+    literal = risk_parameters("paper").field
     # eq. 7 as printed, at the centre of lane 0 (solid edge on the right, dashed line on the left):
     # ½ m v² k_lane (λ_r + λ_l) · (1.75 / y_max)², far from the zero the text asks for.
     expected = 0.5 * 1500.0 * 10.0**2 * literal.k_lane * (literal.lambda_solid + literal.lambda_dashed)
@@ -230,11 +231,11 @@ def test_paper_approximate_gradient_is_exact_only_without_the_directional_term()
     lead = Participant(kind="car", x=5.0, y=1.5, heading=0.0, speed=4.0)
     no_direction = DEFAULT.replace(beta=0.0, k_lane=0.0)
     exact, _ = exact_and_finite_difference(ego, [lead], road, no_direction)
-    assert np.allclose(paper_eq10_11(ego, lead, no_direction), exact, rtol=1e-9)
+    assert np.allclose(paper_eq10_11(ego, lead, no_direction.field), exact, rtol=1e-9)
     with_direction = DEFAULT.replace(k_lane=0.0)
     exact, numeric = exact_and_finite_difference(ego, [lead], road, with_direction)
     assert np.allclose(exact, numeric, rtol=1e-5)
-    error = np.linalg.norm(paper_eq10_11(ego, lead, with_direction) - exact) / np.linalg.norm(exact)
+    error = np.linalg.norm(paper_eq10_11(ego, lead, with_direction.field) - exact) / np.linalg.norm(exact)
     assert error > 1e-2  # three orders above the finite-difference agreement
 
 
@@ -287,7 +288,7 @@ def test_relative_sets_agree_between_the_grid_and_the_symbolic_backend_and_the_f
         px, py = grid.world_x[i, k], grid.world_y[i, k]
         for j in range(len(others)):
             symbolic = participant_field(ca.DM(px), ca.DM(py), ego.velocity[0], ego.velocity[1], ego.length,
-                                         ego.width, [ca.DM(v) for v in rows[j]], RELATIVE, CASADI)
+                                         ego.width, [ca.DM(v) for v in rows[j]], RELATIVE.field, CASADI)
             assert grid.participant_risk[j, i, k] == pytest.approx(float(symbolic), rel=1e-10, abs=1e-9)
     from react_mpc.risk.riskmap import preview
 
