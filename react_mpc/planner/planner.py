@@ -136,7 +136,7 @@ class Planner:
     def warm_up(self) -> None:
         """Build every problem and solver ``step`` can need (idempotent)."""
         boundaries = {self.parameters.max_lanes + 1}
-        if self.risk.road_field == "paper":
+        if self.risk.field.road_field == "paper":
             boundaries.add(2)  # eq. 7's one-lane road cannot be padded (risk/field.py)
         for slots in slot_counts(self.parameters.max_participants):
             for count in sorted(boundaries):
@@ -236,7 +236,8 @@ class Planner:
     def _context(self, traffic: Traffic, predicted: np.ndarray, curve, assessment: Assessment, decision: Decision,
                  start: float) -> _Step:
         ego, road = traffic.ego, traffic.road
-        risk_scale = reference_energy(ego.speed, ego.mass, self.risk) if self.parameters.risk_model == "react" \
+        react = self.parameters.risk_model == "react"
+        risk_scale = reference_energy(ego.speed, ego.mass, self.risk.normalisation) if react \
             else self.baselines.drf.emergency
         scene = StepScene(ego=ego, others=traffic.others, predicted=predicted, road=road,
                           x0=np.array([ego.x, ego.y, ego.heading, ego.speed]),
@@ -342,7 +343,7 @@ class Planner:
     # --- problems and solves ------------------------------------------------------------------
     def _boundaries(self, road: Road) -> int:
         """The boundary count of the problem for ``road`` (see :func:`padded_boundaries`)."""
-        if self.risk.road_field == "paper" and len(road.lanes) == 1:
+        if self.risk.field.road_field == "paper" and len(road.lanes) == 1:
             return 2
         return self.parameters.max_lanes + 1
 
@@ -350,7 +351,7 @@ class Planner:
         key = (slots, boundaries)
         if key not in self._problems:
             size = ProblemSize(self.horizon, slots, boundaries, self.parameters.ego_discs, self.parameters.risk_model)
-            problem = cached_problem(self.model, self.risk, size, self.baselines.drf)
+            problem = cached_problem(self.model, self.risk.field, size, self.baselines.drf)
             p = self.parameters
             if self.backend == "rti":
                 solver = BACKENDS["rti"](problem, qp_solver=p.qp_solver, tolerance=p.tolerance, eps=p.osqp_eps,
