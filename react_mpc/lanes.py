@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -388,16 +389,16 @@ class ReferencePath:
         x, y, h, _, _ = self._pose(s)
         return x - d * np.sin(h), y + d * np.cos(h)
 
-    def heading_at(self, s):
-        """The path's heading at positions s [rad] (its end headings beyond its ends)."""
+    def heading_along(self, s):
+        """The path's heading at arc lengths s [rad] (its end headings beyond its ends)."""
         if self.is_straight:
             return np.full(np.shape(s), self.segments[0].heading) if np.ndim(s) else self.segments[0].heading
         if not np.ndim(s):
             return self._pose_scalar(float(s))[2]
         return self._pose(s)[2]
 
-    def curvature_at(self, s):
-        """The path's curvature at positions s [1/m] (zero beyond its ends)."""
+    def curvature_along(self, s):
+        """The path's curvature at arc lengths s [1/m] (zero beyond its ends)."""
         if not np.ndim(s):
             _, _, _, index, beyond = self._pose_scalar(float(s))
             return self.segments[index].curvature if beyond == 0.0 else 0.0
@@ -413,7 +414,7 @@ class ReferencePath:
         sampled every metre with 5 mm noise has arcs of |κ| up to 0.02 — a "curve" of 50 m
         radius — but turns by 0.0005 rad over 10 m)."""
         s = np.asarray(s, float)
-        turn = self.heading_at(s + window / 2) - self.heading_at(s - window / 2)
+        turn = self.heading_along(s + window / 2) - self.heading_along(s - window / 2)
         kappa = np.remainder(np.asarray(turn) + math.pi, 2 * math.pi) - math.pi
         return kappa / window if np.ndim(s) else float(kappa) / window
 
@@ -433,7 +434,21 @@ class ReferencePath:
         return np.stack([x, y, h], axis=-1)
 
     def max_curvature(self) -> float:
+        """The largest |κ| of the path's segments [1/m]."""
         return float(np.max(np.abs(self._arrays["curvature"])))
+
+    def heading_at(self, s):
+        """Deprecated (it read like :meth:`react_mpc.scene.Road.heading_at`, which takes world
+        points): :meth:`heading_along`."""
+        warnings.warn("ReferencePath.heading_at(s) is deprecated: use heading_along(s)", DeprecationWarning,
+                      stacklevel=2)
+        return self.heading_along(s)
+
+    def curvature_at(self, s):
+        """Deprecated: :meth:`curvature_along`."""
+        warnings.warn("ReferencePath.curvature_at(s) is deprecated: use curvature_along(s)", DeprecationWarning,
+                      stacklevel=2)
+        return self.curvature_along(s)
 
     def __repr__(self) -> str:
         if self.is_straight:

@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from . import _validate as check
-from .lanes import ReferencePath
+from .lanes import CURVE_WINDOW, ReferencePath
 from .params import PARTICIPANT_KINDS, participant_type, vehicle_parameters
 
 MARKINGS = ("dashed", "solid", "road_edge")
@@ -155,8 +155,11 @@ class Road:
     the outermost boundaries are the road's limits (the ego never plans beyond them). A
     straight road is the path through ``origin`` along ``heading`` (give ``path`` for a
     curved one; ``origin`` and ``heading`` are then its start). Everything above asks a
-    road only for its frame (``to_frame``, ``from_frame``, ``heading_at``,
-    ``frame_at``, ``curvature_at``) and ``boundaries``.
+    road only for its frame and ``boundaries``. Queries keyed by world points end in
+    ``_at`` (``heading_at(x, y)``, ``curvature_at(x, y)``, ``frame_at(x, y)``), queries keyed
+    by arc length s along the road in ``_along`` (``heading_along(s)``, ``curvature_along(s)``)
+    or take s by name (``mean_curvature(s)``, ``tangent_frames(s)``); ``to_frame`` and
+    ``from_frame`` go between the two.
     """
 
     lanes: tuple[Lane, ...]
@@ -264,13 +267,35 @@ class Road:
         """The road's direction [rad] beside world points (its s axis there)."""
         if self._reference.is_straight:
             return self.heading if not np.ndim(x) else np.full(np.shape(x), self.heading)
-        return self._reference.heading_at(self.to_frame(x, y)[0])
+        return self._reference.heading_along(self.to_frame(x, y)[0])
 
     def curvature_at(self, x, y):
         """The reference path's curvature [1/m] beside world points (left +)."""
         if self._reference.is_straight:
             return 0.0 if not np.ndim(x) else np.zeros(np.shape(x))
-        return self._reference.curvature_at(self.to_frame(x, y)[0])
+        return self._reference.curvature_along(self.to_frame(x, y)[0])
+
+    def heading_along(self, s):
+        """The road's direction [rad] at arc lengths s (its s axis there)."""
+        return self._reference.heading_along(s)
+
+    def curvature_along(self, s):
+        """The reference path's curvature [1/m] at arc lengths s (left +)."""
+        return self._reference.curvature_along(s)
+
+    def mean_curvature(self, s, window: float = CURVE_WINDOW):
+        """The reference path's turn over ``window`` metres centred on arc lengths s, per
+        metre [1/m] (:meth:`ReferencePath.mean_curvature`): the curvature speed and
+        steering are taken from."""
+        return self._reference.mean_curvature(s, window)
+
+    def tangent_frames(self, s) -> np.ndarray:
+        """(..., 3) frames (x0, y0, heading) tangent to the road at arc lengths s."""
+        return self._reference.tangent_frames(s)
+
+    def max_curvature(self) -> float:
+        """The largest |κ| of the reference path [1/m] (0 on a straight road)."""
+        return self._reference.max_curvature()
 
     def frame_at(self, x, y) -> tuple[float, float, float]:
         """The frame (x0, y0, heading) tangent to the road beside a world point, in which

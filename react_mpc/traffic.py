@@ -62,7 +62,7 @@ def project(road: Road, body: EgoState | Participant) -> Body:
     s, d = road.to_frame(body.x, body.y)
     s, d = float(s), float(d)
     lane = next((i for i, here in enumerate(road.lanes) if abs(d - here.offset) <= here.width / 2), None)
-    road_heading = road.heading if road.is_straight else float(road.reference.heading_at(s))
+    road_heading = road.heading if road.is_straight else float(road.heading_along(s))
     relative = body.heading - road_heading
     return Body(s=s, d=d, lane=lane, road_heading=road_heading, relative_heading=relative,
                 half=half_extent(body.width, body.length, relative), lateral_speed=body.speed * math.sin(relative))

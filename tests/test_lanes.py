@@ -35,8 +35,8 @@ def test_an_arc_is_a_circle_and_d_is_the_offset_towards_its_centre():
     x, y = (radius - 10.0) * np.sin(angle), radius - (radius - 10.0) * np.cos(angle)
     s, d = path.to_frame(x, y)
     assert d == pytest.approx(np.full(7, 10.0)) and s == pytest.approx(radius * angle)
-    assert path.heading_at(radius * math.pi / 4) == pytest.approx(math.pi / 4)
-    assert path.curvature_at(1.0) == pytest.approx(1 / radius) and path.curvature_at(-5.0) == 0.0
+    assert path.heading_along(radius * math.pi / 4) == pytest.approx(math.pi / 4)
+    assert path.curvature_along(1.0) == pytest.approx(1 / radius) and path.curvature_along(-5.0) == 0.0
 
 
 def test_a_sampled_centre_line_keeps_its_curvature_not_the_kinks_of_a_polyline():
@@ -44,7 +44,7 @@ def test_a_sampled_centre_line_keeps_its_curvature_not_the_kinks_of_a_polyline()
     t = np.linspace(0.0, 1.2, 25)
     points = np.column_stack([radius * np.sin(t), radius * (1 - np.cos(t))])
     path = ReferencePath.through(points)
-    inner = path.curvature_at(np.linspace(5.0, path.length - 5.0, 50))
+    inner = path.curvature_along(np.linspace(5.0, path.length - 5.0, 50))
     assert inner == pytest.approx(np.full(50, 1 / radius), rel=1e-3)
     s, d = path.to_frame(*(points[5] + 2.0 * np.array([-math.sin(t[5]), math.cos(t[5])])))
     assert float(d) == pytest.approx(2.0, abs=1e-3)
@@ -56,7 +56,7 @@ def test_a_centre_line_sampled_unevenly_keeps_its_curvature_too():
     arc = np.cumsum(rng.uniform(1.0, 6.0, 60))  # 1–6 m apart, as map data comes
     t = arc / radius
     path = ReferencePath.through(np.column_stack([radius * np.sin(t), radius * (1 - np.cos(t))]))
-    inner = path.curvature_at(np.linspace(10.0, path.length - 10.0, 80))
+    inner = path.curvature_along(np.linspace(10.0, path.length - 10.0, 80))
     assert inner == pytest.approx(np.full(80, 1 / radius), rel=0.02)
 
 
@@ -135,7 +135,7 @@ def test_a_long_straight_meeting_a_curve_stays_straight():
     _, d = path.to_frame(np.linspace(0.0, 100.0, 21), np.zeros(21))
     assert np.max(np.abs(d)) < 0.02  # was bowed by 1.2 m with the three-point tangent at the joint
     s_arc = 100.0 + radius * np.linspace(0.2, 1.3, 12)
-    assert path.curvature_at(s_arc) == pytest.approx(np.full(12, 1 / radius), rel=0.02)
+    assert path.curvature_along(s_arc) == pytest.approx(np.full(12, 1 / radius), rel=0.02)
 
 
 def test_a_near_duplicate_point_makes_no_kink_and_noise_is_no_curve():
@@ -169,8 +169,8 @@ def test_one_point_at_a_time_gives_what_the_arrays_give():
     along, across = S_CURVE.to_frame(x, y)
     one = np.array([S_CURVE.to_frame(float(a), float(b)) for a, b in zip(x, y)])  # the scalar path
     assert one[:, 0] == pytest.approx(along, abs=1e-9) and one[:, 1] == pytest.approx(across, abs=1e-9)
-    assert [S_CURVE.heading_at(float(v)) for v in s] == pytest.approx(S_CURVE.heading_at(s), abs=1e-12)
-    assert [S_CURVE.curvature_at(float(v)) for v in s] == pytest.approx(S_CURVE.curvature_at(s), abs=1e-12)
+    assert [S_CURVE.heading_along(float(v)) for v in s] == pytest.approx(S_CURVE.heading_along(s), abs=1e-12)
+    assert [S_CURVE.curvature_along(float(v)) for v in s] == pytest.approx(S_CURVE.curvature_along(s), abs=1e-12)
 
 
 def test_the_segment_at_a_time_projection_agrees_with_the_all_segments_one():
@@ -192,3 +192,16 @@ def test_half_extent_is_half_the_width_along_the_road_and_half_the_length_across
                        [half_extent(1.8, 4.5, float(h)) for h in headings])
     assert half_extent(1.8, 4.5, 0.3) == pytest.approx(half_extent(1.8, 4.5, -0.3))
     assert half_extent(1.8, 4.5, 0.3) > 0.9  # a car at an angle covers more of the lane
+
+
+def test_world_keyed_and_arc_length_keyed_queries_have_different_names():
+    road = Road(lanes=Road.straight(lanes=2).lanes, path=S_CURVE)
+    s = np.linspace(0.0, S_CURVE.length, 9)
+    x, y = road.from_frame(s, np.zeros_like(s))
+    assert road.heading_along(s) == pytest.approx(road.heading_at(x, y), abs=1e-9)  # by s, and beside (x, y)
+    assert road.curvature_along(45.0) == pytest.approx(1 / 25) and road.max_curvature() == pytest.approx(1 / 25)
+    assert road.mean_curvature(s) == pytest.approx(S_CURVE.mean_curvature(s, 10.0))
+    with pytest.warns(DeprecationWarning, match="heading_along"):
+        assert S_CURVE.heading_at(45.0) == S_CURVE.heading_along(45.0)  # the old name, for one release
+    with pytest.warns(DeprecationWarning, match="curvature_along"):
+        assert S_CURVE.curvature_at(45.0) == S_CURVE.curvature_along(45.0)

@@ -41,7 +41,7 @@ def _road(shape: str) -> tuple[Road, callable]:
     def pose(along, lateral, heading=0.0):
         s = CURVE_EGO_S + along
         x, y = road.from_frame(s, lateral + 3.5)
-        return float(x), float(y), float(path.heading_at(s)) + heading
+        return float(x), float(y), float(path.heading_along(s)) + heading
     return road, pose
 
 

@@ -131,12 +131,11 @@ def road_stages(road: Road, states: np.ndarray, heading_ref: float, lane_offset:
                           np.zeros(N), None)
     x, y = states[1:, 0], states[1:, 1]
     s, _ = road.to_frame(np.r_[states[0, 0], x], np.r_[states[0, 1], y])
-    reference = road.reference
-    frames = reference.tangent_frames(s[1:])
-    headings = np.unwrap(reference.heading_at(s))
+    frames = road.tangent_frames(s[1:])
+    headings = np.unwrap(road.heading_along(s))
     heading_refs = heading_ref + (headings[1:] - headings[0])
     against = travels_against(heading_ref, headings[0])
-    kappa = reference.mean_curvature(s[1:], CURVE_WINDOW)
+    kappa = road.mean_curvature(s[1:], CURVE_WINDOW)
     lane = lane_curvature(kappa, lane_offset)
     return RoadStages(frames, heading_refs, steer_for_curvature(-lane if against else lane, vehicle), s[1:])
 

@@ -35,9 +35,9 @@ def curve_profile(road: Road, ego: EgoState, lane_offset: float, reach: float, l
     if road.is_straight:
         return None
     s0, _ = (float(v) for v in road.to_frame(ego.x, ego.y))
-    sign = -1.0 if travels_against(ego.heading, float(road.reference.heading_at(s0))) else 1.0
+    sign = -1.0 if travels_against(ego.heading, float(road.heading_along(s0))) else 1.0
     ahead = np.arange(0.0, reach + 1.0, 1.0)
-    kappa = road.reference.mean_curvature(s0 + sign * ahead, CURVE_WINDOW)
+    kappa = road.mean_curvature(s0 + sign * ahead, CURVE_WINDOW)
     lane_kappa = np.abs(lane_curvature(kappa, lane_offset))
     # The mean turn rounds a curve's start off over the window: its largest within half
     # a window either side keeps the full curvature from where the arc begins.

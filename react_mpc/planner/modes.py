@@ -131,8 +131,8 @@ def _recovering(mode: ConstraintMode, ego: EgoState, road: Road, margin: float,
     if margin <= 0.0:
         return mode
     s, lateral = (float(v) for v in road.to_frame(ego.x, ego.y))
-    relative = math.remainder(ego.heading - float(road.reference.heading_at(s)), 2 * math.pi)
-    kappa = float(lane_curvature(road.reference.mean_curvature(s, CURVE_WINDOW), road.lanes[mode.lane].offset)) \
+    relative = math.remainder(ego.heading - float(road.heading_along(s)), 2 * math.pi)
+    kappa = float(lane_curvature(road.mean_curvature(s, CURVE_WINDOW), road.lanes[mode.lane].offset)) \
         if not road.is_straight else 0.0
     half = half_extent(ego.width, ego.length, relative)
     need = margin * recovery_lateral_accel(ego.speed, relative, lateral, half, mode.lateral_band, kappa)

@@ -278,12 +278,11 @@ def ego_track(ego: EgoState, road: Road, times) -> tuple[np.ndarray, np.ndarray,
         vx, vy = ego.speed * ego_course(ego, road)
         return ego.x + vx * t, ego.y + vy * t, np.full(t.shape, heading)
     s0, d0 = (float(v) for v in road.to_frame(ego.x, ego.y))
-    reference = road.reference
-    sign = -1.0 if travels_against(heading, float(reference.heading_at(s0))) else 1.0
-    kappa = float(reference.curvature_at(s0))
+    sign = -1.0 if travels_against(heading, float(road.heading_along(s0))) else 1.0
+    kappa = float(road.curvature_along(s0))
     s = s0 + sign * ego.speed * t / lane_length_ratio(kappa, d0)  # at the ego's speed along its own lane
     x, y = road.from_frame(s, np.full(t.shape, d0))
-    return np.asarray(x, float), np.asarray(y, float), reference.heading_at(s) + (0.0 if sign > 0 else math.pi)
+    return np.asarray(x, float), np.asarray(y, float), road.heading_along(s) + (0.0 if sign > 0 else math.pi)
 
 
 def _curved_preview(ego: EgoState, rows: np.ndarray, road: Road, params: RiskParameters, t: np.ndarray,

@@ -159,13 +159,13 @@ class LaneFollow:
         if p["target"] is not None and t >= p["at"] - 1e-9:
             speed, accel = _towards(state.speed, p["target"], p["accel"], dt)
         d = self.d0 + self.sign * self.offset
-        kappa = float(self.road.reference.curvature_at(self.s))
+        kappa = float(self.road.curvature_along(self.s))
         self.s += self.sign * 0.5 * (state.speed + speed) * dt / lane_length_ratio(kappa, d)
         offset = self._offset(t + dt)
         rate = (offset - self.offset) / dt
         self.offset = offset
         d = self.d0 + self.sign * offset
-        along = float(self.road.reference.heading_at(self.s)) + (0.0 if self.sign > 0 else math.pi)
+        along = float(self.road.heading_along(self.s)) + (0.0 if self.sign > 0 else math.pi)
         heading = along + math.atan2(rate, max(speed, 0.1)) + self.skew * max(1.0 - (t + dt) / _SKEW_FADE, 0.0)
         x, y = self.road.from_frame(self.s, d)
         yaw_rate = math.remainder(heading - state.heading, 2 * math.pi) / dt

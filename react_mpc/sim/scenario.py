@@ -373,7 +373,7 @@ def _pose(table: _Table, road: Road) -> dict:
         x, y = (float(v) for v in road.from_frame(s, d))
         if not (abs(x) <= c and abs(y) <= c):
             table.fail("s", f"the lane-frame position ({s:g}, {d:g}) is at ({x:g}, {y:g}), beyond ±{c:g} m")
-        heading = float(road.reference.heading_at(s)) + math.radians(table.number("heading_deg", 0.0, maximum=3600.0))
+        heading = float(road.heading_along(s)) + math.radians(table.number("heading_deg", 0.0, maximum=3600.0))
     else:
         x, y = table.number("x", maximum=c), table.number("y", maximum=c)
         heading = math.radians(table.number("heading_deg", 0.0, maximum=3600.0))

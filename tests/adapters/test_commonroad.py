@@ -79,9 +79,9 @@ def test_the_road_follows_the_route_and_a_lanelet_to_the_left_is_the_lane_to_the
     s, d = road.to_frame(*arc.center_vertices.T)
     assert np.max(np.abs(d)) <= adapter.PATH_TOLERANCE  # 2 cm where the straight meets the arc
     inner = s[(s > 72.0) & (s < 248.0)]  # the path's 10 m segments round off the arc's ends
-    assert road.reference.curvature_at(inner) == pytest.approx(np.full(inner.shape, 1 / 300), rel=0.02)
+    assert road.curvature_along(inner) == pytest.approx(np.full(inner.shape, 1 / 300), rel=0.02)
     # straight there: a radius above 100 km (the arc chain may round a straight off by millimetres)
-    assert road.reference.curvature_at(np.array([20.0, 330.0])) == pytest.approx([0.0, 0.0], abs=1e-5)
+    assert road.curvature_along(np.array([20.0, 330.0])) == pytest.approx([0.0, 0.0], abs=1e-5)
     x, y = arc.center_vertices[40]  # 80 m into the arc, which starts 60 m along the road
     assert float(road.heading_at(x, y)) == pytest.approx(80.0 / 300.0, abs=1e-3)
     assert float(road.to_frame(x, y)[0]) == pytest.approx(140.0, abs=0.01)

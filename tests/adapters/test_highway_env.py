@@ -130,7 +130,7 @@ def test_at_the_intersection_the_road_is_the_egos_route_through_the_turn(crossin
         _, d = road.to_frame(points[:, 0], -points[:, 1])
         assert np.max(np.abs(d)) < 0.05, index
     # the turn to o1 is a left turn here (highway-env's screen turns right: its y is mirrored)
-    start, end = road.reference.heading_at(0.0), road.reference.heading_at(road.reference.length)
+    start, end = road.heading_along(0.0), road.heading_along(road.reference.length)
     assert math.remainder(end - start, 2 * math.pi) == pytest.approx(math.pi / 2, abs=0.05)
     ego = adapter.ego_state(u.vehicle)
     assert road.lane_index(ego.x, ego.y) == 0

@@ -27,7 +27,7 @@ CURVE = Road(lanes=Road.straight(2, 3.5).lanes,
 
 def _on_curve(s: float, d: float, speed: float, kind: str | None = None, **extra):
     x, y = (float(v) for v in CURVE.from_frame(s, d))
-    heading = float(CURVE.reference.heading_at(s))
+    heading = float(CURVE.heading_along(s))
     if kind is None:
         return EgoState(x, y, heading, speed, **extra)
     return Participant(kind, x, y, heading, speed, **extra)
@@ -61,7 +61,7 @@ def test_a_plan_on_a_curve_follows_its_lane_with_the_curvature_as_feed_forward()
     assert plan.status == "ok"
     s, d = CURVE.to_frame(plan.states[:, 0], plan.states[:, 1])
     assert np.all(s > 20.0) and np.max(np.abs(d)) < 0.15  # 3 s along the arc within 15 cm of the lane centre
-    heading_error = plan.states[:, 2] - CURVE.reference.heading_at(s)
+    heading_error = plan.states[:, 2] - CURVE.heading_along(s)
     assert np.max(np.abs(heading_error)) < 0.02
     steady = float(steer_for_curvature(1 / RADIUS, vehicle_parameters("sedan")))
     assert plan.controls[5:, 1] == pytest.approx(np.full(len(plan.controls) - 5, steady), abs=0.004)
@@ -90,7 +90,7 @@ def test_the_curved_cut_in_is_avoided_within_the_curved_lanes():
     s, d = road.to_frame(log.ego[:, 0], log.ego[:, 1])
     assert s[-1] - s[0] > 240.0  # it drove the curve, not off it
     assert np.all(np.abs(d - 3.75) < 0.6)  # in the middle lane throughout (braking, not swerving)
-    heading_error = np.abs(np.remainder(log.ego[:, 2] - road.reference.heading_at(s) + math.pi, 2 * math.pi) - math.pi)
+    heading_error = np.abs(np.remainder(log.ego[:, 2] - road.heading_along(s) + math.pi, 2 * math.pi) - math.pi)
     assert heading_error.max() < math.radians(3.0)
     t_f = load_scenario("curved_cut_in").annotations.t_f
     # it braked for the cutter within a second of its first lateral motion (REACT's
@@ -197,7 +197,7 @@ def test_handed_over_mid_curve_beyond_the_comfort_limit_it_keeps_the_lane_and_sl
     curve = Road(lanes=Road.straight(2, 3.5).lanes,
                  path=ReferencePath.from_pieces((0.0, 0.0), 0.0, [(20.0, 0.0), (radius * math.pi, 1 / radius)]))
     x, y = (float(v) for v in curve.from_frame(60.0, 0.0))
-    ego = EgoState(x, y, float(curve.reference.heading_at(60.0)), 25.0)
+    ego = EgoState(x, y, float(curve.heading_along(60.0)), 25.0)
     planner = Planner()
     for _ in range(30):
         plan = planner.step(ego, [], curve, desired_speed=25.0)
