@@ -139,7 +139,7 @@ X, Y = np.meshgrid(xs, ys)
 def field_around(participant, ego_speed):
     """U_ij [J] on the grid for an ego driving east at ego_speed at every grid point."""
     row = participant_rows((participant,))[0]
-    return participant_field(X, Y, ego_speed, 0.0, sedan.length, sedan.width, row, params.field, NUMPY)
+    return participant_field(X, Y, (ego_speed, 0.0), (sedan.length, sedan.width), row, params.field, NUMPY)
 
 
 fields, peaks = {}, {}

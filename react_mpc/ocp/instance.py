@@ -20,7 +20,7 @@ from ..risk.field import N_ROW, boundary_weights, padded_boundaries
 from ..scene import EgoState, Participant, Road
 from ..traffic import travels_against
 from ..vehicle.bicycle import lateral_steer_limit, steer_for_curvature
-from .problem import WEIGHTS, AvoidanceProblem, disc_geometry, grip_usage
+from .problem import WEIGHTS, AvoidanceProblem, StageLimits, disc_geometry, grip_usage
 
 #: Where unused participant slots are parked (relative to the ego) [m]; their mass and
 #: severity are zero, so they carry no risk, and their collision rows are switched off.
@@ -230,9 +230,9 @@ def _bounds(problem: AvoidanceProblem, scene: StepScene, mode: ConstraintMode, a
     grip_limit = np.maximum(1.0, 1.001 * grip_usage(ceiling, nearest[:, 0], nearest[:, 1], v))
     # Planned with a margin: one real-time iteration meets the row only to first order
     # (cold starts overshot it by up to 6 %), and the plan is verified against the limit.
-    bounds = problem.bounds(x0, applied, lower, upper, v.max_speed, mode.lateral_band[0], mode.lateral_band[1],
-                            active, (v.max_jerk, v.max_steer_rate), (scene.ego.length, scene.ego.width),
-                            speed_bounds, GRIP_MARGIN * grip_limit)
+    limits = StageLimits(controls=(lower, upper), speeds=speed_bounds, band=mode.lateral_band,
+                         rates=(v.max_jerk, v.max_steer_rate), grip=GRIP_MARGIN * grip_limit)
+    bounds = problem.bounds(x0, applied, active, limits, (scene.ego.length, scene.ego.width))
     return bounds, speed_limit, grip_limit
 
 

@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -61,6 +62,16 @@ WEIGHTS = ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer
 COST_GROUPS = ("tracking", "comfort", "risk", "slack")
 
 NX, NW = 6, 4  # stage state and stage input sizes
+
+
+class StageLimits(NamedTuple):
+    """The bounds of one step's stages 1..N (``react_mpc/ocp/instance.py`` sets them)."""
+
+    controls: tuple[np.ndarray, np.ndarray]  # (N, 2) lower and upper (a [m/s²], δ [rad]) of each stage
+    speeds: tuple[np.ndarray, np.ndarray]  # (N,) lower and upper speed [m/s]
+    band: tuple[float, float]  # the road-frame band the ego body stays in [m]
+    rates: tuple[float, float]  # jerk [m/s³] and steering-rate [rad/s] limits
+    grip: np.ndarray | float = 1.0  # (N,) the friction circle's bound (1, or above where the rates cannot reach inside it yet)
 
 
 @dataclass(frozen=True)
@@ -339,37 +350,22 @@ class AvoidanceProblem:
         z[self.ix_rates] = np.diff(np.vstack([applied, controls]), axis=0) / self.vehicle.dt
         return z
 
-    def bounds(
-        self,
-        x0: np.ndarray,
-        applied: np.ndarray,
-        control_lower: np.ndarray,
-        control_upper: np.ndarray,
-        max_speed: float,
-        lateral_lower: float,
-        lateral_upper: float,
-        active: np.ndarray,
-        rate_limits: tuple[float, float],
-        ego_body: tuple[float, float],
-        speed_bounds: tuple[np.ndarray, np.ndarray] | None = None,
-        grip_bounds: np.ndarray | None = None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def bounds(self, x0: np.ndarray, applied: np.ndarray, active: np.ndarray, limits: StageLimits,
+               ego_body: tuple[float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lbz, ubz, lbg, ubg) for one step.
 
-        ``x0`` is the pose and speed now, ``applied`` the inputs in force now;
-        ``control_lower``/``upper`` (N, 2) box the inputs of each stage; the band
-        [``lateral_lower``, ``lateral_upper``] (road frame) holds the ego body;
-        ``active`` (N, slots) switches collision rows on; ``rate_limits`` (jerk,
-        steering rate) are per second; ``speed_bounds`` (N,) each replace 0 ≤ v ≤
-        ``max_speed`` at stages 1..N; ``grip_bounds`` (N,) replace the friction circle's 1
-        at stages 1..N (where the rate limits cannot reach inside it yet).
+        ``x0`` is the pose and speed now, ``applied`` the inputs in force now; ``active``
+        (N, slots) switches collision rows on; ``limits`` are the stages' boxes and rows
+        (:class:`StageLimits`); ``ego_body`` is (length, width) [m].
         """
+        control_lower, control_upper = limits.controls
+        lateral_lower, lateral_upper = limits.band
+        rate_limits, grip_bounds = limits.rates, limits.grip
         N, D = self.size.horizon, self.size.discs
         lbz, ubz = np.full(self.nz, -np.inf), np.full(self.nz, np.inf)
         lbz[self.ix_states[0, :4]] = ubz[self.ix_states[0, :4]] = x0
         lbz[self.ix_states[0, 4:6]] = ubz[self.ix_states[0, 4:6]] = applied
-        lbz[self.ix_states[1:, 3]], ubz[self.ix_states[1:, 3]] = (0.0, max_speed) if speed_bounds is None else \
-            speed_bounds
+        lbz[self.ix_states[1:, 3]], ubz[self.ix_states[1:, 3]] = limits.speeds
         lbz[self.ix_applied], ubz[self.ix_applied] = control_lower, control_upper
         lbz[self.ix_rates], ubz[self.ix_rates] = -np.asarray(rate_limits), np.asarray(rate_limits)
         lbz[self.ix_inputs[:, 2:]] = 0.0
@@ -382,7 +378,7 @@ class AvoidanceProblem:
         lbg[self.road_lo_rows], ubg[self.road_lo_rows] = lateral_lower + radius, np.inf
         lbg[self.road_hi_rows], ubg[self.road_hi_rows] = -np.inf, lateral_upper - radius
         lbg[self.grip_rows] = -np.inf
-        ubg[self.grip_rows] = 1.0 if grip_bounds is None else np.repeat(np.asarray(grip_bounds, float), 2)
+        ubg[self.grip_rows] = np.repeat(np.broadcast_to(np.asarray(grip_bounds, float), (N,)), 2)
         return lbz, ubz, lbg, ubg
 
     def constraint_values(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -78,6 +78,14 @@ def reference_energy(speed: float, mass: float, params: NormalisationParameters)
     return params.reference_fraction * 0.5 * mass * max(speed, params.speed_floor) ** 2
 
 
+def _dominant(grid: RiskMap, sector: int) -> int | None:
+    """The participant whose risk in ``sector`` (d*'s) is the largest, unless the road's
+    is larger there (then d* is the road's: None)."""
+    shares = sector_means(grid.participant_risk, grid)[:, sector]
+    leader = int(np.argmax(shares))
+    return leader if shares[leader] >= sector_means(grid.road_risk, grid)[sector] else None
+
+
 def assess(
     ego: EgoState,
     participants: Sequence[Participant] = (),
@@ -114,13 +122,7 @@ def assess(
     best = int(np.argmax(sector_peaks(total, grid)))  # d*: see sector_peaks for why not argmax(sectors)
     direction = SECTORS[best]
 
-    dominant_index = None
-    if others:
-        shares = sector_means(grid.participant_risk, grid)[:, best]
-        leader = int(np.argmax(shares))
-        road_share = sector_means(grid.road_risk, grid)[best]
-        if shares[leader] >= road_share:
-            dominant_index = leader
+    dominant_index = _dominant(grid, best) if others else None
     dominant = None if dominant_index is None else others[dominant_index]
     if lookahead > 0 and dominant is not None:
         # Where the threat is now, not where the extrapolation puts it: extrapolated past an

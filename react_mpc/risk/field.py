@@ -72,13 +72,14 @@ NUMPY = Ops(np.exp, np.sqrt, np.cos, np.sin, np.maximum, np.where)
 CASADI = Ops(ca.exp, ca.sqrt, ca.cos, ca.sin, ca.fmax, ca.if_else)
 
 
-def participant_field(px, py, ego_vx, ego_vy, ego_length, ego_width, row, params: FieldParameters, ops: Ops):
+def participant_field(px, py, ego_velocity, ego_size, row, params: FieldParameters, ops: Ops):
     """Interaction risk field U_ij of participant j at points (px, py) [J] (eq. 1–5).
 
     ``row`` is a sequence ordered as :data:`PARTICIPANT_ROW`. The point is where the ego
-    would be, moving with velocity (ego_vx, ego_vy). Inputs broadcast (numpy) or are
-    CasADi expressions.
+    would be, moving with velocity ``ego_velocity`` = (v_x, v_y) [m/s]; ``ego_size`` is its
+    (length, width) [m]. Inputs broadcast (numpy) or are CasADi expressions.
     """
+    (ego_vx, ego_vy), (ego_length, ego_width) = ego_velocity, ego_size
     xj, yj, heading, speed, severity, mass, length, width = (row[i] for i in range(N_ROW))
     cos_h, sin_h = ops.cos(heading), ops.sin(heading)
     vjx, vjy = speed * cos_h, speed * sin_h
@@ -187,7 +188,8 @@ def total_field_expression(point, ego_velocity, ego_body, rows, road_frame, offs
     length, width, mass = ego_body[0], ego_body[1], ego_body[2]
     total = 0
     for row in rows:
-        total = total + participant_field(px, py, ego_velocity[0], ego_velocity[1], length, width, row, params, CASADI)
+        total = total + participant_field(px, py, (ego_velocity[0], ego_velocity[1]), (length, width), row, params,
+                                          CASADI)
     lateral = frame_lateral(road_frame, px, py)
     speed = ca.sqrt(ego_velocity[0] ** 2 + ego_velocity[1] ** 2 + params.epsilon)
     return total + road_field(lateral, speed, mass, width, offsets, weights, params, CASADI)

@@ -174,8 +174,8 @@ def _field_on(world_x, world_y, ego: EgoState, rows: np.ndarray, road: Road, par
         ego_vx, ego_vy = (np.asarray(v, float)[..., None, None, None] for v in ego_velocity)
     if rows.shape[-2]:
         columns = np.moveaxis(rows, -1, 0)[..., None, None]  # (8, ..., P, 1, 1)
-        per_participant = participant_field(world_x[..., None, :, :], world_y[..., None, :, :], ego_vx, ego_vy,
-                                            ego.length, ego.width, columns, params, NUMPY)
+        per_participant = participant_field(world_x[..., None, :, :], world_y[..., None, :, :], (ego_vx, ego_vy),
+                                            (ego.length, ego.width), columns, params, NUMPY)
     else:
         per_participant = np.zeros(world_x.shape[:-2] + (0,) + world_x.shape[-2:])
     offsets, markings = zip(*road.boundaries())

@@ -17,8 +17,8 @@ DEFAULT = risk_parameters("default")
 def field_at(point, ego_velocity, participant, params=DEFAULT, ego=None):
     ego = ego or EgoState(x=0, y=0, heading=0, speed=0)
     row = participant_rows((participant,))[0]
-    return float(participant_field(point[0], point[1], ego_velocity[0], ego_velocity[1], ego.length, ego.width,
-                                   row, params.field, NUMPY))
+    return float(participant_field(point[0], point[1], ego_velocity, (ego.length, ego.width), row, params.field,
+                                   NUMPY))
 
 
 def reference_field(px, py, evx, evy, p: Participant, params, ego_length=4.5, ego_width=1.8):
@@ -116,8 +116,8 @@ def test_grid_matches_an_independent_transcription_and_the_symbolic_backend():
         for j, p in enumerate(others):
             expected = reference_field(px, py, *ego.velocity, p, DEFAULT.field)
             assert grid.participant_risk[j, i, k] == pytest.approx(expected, rel=1e-10, abs=1e-9)
-            symbolic = participant_field(ca.DM(px), ca.DM(py), ego.velocity[0], ego.velocity[1], ego.length,
-                                         ego.width, [ca.DM(v) for v in rows[j]], DEFAULT.field, CASADI)
+            symbolic = participant_field(ca.DM(px), ca.DM(py), ego.velocity, (ego.length, ego.width),
+                                         [ca.DM(v) for v in rows[j]], DEFAULT.field, CASADI)
             assert float(symbolic) == pytest.approx(expected, rel=1e-10, abs=1e-9)
 
 
@@ -287,8 +287,8 @@ def test_relative_sets_agree_between_the_grid_and_the_symbolic_backend_and_the_f
     for i, k in ((3, 30), (6, 2), (0, 31)):
         px, py = grid.world_x[i, k], grid.world_y[i, k]
         for j in range(len(others)):
-            symbolic = participant_field(ca.DM(px), ca.DM(py), ego.velocity[0], ego.velocity[1], ego.length,
-                                         ego.width, [ca.DM(v) for v in rows[j]], RELATIVE.field, CASADI)
+            symbolic = participant_field(ca.DM(px), ca.DM(py), ego.velocity, (ego.length, ego.width),
+                                         [ca.DM(v) for v in rows[j]], RELATIVE.field, CASADI)
             assert grid.participant_risk[j, i, k] == pytest.approx(float(symbolic), rel=1e-10, abs=1e-9)
     from react_mpc.risk.riskmap import preview
 
