@@ -568,3 +568,12 @@ def test_a_pass_is_a_value_with_an_explicit_phase():
     assert (s.passing.into, s.passing.via) == (1, 0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.passing.phase = Phase.BACK
+
+
+def test_the_architecture_page_shows_the_same_table():
+    from pathlib import Path
+
+    from react_mpc.planner.supervisor import transition_table
+
+    page = (Path(__file__).resolve().parents[2] / "docs" / "architecture.md").read_text(encoding="utf-8")
+    assert transition_table() in page
