@@ -109,6 +109,7 @@ from ..params import vehicle_parameters
 from ..scene import MAX_ACCELERATION, MAX_YAW_RATE, MARKINGS, EgoState, Lane, Participant, Road
 from ..sim.geometry import corners
 from ..vehicle.bicycle import KinematicBicycle
+from ..vehicle.limits import limit_controls
 
 #: Recorded speeds down to minus this [m/s] are standstill (measurement noise around zero).
 REVERSE_TOLERANCE = 0.5
@@ -865,15 +866,6 @@ def _ks_state(time_step: int, state, steering: float, lr: float, wheelbase: floa
                    orientation=float(math.remainder(float(state[2]), 2 * math.pi)))
 
 
-def _limited(control, applied, vehicle, dt: float) -> np.ndarray:
-    """The control the actuators can deliver from ``applied``: magnitudes and rates."""
-    accel = float(np.clip(control[0], -vehicle.max_brake, vehicle.max_accel))
-    steer = float(np.clip(control[1], -vehicle.max_steer, vehicle.max_steer))
-    accel = float(np.clip(accel, applied[0] - vehicle.max_jerk * dt, applied[0] + vehicle.max_jerk * dt))
-    steer = float(np.clip(steer, applied[1] - vehicle.max_steer_rate * dt, applied[1] + vehicle.max_steer_rate * dt))
-    return np.array([accel, steer])
-
-
 def run_scenario(source, planner: Planner | None = None, *, planning_problem_id: int | None = None,
                  desired_speed: float | None = None, max_steps: int | None = None, vehicle_type=VEHICLE_TYPE,
                  sensor_range: float = SENSOR_RANGE,
@@ -935,7 +927,7 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
             wanted = driver.act(now, k)
             computing += time.perf_counter() - started
             plans.append(driver.last_plan)
-            control = _limited(wanted, applied, vehicle, planner.parameters.dt)
+            control = limit_controls(wanted, applied, vehicle, planner.parameters.dt)
         applied = control
         state = plant.step(state, applied)
         k += 1

@@ -34,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..ocp.problem import grip_usage
 from ..ocp.solvers import SolverResult
 from ..params import PARTICIPANT_KINDS
 from ..planner import Planner, controller_parameters
@@ -43,6 +42,7 @@ from ..resources import data_dir
 from ..scene import EgoState, Participant, Road
 from ..sim.geometry import corners, overlap
 from ..vehicle.bicycle import lateral_acceleration
+from ..vehicle.limits import grip_usage, rate_exceeded
 
 #: Numerical slack of the limit checks (the planner's own verification uses the same).
 _TOL = 1e-6
@@ -142,14 +142,10 @@ def violations(plan, planner: Planner, applied: np.ndarray) -> list[str]:
         out.append("acceleration")
     if np.any(np.abs(steer) > v.max_steer + _TOL):
         out.append("steering")
-    previous = np.concatenate([[applied], controls[:-1]])
-    # The recorded acceleration is the one that takes effect: braking that stops the car,
-    # or acceleration that reaches its top speed, within a stage is cut short, which is no
-    # jerk of the actuator.
-    stopping = (states[1:, 3] <= 1e-6) | (states[1:, 3] >= v.max_speed - 1e-6)
-    if np.any((np.abs(a - previous[:, 0]) > v.max_jerk * dt + 1e-6) & ~stopping):
+    jerk, steering_rate = rate_exceeded(states, controls, applied, v, dt)
+    if np.any(jerk):
         out.append("jerk")
-    if np.any(np.abs(steer - previous[:, 1]) > v.max_steer_rate * dt + 1e-6):
+    if np.any(steering_rate):
         out.append("steering_rate")
     if np.any(states[:, 3] < -_TOL) or np.any(states[1:, 3] > max(v.max_speed, states[0, 3]) + _TOL):
         out.append("speed")

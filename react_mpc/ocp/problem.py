@@ -53,6 +53,7 @@ from ..params import RiskParameters
 from ..risk.baselines import DRFParameters, drf_height
 from ..risk.field import CASADI, N_ROW, total_field_expression
 from ..vehicle.bicycle import KinematicBicycle, lateral_acceleration
+from ..vehicle.limits import grip_usage  # defined with the vehicle's other limits
 
 #: Order of the weight block of the parameter vector.
 WEIGHTS = ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk", "terminal")
@@ -119,14 +120,6 @@ def _drf_cost(px, py, psi, v, rows, params: DRFParameters):
         across_integral = sigma * math.sqrt(math.pi / 2) * (ca.erf((across + half) / scale) - ca.erf((across - half) / scale))
         total = total + row[4] * row[6] * ridge * across_integral  # λ_j (0 for unused slots) · L_j · ∫ dn
     return total
-
-
-def grip_usage(speed, acceleration, steering, vehicle):
-    """The share of the tyres' grip in use: (a / a_brake)² + (a_lat / a_lat,max)², ≤ 1 on
-    the friction ellipse of the vehicle's braking and lateral limits (a_lat of the
-    kinematic bicycle: v² sin β / l_r, β = atan(l_r / L · tan δ)). CasADi or numpy."""
-    lateral = lateral_acceleration(speed, steering, vehicle)
-    return (acceleration / vehicle.max_brake) ** 2 + (lateral / vehicle.max_lateral_accel) ** 2
 
 
 def _grip_function(vehicle):

@@ -25,6 +25,7 @@ from .._repr import num as _num, plural as _plural, summary as _summary
 from ..risk.riskmap import SECTORS
 from ..scene import EgoState
 from ..vehicle.bicycle import KinematicBicycle
+from ..vehicle.limits import limit_controls
 from .behaviours import World, behaviour_for
 from .geometry import clearance, corners
 from .scenario import Scenario
@@ -159,15 +160,6 @@ class _Unassessed:
 _NOT_ASSESSED = _Unassessed()
 
 
-def _limited(control, previous, vehicle, dt) -> np.ndarray:
-    """The control the actuators can deliver: magnitude and rate limits."""
-    accel = float(np.clip(control[0], -vehicle.max_brake, vehicle.max_accel))
-    steer = float(np.clip(control[1], -vehicle.max_steer, vehicle.max_steer))
-    accel = float(np.clip(accel, previous[0] - vehicle.max_jerk * dt, previous[0] + vehicle.max_jerk * dt))
-    steer = float(np.clip(steer, previous[1] - vehicle.max_steer_rate * dt, previous[1] + vehicle.max_steer_rate * dt))
-    return np.array([accel, steer])
-
-
 def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor: bool = True,
              progress: Callable[[int, int], None] | None = None) -> Run:
     """Run ``scenario`` in closed loop with ``controller``; stops at a collision.
@@ -241,7 +233,7 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
             rows["control"].append([np.nan, np.nan])  # no control is applied after the impact
             break
 
-        queue.append(_limited(np.asarray(action.control, float), applied, vehicle, dt))
+        queue.append(limit_controls(np.asarray(action.control, float), applied, vehicle, dt))
         applied = queue.pop(0)
         rows["control"].append(applied.tolist())
         state = plant.step(np.array([ego.x, ego.y, ego.heading, ego.speed]), applied)

@@ -1,5 +1,6 @@
 """Vehicle models for the planner and the simulator."""
 
 from .bicycle import STATES, CONTROLS, KinematicBicycle
+from .limits import grip_usage, limit_controls, rate_exceeded
 
-__all__ = ["CONTROLS", "KinematicBicycle", "STATES"]
+__all__ = ["CONTROLS", "KinematicBicycle", "STATES", "grip_usage", "limit_controls", "rate_exceeded"]
