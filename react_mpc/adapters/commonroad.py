@@ -108,8 +108,7 @@ from ..resources import data_dir, load_toml
 from ..params import vehicle_parameters
 from ..scene import MAX_ACCELERATION, MAX_YAW_RATE, MARKINGS, EgoState, Lane, Participant, Road
 from ..sim.geometry import corners
-from ..vehicle.bicycle import KinematicBicycle
-from ..vehicle.limits import limit_controls
+from ..vehicle.plant import Plant
 
 #: Recorded speeds down to minus this [m/s] are standstill (measurement noise around zero).
 REVERSE_TOLERANCE = 0.5
@@ -886,7 +885,6 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
     driver.reset()
     ego = initial_ego(problem, planner, vehicle_type)
     traffic, stride, dt = driver.traffic, driver.stride, driver.traffic.dt
-    plant = KinematicBicycle(planner.vehicle, dt)
     vehicle = planner.vehicle
     if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer))
                                   or max_steps < 1):
@@ -911,12 +909,13 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
 
     state = np.array([ego.x, ego.y, ego.heading, ego.speed])
     applied = np.array([ego.acceleration, 0.0])
+    plant = Plant(vehicle, dt, applied)
     times, states, steering, controls, plans = [first], [state], [0.0], [], []
     hit, min_gap = check(first, state)
     reached = bool(problem.goal.is_reached(ks_state(first, state, 0.0)))
     goal_step = first if reached else None
     hit_step = first if hit is not None else None
-    control, computing = applied, 0.0
+    computing = 0.0
     k = first
     while k < last and hit is None and not reached:
         if (k - first) % stride == 0:
@@ -927,9 +926,10 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
             wanted = driver.act(now, k)
             computing += time.perf_counter() - started
             plans.append(driver.last_plan)
-            control = limit_controls(wanted, applied, vehicle, planner.parameters.dt)
-        applied = control
-        state = plant.step(state, applied)
+            # held until the next plan: the rate limits reach over the planner's step
+            plant.command(wanted, hold=planner.parameters.dt)
+        applied = plant.applied
+        state = plant.step(state)
         k += 1
         times.append(k)
         states.append(state)

@@ -3,7 +3,7 @@
 Each step of ``dt``: the controller sees the current scene and returns a control; the
 control is limited to the actuators (acceleration, braking, steering angle, jerk and
 steering rate; optionally delayed by whole steps) and applied to the kinematic bicycle
-of ``vehicle/bicycle.py``; every participant moves by its behaviour; the oriented
+of ``vehicle/bicycle.py`` (both by the plant of ``vehicle/plant.py``); every participant moves by its behaviour; the oriented
 rectangles are tested for overlap. REACT's assessment is logged every step, whatever
 the controller, so warnings can be scored for every condition. A run is deterministic.
 """
@@ -24,8 +24,7 @@ from ..risk import assess
 from .._repr import num as _num, plural as _plural, summary as _summary
 from ..risk.riskmap import SECTORS
 from ..scene import EgoState
-from ..vehicle.bicycle import KinematicBicycle
-from ..vehicle.limits import limit_controls
+from ..vehicle.plant import Plant
 from .behaviours import World, behaviour_for
 from .geometry import clearance, corners
 from .scenario import Scenario
@@ -171,15 +170,14 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
     """
     controller.reset()
     dt = scenario.dt
-    plant = KinematicBicycle(scenario.ego.vehicle, dt)
-    vehicle = plant.parameters
-    road = scenario.road.road
     ego = scenario.ego
+    applied = np.array([ego.acceleration or 0.0, ego.steering or 0.0])  # not given in the scenario: at rest
+    plant = Plant(ego.vehicle, dt, applied, actuator_delay)
+    vehicle = plant.vehicle
+    road = scenario.road.road
     agents = [behaviour_for(spec, road) for spec in scenario.participants]
     others = [spec.initial for spec in scenario.participants]
     ids = [p.id for p in others]
-    applied = np.array([ego.acceleration or 0.0, ego.steering or 0.0])  # not given in the scenario: at rest
-    queue = [applied] * actuator_delay
     rows: dict[str, list] = {k: [] for k in ("time", "ego", "control", "level", "risk", "direction", "dominant",
                                              "message", "note", "response", "latency", "plan", "participants", "clearance")}
     plans = []
@@ -233,10 +231,9 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
             rows["control"].append([np.nan, np.nan])  # no control is applied after the impact
             break
 
-        queue.append(limit_controls(np.asarray(action.control, float), applied, vehicle, dt))
-        applied = queue.pop(0)
+        applied = plant.command(np.asarray(action.control, float))
         rows["control"].append(applied.tolist())
-        state = plant.step(np.array([ego.x, ego.y, ego.heading, ego.speed]), applied)
+        state = plant.step(np.array([ego.x, ego.y, ego.heading, ego.speed]))
         world = World(ego, dict(zip(ids, others)))
         others = [agent.step(p, t, dt, world) for agent, p in zip(agents, others)]
         ego = dataclasses.replace(ego, x=float(state[0]), y=float(state[1]), heading=float(state[2]),
