@@ -1,0 +1,148 @@
+"""The ego of a planning problem: its initial state, body and desired speed, and
+:class:`CommonRoadDriver`, the planner as the ego of a loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...params import vehicle_parameters
+from ...planner import Plan, Planner
+from ...resources import load_toml
+from ...scene import EgoState
+from .obstacles import ObstacleTracks
+from .reading import REVERSE_TOLERANCE, _field, _position, _require
+from .road import LOOKAHEAD, road_from_lanelets, route_of
+
+#: Obstacles further than this from the ego [m] are left out of the planner's scene.
+SENSOR_RANGE = 200.0
+#: The solution's CommonRoad vehicle type by default: the one nearest the sedan.
+VEHICLE_TYPE = "BMW_320i"
+
+
+def _vehicle_name(planner: Planner) -> str:
+    """The ``models/vehicles.toml`` set of the planner's vehicle ("sedan" for one of its own)."""
+    for name in load_toml("models", "vehicles.toml"):
+        if vehicle_parameters(name) == planner.vehicle:
+            return name
+    return "sedan"
+
+
+def _vehicle_type(name: str):
+    from commonroad.common.solution import VehicleType
+
+    if isinstance(name, VehicleType):
+        return name
+    try:
+        return VehicleType[name]
+    except KeyError:
+        raise ValueError(f"vehicle_type must be one of {', '.join(t.name for t in VehicleType)}, "
+                         f"got {name!r}") from None
+
+
+def _body_of(planner: Planner, vehicle_type) -> tuple[float, float]:
+    from commonroad.common.solution import vehicle_parameters as cr_parameters
+
+    cr = cr_parameters[_vehicle_type(vehicle_type)]
+    return max(planner.vehicle.length, float(cr.l)), max(planner.vehicle.width, float(cr.w))
+
+
+def initial_ego(planning_problem, planner: Planner, vehicle_type=VEHICLE_TYPE) -> EgoState:
+    """The planner's ego at a planning problem's initial state: its acceleration (if given,
+    within the vehicle's range) and zero steering in force; the body as in the package docstring."""
+    state = planning_problem.initial_state
+    where = f"planning problem {planning_problem.planning_problem_id}: initial state"
+    position = _position(state, where)
+    orientation, speed = _field(state, "orientation", where), _field(state, "velocity", where)
+    if orientation is None or speed is None:
+        raise ValueError(f"{where} needs an orientation and a velocity, got {state!r}")
+    if speed < -REVERSE_TOLERANCE:
+        raise ValueError(f"{where}: velocity {speed:g} m/s is reversing, which the planner does not model")
+    length, width = _body_of(planner, vehicle_type)
+    v = planner.vehicle
+    acceleration = float(np.clip(_field(state, "acceleration", where) or 0.0, -v.max_brake, v.max_accel))
+    try:
+        return EgoState(x=float(position[0]), y=float(position[1]), heading=orientation, speed=max(speed, 0.0),
+                        acceleration=acceleration, steering=0.0, vehicle=_vehicle_name(planner), length=length,
+                        width=width)
+    except ValueError as error:
+        raise ValueError(f"{where}: {error}") from None
+
+
+def desired_speed_of(planning_problem) -> float:
+    """The desired speed (package docstring, **Time**) of a planning problem [m/s]."""
+    where = f"planning problem {planning_problem.planning_problem_id}"
+    initial = max(_field(planning_problem.initial_state, "velocity", f"{where}: initial state") or 0.0, 0.0)
+    intervals = [(float(s.velocity.start), float(s.velocity.end)) for s in planning_problem.goal.state_list
+                 if getattr(s, "velocity", None) is not None]
+    for low, high in intervals:
+        quarter = (high - low) / 4
+        if low + quarter <= initial <= high - quarter:
+            return initial
+    return max((intervals[0][0] + intervals[0][1]) / 2, 0.0) if intervals else initial
+
+
+def _goal_end(planning_problem) -> int:
+    ends = [s.time_step.end if hasattr(s.time_step, "end") else s.time_step for s in planning_problem.goal.state_list]
+    return int(max(ends))
+
+
+def _stride(planner: Planner, dt: float) -> int:
+    ratio = planner.parameters.dt / dt
+    stride = round(ratio)
+    if stride < 1 or abs(ratio - stride) > 1e-6:
+        raise ValueError(f"scenario.dt {dt:g} s must divide the planner's step {planner.parameters.dt:g} s "
+                         "(resample the scenario, or plan with a step that is a whole number of its steps)")
+    return stride
+
+
+class CommonRoadDriver:
+    """The planner as the ego of a CommonRoad planning problem, for your own loop::
+
+        driver = CommonRoadDriver(Planner(), scenario, planning_problem)
+        acceleration, steering = driver.act(ego, time_step)   # ego: an EgoState
+
+    It builds the road once (:func:`route_of`, :func:`road_from_lanelets`) and, at each
+    call, the participants and their recorded motion at ``time_step`` (:class:`ObstacleTracks`).
+    ``last_plan`` is the plan of the last call."""
+
+    def __init__(self, planner: Planner, scenario, planning_problem, *, desired_speed: float | None = None,
+                 sensor_range: float = SENSOR_RANGE):
+        _require()
+        if not isinstance(planner, Planner):
+            raise ValueError(f"planner must be a Planner, got {planner!r}")
+        self.planner = planner
+        self.traffic = ObstacleTracks(scenario)
+        self.stride = _stride(planner, self.traffic.dt)
+        state = planning_problem.initial_state
+        where = f"planning problem {planning_problem.planning_problem_id}: initial state"
+        heading = _field(state, "orientation", where)
+        speed = max(_field(state, "velocity", where) or 0.0, 0.0)
+        reach = LOOKAHEAD + max(speed, planner.vehicle.max_speed / 2) * self.traffic.dt * max(
+            _goal_end(planning_problem) - int(state.time_step), 0)  # how far the ego can get without a goal lanelet
+        self.route = route_of(scenario.lanelet_network, _position(state, where), heading or 0.0, planning_problem.goal,
+                              length=reach)
+        self.road = road_from_lanelets(scenario.lanelet_network, self.route)
+        self.desired_speed = desired_speed_of(planning_problem) if desired_speed is None else desired_speed
+        number = (int, float, np.integer, np.floating)
+        if isinstance(self.desired_speed, bool) or not isinstance(self.desired_speed, number) \
+                or not 0.0 <= self.desired_speed < math.inf:
+            raise ValueError(f"desired_speed must be a finite speed >= 0 [m/s], got {self.desired_speed!r}")
+        if isinstance(sensor_range, bool) or not isinstance(sensor_range, number) or not sensor_range > 0.0:
+            raise ValueError(f"sensor_range must be > 0 [m] (inf: every obstacle), got {sensor_range!r}")
+        self.sensor_range = float(sensor_range)
+        self.last_plan: Plan | None = None
+
+    def reset(self) -> None:
+        self.planner.reset()
+        self.last_plan = None
+
+    def act(self, ego: EgoState, time_step: int) -> tuple[float, float]:
+        """The plan's first control (acceleration [m/s²], steering angle [rad]) at a time step."""
+        near = (ego.x, ego.y)
+        others = self.traffic.participants(time_step, near, self.sensor_range)
+        predictions = self.traffic.predictions(time_step, self.planner.horizon, self.stride, near, self.sensor_range)
+        plan = self.planner.step(ego, others, self.road, desired_speed=self.desired_speed, predictions=predictions)
+        self.last_plan = plan
+        return float(plan.controls[0][0]), float(plan.controls[0][1])

@@ -1,0 +1,202 @@
+"""A CommonRoad scenario's obstacles as tracks: the participants, the planner's predictions
+and the exact occupancies at a time step."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...scene import MAX_ACCELERATION, MAX_YAW_RATE, Participant
+from .reading import REVERSE_TOLERANCE, _differences, _exact, _kinematics, _require
+
+#: The participant kind (``models/participants.toml``) of each CommonRoad ``ObstacleType``
+#: of a dynamic obstacle (a static obstacle is ``static_obstacle`` whatever its type).
+OBSTACLE_KINDS = {
+    "car": "car", "taxi": "car", "priorityVehicle": "car", "parkedVehicle": "car", "unknown": "car",
+    "truck": "truck", "train": "truck", "bus": "bus", "motorcycle": "motorcycle", "bicycle": "cyclist",
+    "pedestrian": "pedestrian", "constructionZone": "static_obstacle", "roadBoundary": "static_obstacle",
+    "building": "static_obstacle", "pillar": "static_obstacle", "median_strip": "static_obstacle",
+}
+#: Columns of a track's rows.
+TRACK = ("x", "y", "heading", "speed", "acceleration", "yaw_rate", "length", "width")
+
+
+@dataclass(frozen=True)
+class Track:
+    """One obstacle over the time steps it exists: ``rows`` (n, 8) of :data:`TRACK` (the
+    enclosing rectangle's centre, heading and size; speed, acceleration and yaw rate) from
+    time step ``first``, and its exact occupancy (a shapely geometry) at each."""
+
+    obstacle_id: int
+    kind: str
+    first: int
+    rows: np.ndarray
+    shapes: tuple
+    static: bool = False
+
+    def index(self, time_step: int) -> int | None:
+        """The row of a time step, None when the obstacle does not exist then."""
+        if self.static:
+            return 0
+        k = time_step - self.first
+        return k if 0 <= k < len(self.rows) else None
+
+    def participant(self, time_step: int) -> Participant:
+        x, y, heading, speed, acceleration, yaw_rate, length, width = self.rows[self.index(time_step)]
+        try:
+            return Participant(kind=self.kind, x=x, y=y, heading=heading, speed=speed, acceleration=acceleration,
+                               yaw_rate=yaw_rate, length=length, width=width, id=self.obstacle_id)
+        except ValueError as error:
+            raise ValueError(f"obstacle {self.obstacle_id} at time step {time_step}: {error}") from None
+
+    def prediction(self, time_step: int, horizon: int, stride: int, dt: float) -> np.ndarray:
+        """(horizon + 1, 4) x, y, heading, speed every ``stride`` time steps from ``time_step``:
+        the recorded states, then constant velocity from the last one."""
+        wanted = self.index(time_step) + stride * np.arange(horizon + 1)
+        if self.static:
+            return np.repeat(self.rows[:1, :4], horizon + 1, axis=0)
+        last = len(self.rows) - 1
+        out = self.rows[np.minimum(wanted, last), :4].copy()
+        beyond = np.maximum(wanted - last, 0) * dt
+        out[:, 0] += out[:, 3] * np.cos(out[:, 2]) * beyond
+        out[:, 1] += out[:, 3] * np.sin(out[:, 2]) * beyond
+        return out
+
+
+def _area(occupancy):
+    """The shapely geometry of a CommonRoad occupancy. A circle's is built here from its
+    radius: commonroad-io 2026.1's ``CircleOccupancy.shapely_object`` is a disc of half the
+    radius (its own ``contains_point`` and ``enclosing_axis_aligned_rect`` use the radius)."""
+    import shapely
+    from commonroad.geometry.occupancy.circle_occupancy import CircleOccupancy
+    from commonroad.geometry.occupancy.occupancy_group import OccupancyGroup
+
+    if isinstance(occupancy, CircleOccupancy):
+        return occupancy.circle_center.buffer(float(occupancy.radius))
+    if isinstance(occupancy, OccupancyGroup):
+        return shapely.union_all([_area(part) for part in occupancy.occupancies])
+    return occupancy.shapely_object
+
+
+def _body(geometry, position: np.ndarray, heading: float) -> tuple[float, float, float, float]:
+    """(centre x, centre y, length, width) of the rectangle along ``heading`` enclosing a
+    shapely geometry."""
+    import shapely
+
+    points = shapely.get_coordinates(geometry)
+    c, s = math.cos(heading), math.sin(heading)
+    local = (points - position) @ np.array([[c, -s], [s, c]])  # into the obstacle's frame
+    low, high = local.min(axis=0), local.max(axis=0)
+    mid = (low + high) / 2
+    centre = position + np.array([c * mid[0] - s * mid[1], s * mid[0] + c * mid[1]])
+    return float(centre[0]), float(centre[1]), float(high[0] - low[0]), float(high[1] - low[1])
+
+
+def track_of(obstacle, dt: float) -> Track:
+    """The :class:`Track` of a CommonRoad static or dynamic obstacle (see the package docstring)."""
+    from commonroad.prediction.prediction import TrajectoryPrediction
+    from commonroad.scenario.obstacle import ObstacleRole
+
+    oid = obstacle.obstacle_id
+    static = obstacle.obstacle_role == ObstacleRole.STATIC
+    if obstacle.obstacle_role not in (ObstacleRole.STATIC, ObstacleRole.DYNAMIC):
+        raise ValueError(f"obstacle {oid}: role {obstacle.obstacle_role.value!r} is not supported")
+    prediction = getattr(obstacle, "prediction", None)
+    if prediction is not None and not isinstance(prediction, TrajectoryPrediction):
+        raise ValueError(f"obstacle {oid}: {type(prediction).__name__} is not supported (only TrajectoryPrediction)")
+    first = int(obstacle.initial_state.time_step)
+    last = first if static or prediction is None else int(prediction.final_time_step)
+    kind = "static_obstacle" if static else OBSTACLE_KINDS.get(obstacle.obstacle_type.value)
+    if kind is None:
+        raise ValueError(f"obstacle {oid}: type {obstacle.obstacle_type.value!r} has no participant kind "
+                         f"(OBSTACLE_KINDS)")
+    positions, headings, speeds, accelerations, yaw_rates, shapes = [], [], [], [], [], []
+    for k in range(first, last + 1):
+        where = f"obstacle {oid} at time step {k}"
+        state = obstacle.state_at_time(k)
+        occupancy = obstacle.occupancy_at_time(k)
+        if state is None or occupancy is None:
+            raise ValueError(f"{where}: no recorded state (trajectories must be contiguous)")
+        position, orientation, speed, acceleration, yaw_rate = _kinematics(state, where)
+        positions.append(position)
+        headings.append(np.nan if orientation is None else orientation)
+        speeds.append(np.nan if speed is None else (0.0 if static else speed))
+        accelerations.append(np.nan if acceleration is None else acceleration)
+        yaw_rates.append(np.nan if yaw_rate is None else yaw_rate)
+        shapes.append(_area(occupancy))
+    positions = np.array(positions)
+    headings, speeds = np.array(headings), np.array(speeds)
+    motion = _differences(positions, dt)  # the velocity from the positions
+    travel = np.hypot(motion[:, 0], motion[:, 1])
+    if np.isnan(speeds).any():
+        speeds = np.where(np.isnan(speeds), travel, speeds)
+    if np.isnan(headings).any():  # the direction of motion; standing still, the previous (or next) one
+        direction = np.where(travel > 1e-3, np.arctan2(motion[:, 1], motion[:, 0]), np.nan)
+        headings = np.where(np.isnan(headings), direction, headings)
+        for order in (slice(None), slice(None, None, -1)):
+            view = headings[order]
+            for i in range(1, len(view)):
+                if np.isnan(view[i]):
+                    view[i] = view[i - 1]
+        headings = np.nan_to_num(headings, nan=0.0)
+    headings = np.unwrap(headings)
+    accelerations = np.array(accelerations)
+    accelerations = np.where(np.isnan(accelerations), _differences(speeds, dt), accelerations)
+    yaw_rates = np.array(yaw_rates)
+    yaw_rates = np.where(np.isnan(yaw_rates), _differences(headings, dt), yaw_rates)
+    reversing = speeds < -REVERSE_TOLERANCE  # the same rectangle facing the other way, moving forward
+    headings = np.where(reversing, headings + math.pi, headings)
+    accelerations = np.where(reversing, -accelerations, accelerations)
+    speeds = np.where(reversing, -speeds, np.maximum(speeds, 0.0))
+    rows = np.empty((len(positions), len(TRACK)))
+    for i, (position, heading, shape) in enumerate(zip(positions, headings, shapes)):
+        rows[i, 0], rows[i, 1], rows[i, 6], rows[i, 7] = _body(shape, position, heading)
+    rows[:, 2], rows[:, 3] = np.unwrap(headings), speeds
+    rows[:, 4] = np.clip(accelerations, -MAX_ACCELERATION, MAX_ACCELERATION)
+    rows[:, 5] = np.clip(yaw_rates, -MAX_YAW_RATE, MAX_YAW_RATE)
+    rows.flags.writeable = False
+    return Track(oid, kind, first, rows, tuple(shapes), static)
+
+
+class ObstacleTracks:
+    """Every obstacle of a CommonRoad scenario as a :class:`Track`: the participants and the
+    planner's predictions at a time step, and the exact occupancies for collision checks."""
+
+    def __init__(self, scenario):
+        _require()
+        dt = _exact(scenario.dt, "scenario.dt")
+        if dt <= 0.0:
+            raise ValueError(f"scenario.dt must be > 0, got {dt!r}")
+        self.dt = dt
+        self.tracks = tuple(track_of(o, dt) for o in [*scenario.static_obstacles, *scenario.dynamic_obstacles])
+
+    def present(self, time_step: int, near: tuple[float, float] | None = None,
+                within: float = math.inf) -> list[Track]:
+        """The tracks existing at a time step (their centre within ``within`` of ``near``)."""
+        out = []
+        for track in self.tracks:
+            i = track.index(time_step)
+            if i is None:
+                continue
+            if near is not None and math.hypot(track.rows[i, 0] - near[0], track.rows[i, 1] - near[1]) > within:
+                continue
+            out.append(track)
+        return out
+
+    def participants(self, time_step: int, near: tuple[float, float] | None = None,
+                     within: float = math.inf) -> list[Participant]:
+        """The obstacles at a time step as participants (id: the obstacle id)."""
+        return [track.participant(time_step) for track in self.present(time_step, near, within)]
+
+    def predictions(self, time_step: int, horizon: int, stride: int = 1, near: tuple[float, float] | None = None,
+                    within: float = math.inf) -> list[np.ndarray]:
+        """Per participant of :meth:`participants` (same arguments, same order), its recorded
+        motion as the planner's prediction: (horizon + 1, 4) every ``stride`` time steps."""
+        return [track.prediction(time_step, horizon, stride, self.dt)
+                for track in self.present(time_step, near, within)]
+
+    def occupancies(self, time_step: int) -> list[tuple[int, object]]:
+        """(obstacle id, shapely geometry) of every obstacle existing at a time step."""
+        return [(track.obstacle_id, track.shapes[track.index(time_step)]) for track in self.present(time_step)]
