@@ -36,7 +36,6 @@ from __future__ import annotations
 import json
 import math
 import sqlite3
-import zlib
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -48,7 +47,9 @@ from .. import __version__
 from ..params import RiskParameters, risk_parameters
 from ..risk import assess
 from ..risk.baselines import baseline_parameters, drf, rss, thw, ttc
-from .calibration import ARTEFACTS, Episode, Scene, human_episode, ngsim_folder, ngsim_view
+# the episodes, shared with the calibration (ARTEFACTS, human_episode and ngsim_view re-exported from here)
+from .episodes import (ARTEFACTS, VARIATIONS, Episode, Scene, build_episode, episode_names,  # noqa: F401
+                       human_episode, ngsim_folder, ngsim_view, split_of)
 
 #: A warning counts as in time when it comes at or after t_f and at least this long before
 #: the closest approach of the unwarned run (the driver's perception–reaction time) [s].
@@ -57,8 +58,6 @@ REACTION = 1.0
 STUDY_VERSION = 2
 #: Two alarms closer than this are one alarm event [s] (a flickering score is one warning).
 MERGE = 1.0
-#: Variations per family (each split by :func:`split_of`).
-VARIATIONS = 10
 #: Quantiles of the scores among each curve's thresholds.
 CURVE_POINTS = 300
 
@@ -120,51 +119,7 @@ def scores(scene: Scene, params: RiskParameters) -> dict[str, tuple[float, int]]
     return out
 
 
-def split_of(name: str) -> str:
-    """'calibration' or 'test', by the fixed rule of the module docstring."""
-    if name.startswith("scenario:"):
-        return "test"
-    key = name.split("#")[0] if name.startswith("ngsim:") else name
-    return "calibration" if zlib.crc32(key.encode()) % 2 == 0 else "test"
-
-
 # --- episodes ---------------------------------------------------------------------------
-def episode_names(variations: int = VARIATIONS, ngsim: Path | None = None) -> list[str]:
-    """Every episode of the study, by name: ``scenario:<name>``, ``family:<name>:<i>``,
-    ``ngsim:<chain>#<follower>``."""
-    from .calibration import study_scenarios
-    from .families import load_family
-
-    names = []
-    for scenario in study_scenarios():  # the chains cover real traffic; no curved roads (see there)
-        names.append(f"scenario:{scenario}")
-        family = load_family(scenario)
-        if family.ranges or family.choices:
-            names += [f"family:{scenario}:{i}" for i in range(variations)]
-    for path in sorted(ngsim_folder(ngsim).glob("*.csv")):
-        if path.stem not in ARTEFACTS:
-            names += [f"ngsim:{path.stem}#{k}" for k in range(2, 7)]
-    return names
-
-
-def build_episode(name: str, ngsim: Path | None = None, seed: int = 0) -> Episode:
-    """The scenes of one episode (a human-driven run, or an NGSIM view)."""
-    kind, _, rest = name.partition(":")
-    if kind == "ngsim":
-        chain, _, follower = rest.partition("#")
-        return ngsim_view(ngsim_folder(ngsim) / f"{chain}.csv", int(follower), name)
-    from ..sim import load_scenario
-
-    from .families import load_family, variation
-
-    if kind == "scenario":
-        scenario = load_scenario(rest)
-    else:
-        family_name, _, index = rest.partition(":")
-        scenario = variation(load_family(family_name), int(index), seed)
-    return human_episode(scenario, name)
-
-
 def score_episode(name: str, params_name: str = "default", ngsim: Path | None = None, seed: int = 0) -> dict:
     """One database row: the episode's labels and every model's score and level series."""
     episode = build_episode(name, ngsim, seed)

@@ -100,17 +100,17 @@ def test_recorded_human_runs_carry_the_drivers_pedal():
 
 
 def test_held_out_calibration_sees_only_the_calibration_split(monkeypatch):
-    from react_mpc.bench import warning_study as w
+    from react_mpc.bench import calibration as c, warning_study as w
 
     seen = []
-    original = w.build_episode
+    original = c.build_episode  # the warnings study's episodes (bench/episodes.py), as the calibration uses them
 
     def recording(name, ngsim=None, seed=0):
         seen.append(name)
         return original(name, ngsim, seed)
 
-    monkeypatch.setattr(w, "build_episode", recording)
-    monkeypatch.setattr(w, "episode_names", lambda variations=10, ngsim=None: [
+    monkeypatch.setattr(c, "build_episode", recording)
+    monkeypatch.setattr(c, "episode_names", lambda variations=10, ngsim=None: [
         "scenario:car_following_braking", "family:car_following_braking:0", "family:car_following_braking:1",
         "family:car_following_braking:2", "ngsim:213_222_234_252_253_254#5", "ngsim:1_11_24_44_55_54#5"])
     rows = calibration(SHIPPED, {"beta": (128.0,)}, held_out=True)
