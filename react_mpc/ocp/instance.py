@@ -20,7 +20,8 @@ from ..risk.field import N_ROW, boundary_weights, padded_boundaries
 from ..scene import EgoState, Participant, Road
 from ..traffic import travels_against
 from ..vehicle.bicycle import lateral_steer_limit, steer_for_curvature
-from .problem import WEIGHTS, AvoidanceProblem, StageLimits, disc_geometry, grip_usage
+from ..vehicle.limits import grip_usage
+from .problem import WEIGHTS, AvoidanceProblem, StageLimits, disc_geometry
 
 #: Where unused participant slots are parked (relative to the ego) [m]; their mass and
 #: severity are zero, so they carry no risk, and their collision rows are switched off.

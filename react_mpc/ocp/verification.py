@@ -15,8 +15,8 @@ import numpy as np
 from ..params import VehicleParameters
 from ..risk.field import N_ROW
 from ..vehicle.bicycle import lateral_acceleration
+from ..vehicle.limits import grip_usage, rate_exceeded
 from .instance import Instance
-from .problem import grip_usage
 
 
 class Tolerances(NamedTuple):
@@ -63,11 +63,9 @@ def within_limits(instance: Instance, states: np.ndarray, controls: np.ndarray, 
     steering-rate limits from the inputs in force included (an acceleration cut short by
     standstill or top speed is the plant's, not a jerk)."""
     v = vehicle
-    dt = instance.problem.vehicle.dt
-    previous = np.vstack([np.asarray(instance.applied, float), controls[:-1]])
-    cut = (states[1:, 3] <= 1e-6) | (states[1:, 3] >= v.max_speed - 1e-6)
-    if np.any((np.abs(controls[:, 0] - previous[:, 0]) > v.max_jerk * dt + 1e-6) & ~cut) or \
-            np.any(np.abs(controls[:, 1] - previous[:, 1]) > v.max_steer_rate * dt + 1e-6):
+    jerk, steering_rate = rate_exceeded(states, controls, np.asarray(instance.applied, float), v,
+                                        instance.problem.vehicle.dt)
+    if np.any(jerk) or np.any(steering_rate):
         return False
     fastest = np.maximum(states[:-1, 3], states[1:, 3])
     lateral = lateral_acceleration(fastest, controls[:, 1], v)

@@ -27,7 +27,8 @@ from ..ocp.instance import Instance
 from ..ocp.verification import Tolerances, collision_free, contact_speed, verified, within_limits
 from ..scene import Road
 from ..traffic import travels_against
-from ..vehicle.bicycle import KinematicBicycle, lateral_acceleration, lateral_steer_limit
+from ..vehicle.bicycle import KinematicBicycle, lateral_steer_limit
+from ..vehicle.limits import braking_left, steering_left
 from ..vehicle.lane_keeping import curve_feedforward, lane_keeping_steer
 
 
@@ -74,33 +75,15 @@ def lane_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, acceleratio
         steer = lane_keeping_steer(psi - heading_reference, lateral - lateral_reference, v, lock,
                                    feedforward=feedforward)
         steer = float(np.clip(steer, previous[1] - steer_rate, previous[1] + steer_rate))
-        accel = float(np.clip(max(acceleration, -_braking_left(v, steer, vehicle)), previous[0] - jerk,
+        accel = float(np.clip(max(acceleration, -braking_left(v, steer, vehicle)), previous[0] - jerk,
                               previous[0] + jerk))
-        steer = _steering_left(v, accel, steer, previous[1], model)
+        steer = steering_left(v, accel, steer, previous[1], vehicle, model.dt)
         accel = max(accel, -v / model.dt) if accel < 0 else min(accel, (vehicle.max_speed - v) / model.dt)
         control = np.array([accel, steer])
         controls.append(control)
         previous = control
         states.append(model.step(states[-1], control))
     return np.array(states), np.array(controls)
-
-
-def _braking_left(speed: float, steer: float, vehicle) -> float:
-    """The deceleration [m/s², ≥ 0] the friction ellipse leaves beside ``steer`` at ``speed``."""
-    used = min((float(lateral_acceleration(speed, steer, vehicle)) / vehicle.max_lateral_accel) ** 2, 1.0)
-    return vehicle.max_brake * math.sqrt(1.0 - used)
-
-
-def _steering_left(speed: float, accel: float, steer: float, previous: float, model: KinematicBicycle) -> float:
-    """``steer`` within what the ellipse leaves beside ``accel`` and within the steering
-    rate from ``previous``. Braking releases only at the jerk limit: where it cannot make
-    room, the steering gives way — at the stage's highest speed (its end, while still
-    accelerating)."""
-    vehicle = model.parameters
-    room = vehicle.max_lateral_accel * math.sqrt(max(1.0 - (accel / vehicle.max_brake) ** 2, 0.0))
-    lock = float(lateral_steer_limit(speed + max(accel, 0.0) * model.dt, room, vehicle))
-    rate = vehicle.max_steer_rate * model.dt
-    return float(np.clip(np.clip(steer, -lock, lock), previous - rate, previous + rate))
 
 
 def braking_with_steering(model: KinematicBicycle, x0: np.ndarray, steering: np.ndarray,
@@ -115,9 +98,9 @@ def braking_with_steering(model: KinematicBicycle, x0: np.ndarray, steering: np.
     states, controls = [np.asarray(x0, float)], []
     for wanted in np.asarray(steering, float):
         v = states[-1][3]
-        accel = float(np.clip(-_braking_left(v, wanted, vehicle), previous[0] - jerk, previous[0] + jerk))
+        accel = float(np.clip(-braking_left(v, wanted, vehicle), previous[0] - jerk, previous[0] + jerk))
         accel = max(accel, -v / model.dt)  # braking ends at standstill
-        steer = _steering_left(v, accel, wanted, previous[1], model)
+        steer = steering_left(v, accel, wanted, previous[1], vehicle, model.dt)
         controls.append(np.array([accel, steer]))
         previous = controls[-1]
         states.append(model.step(states[-1], controls[-1]))

@@ -3,7 +3,7 @@
 Each step of ``dt``: the controller sees the current scene and returns a control; the
 control is limited to the actuators (acceleration, braking, steering angle, jerk and
 steering rate; optionally delayed by whole steps) and applied to the kinematic bicycle
-of ``vehicle/bicycle.py``; every participant moves by its behaviour; the oriented
+of ``vehicle/bicycle.py`` (both by the plant of ``vehicle/plant.py``); every participant moves by its behaviour; the oriented
 rectangles are tested for overlap. REACT's assessment is logged every step, whatever
 the controller, so warnings can be scored for every condition. A run is deterministic.
 """
@@ -24,7 +24,7 @@ from ..risk import assess
 from .._repr import num as _num, plural as _plural, summary as _summary
 from ..risk.riskmap import SECTORS
 from ..scene import EgoState
-from ..vehicle.bicycle import KinematicBicycle
+from ..vehicle.plant import Plant
 from .behaviours import World, behaviour_for
 from .geometry import clearance, corners
 from .scenario import Scenario
@@ -159,15 +159,6 @@ class _Unassessed:
 _NOT_ASSESSED = _Unassessed()
 
 
-def _limited(control, previous, vehicle, dt) -> np.ndarray:
-    """The control the actuators can deliver: magnitude and rate limits."""
-    accel = float(np.clip(control[0], -vehicle.max_brake, vehicle.max_accel))
-    steer = float(np.clip(control[1], -vehicle.max_steer, vehicle.max_steer))
-    accel = float(np.clip(accel, previous[0] - vehicle.max_jerk * dt, previous[0] + vehicle.max_jerk * dt))
-    steer = float(np.clip(steer, previous[1] - vehicle.max_steer_rate * dt, previous[1] + vehicle.max_steer_rate * dt))
-    return np.array([accel, steer])
-
-
 def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor: bool = True,
              progress: Callable[[int, int], None] | None = None) -> Run:
     """Run ``scenario`` in closed loop with ``controller``; stops at a collision.
@@ -179,15 +170,14 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
     """
     controller.reset()
     dt = scenario.dt
-    plant = KinematicBicycle(scenario.ego.vehicle, dt)
-    vehicle = plant.parameters
-    road = scenario.road.road
     ego = scenario.ego
+    applied = np.array([ego.acceleration or 0.0, ego.steering or 0.0])  # not given in the scenario: at rest
+    plant = Plant(ego.vehicle, dt, applied, actuator_delay)
+    vehicle = plant.vehicle
+    road = scenario.road.road
     agents = [behaviour_for(spec, road) for spec in scenario.participants]
     others = [spec.initial for spec in scenario.participants]
     ids = [p.id for p in others]
-    applied = np.array([ego.acceleration or 0.0, ego.steering or 0.0])  # not given in the scenario: at rest
-    queue = [applied] * actuator_delay
     rows: dict[str, list] = {k: [] for k in ("time", "ego", "control", "level", "risk", "direction", "dominant",
                                              "message", "note", "response", "latency", "plan", "participants", "clearance")}
     plans = []
@@ -241,10 +231,9 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
             rows["control"].append([np.nan, np.nan])  # no control is applied after the impact
             break
 
-        queue.append(_limited(np.asarray(action.control, float), applied, vehicle, dt))
-        applied = queue.pop(0)
+        applied = plant.command(np.asarray(action.control, float))
         rows["control"].append(applied.tolist())
-        state = plant.step(np.array([ego.x, ego.y, ego.heading, ego.speed]), applied)
+        state = plant.step(np.array([ego.x, ego.y, ego.heading, ego.speed]))
         world = World(ego, dict(zip(ids, others)))
         others = [agent.step(p, t, dt, world) for agent, p in zip(agents, others)]
         ego = dataclasses.replace(ego, x=float(state[0]), y=float(state[1]), heading=float(state[2]),
