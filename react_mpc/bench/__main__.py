@@ -230,8 +230,9 @@ def _fuzz(args, parser) -> int:
         if not args.quiet:
             print(f"[fuzz] {what}", file=sys.stderr, flush=True)
 
-    result = campaign(args.steps, args.mutations, args.fault_scenes, seed=args.seed, backend=args.backend,
-                      qp_solver=args.qp_solver, jobs=args.jobs, loop_steps=args.loop_steps, progress=progress)
+    result = campaign(args.steps, args.mutations, args.fault_scenes, seed=args.seed,
+                      solver=(args.backend, args.qp_solver), jobs=args.jobs, loop_steps=args.loop_steps,
+                      progress=progress)
     if args.json:
         json.dump(result, sys.stdout, indent=2, default=str)
         print()

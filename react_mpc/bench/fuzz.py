@@ -430,9 +430,11 @@ def _mapped(function, chunks, jobs: int):
         yield from pool.map(function, chunks)
 
 
-def campaign(steps: int, mutations: int, fault_scenes: int, seed: int = 0, backend: str = "rti",
-             qp_solver: str = "hpipm", jobs: int = 1, loop_steps: int = 5, progress=None) -> dict:
-    """The whole campaign; ``steps`` planner steps in all (isolated and closed-loop)."""
+def campaign(steps: int, mutations: int, fault_scenes: int, seed: int = 0, solver: tuple[str, str] = ("rti", "hpipm"),
+             jobs: int = 1, loop_steps: int = 5, progress=None) -> dict:
+    """The whole campaign; ``steps`` planner steps in all (isolated and closed-loop);
+    ``solver`` is the planner's (backend, QP solver)."""
+    backend, qp_solver = solver
     scenes = max(1, math.ceil(steps / (1 + loop_steps)))
     jobs = max(1, jobs)
     chunks = [(len(part), seed * 1000 + i, backend, loop_steps, qp_solver)

@@ -59,17 +59,17 @@ TRAFFIC_TYPES = (
 
 
 def routes(folder, net_edges: Sequence[str], *, end: float, ego_depart: float, traffic: float = 3600.0,
-           ego_speed: float = 30.0, ego_lane: int = 1, ego_length: float = 4.5, ego_width: float = 1.8) -> Path:
+           ego_speed: float = 30.0, ego_lane: int = 1, ego_size: tuple[float, float] = (4.5, 1.8)) -> Path:
     """Write ``highway.rou.xml``: SUMO's traffic (:data:`TRAFFIC_TYPES`, ``traffic`` vehicles
     an hour arriving at random on random lanes at their desired speeds, until ``end`` [s])
     and the ego ``"ego"`` (SUMO's default Krauss driver, wanting ``ego_speed``), departing at
-    ``ego_depart`` [s] on lane ``ego_lane``."""
+    ``ego_depart`` [s] on lane ``ego_lane``, its body ``ego_size`` = (length, width) [m]."""
     traffic = check.in_range("traffic", traffic, 1.0, 20_000.0)
     end = check.positive("end", end)
     ego_depart = check.non_negative("ego_depart", ego_depart)
     ego_speed = check.in_range("ego_speed", ego_speed, 1.0, 40.0)
-    ego_length = check.in_range("ego_length", ego_length, 0.5, 30.0)
-    ego_width = check.in_range("ego_width", ego_width, 0.3, 5.0)
+    ego_length = check.in_range("ego_size[0] (length)", ego_size[0], 0.5, 30.0)
+    ego_width = check.in_range("ego_size[1] (width)", ego_size[1], 0.3, 5.0)
     if isinstance(ego_lane, bool) or not isinstance(ego_lane, int) or ego_lane < 0:
         raise ValueError(f"ego_lane must be a lane index >= 0, got {ego_lane!r}")
     if isinstance(net_edges, str) or not net_edges:

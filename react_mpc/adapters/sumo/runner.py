@@ -55,7 +55,7 @@ def run(seconds: float = 120.0, seed: int = 1, ego: str = "react", *, lanes: int
         net = highway(folder, lanes, length)
         count = max(1, math.ceil(length / EDGE_LENGTH - 1e-9))
         vehicle = planner.vehicle if planner is not None else None
-        body = {} if vehicle is None else {"ego_length": vehicle.length, "ego_width": vehicle.width}
+        body = {} if vehicle is None else {"ego_size": (vehicle.length, vehicle.width)}
         rou = routes(folder, [f"e{i}" for i in range(count)], end=WARM_UP + seconds + 60.0, ego_depart=WARM_UP,
                      traffic=traffic, ego_speed=desired_speed, ego_lane=min(1, lanes - 1), **body)
         log = folder / "warnings.log"
