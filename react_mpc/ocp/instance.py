@@ -14,8 +14,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import _validate as check
 from ..lanes import CURVE_WINDOW, lane_curvature
-from ..params import VehicleParameters
+from ..params import VehicleParameters, _replace
 from ..risk.field import N_ROW, boundary_weights, padded_boundaries
 from ..scene import EgoState, Participant, Road
 from ..traffic import travels_against
@@ -64,18 +65,34 @@ class ConstraintMode:
 
 @dataclass(frozen=True)
 class CostWeights:
-    """The weights of the OCP's residuals and slacks that no mode changes (the lane and
-    risk weights are the mode's)."""
+    """The weights of the OCP's residuals and slacks (``[<set>.weights]`` of
+    ``models/controller.toml``, :class:`react_mpc.planner.config.ControllerParameters`'s
+    ``weights``): every term ½·weight·residual², summed over the stages. ``lateral`` and
+    ``risk`` are the bases a constraint mode multiplies (its ``lateral_factor`` and
+    ``risk_factor``, :attr:`ConstraintMode.lateral_weight` and ``risk_weight``); the others
+    no mode changes."""
 
-    heading: float
-    speed: float
-    accel: float
-    steer: float
-    accel_rate: float
-    steer_rate: float
-    terminal: float  # the last stage's factor on its tracking residuals
-    slack_linear: float  # the exact L1 penalty on the slacks
-    slack_quadratic: float
+    lateral: float  # on (l − l_ref)², the lane-centre tracking, before the mode's factor [1/m^2]
+    heading: float  # on (ψ − ψ_ref)² [1/rad^2]
+    speed: float  # on (v − v_ref)² [s^2/m^2]
+    accel: float  # on a² [s^4/m^2]
+    steer: float  # on δ² [1/rad^2]
+    accel_rate: float  # on (Δa)², Δ per step [s^4/m^2]
+    steer_rate: float  # on (Δδ)², Δ per step [1/rad^2]
+    terminal: float  # the last stage's factor on its tracking residuals [-]
+    risk: float  # on U_a / E_ref (REACT's field over its reference energy; DRF's over its level), before the mode's factor [-]
+    slack_linear: float  # the exact L1 penalty on the slacks [1/slack: - collision (ellipse-normalised), 1/m road]
+    slack_quadratic: float  # on ½·s² [1/slack^2: - collision, 1/m^2 road]
+
+    def __post_init__(self) -> None:
+        check.positive("CostWeights.terminal", self.terminal)
+        for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
+                      "slack_linear", "slack_quadratic"):
+            check.non_negative(f"CostWeights.{field}", getattr(self, field))
+
+    def replace(self, **changes) -> "CostWeights":
+        """A copy with some weights changed (validated again); an unknown name is a ``ValueError``."""
+        return _replace(self, changes)
 
 
 @dataclass(frozen=True, eq=False)

@@ -8,22 +8,35 @@ constraints only to first order, and the slacks may be in use.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import VehicleParameters
+from .. import _validate as check
+from ..params import VehicleParameters, _replace
 from ..risk.field import N_ROW
 from ..vehicle.bicycle import lateral_acceleration
 from .instance import Instance
 from .problem import grip_usage
 
 
-class Tolerances(NamedTuple):
-    """How far a verified plan may be from its rows."""
+@dataclass(frozen=True)
+class Tolerances:
+    """How far a verified plan may be from its rows (``[<set>.verification]`` of
+    ``models/controller.toml``, :class:`react_mpc.planner.config.ControllerParameters`'s
+    ``verification``)."""
 
-    collision: float  # below the collision ellipse's 1 (the escalation slack) [-]
-    road: float  # beyond the road's edge [m]
+    defect_tolerance: float  # the largest accepted dynamics residual of a solution [m, rad, m/s]
+    escalation_slack: float  # below the collision ellipse's 1; a plan needing more slack escalates [-]
+    road_tolerance: float  # beyond the road's edge [m]
+
+    def __post_init__(self) -> None:
+        for field in ("defect_tolerance", "escalation_slack", "road_tolerance"):
+            check.positive(f"Tolerances.{field}", getattr(self, field))
+
+    def replace(self, **changes) -> "Tolerances":
+        """A copy with some tolerances changed (validated again); an unknown name is a ``ValueError``."""
+        return _replace(self, changes)
 
 
 def _values(instance: Instance, states: np.ndarray, controls: np.ndarray) -> np.ndarray:
@@ -41,8 +54,8 @@ def collision_free(instance: Instance, states: np.ndarray, controls: np.ndarray)
 def verified(instance: Instance, states: np.ndarray, controls: np.ndarray, vehicle: VehicleParameters,
              tolerances: Tolerances) -> bool:
     """Does the trajectory keep its collision rows (with no slack, within
-    ``tolerances.collision`` of the ellipse) against this step's predictions, its body on
-    the road (within ``tolerances.road``), and the vehicle's limits — acceleration,
+    ``tolerances.escalation_slack`` of the ellipse) against this step's predictions, its body on
+    the road (within ``tolerances.road_tolerance``), and the vehicle's limits — acceleration,
     steering, speed, lateral acceleration and the friction circle at the plan's own
     speeds — at every stage?"""
     problem = instance.problem
@@ -52,9 +65,9 @@ def verified(instance: Instance, states: np.ndarray, controls: np.ndarray, vehic
     low, high = instance.road_edges
     return bool(np.all(np.isfinite(g)) and within_limits(instance, states, controls, vehicle)
                 and last_stage_clear(instance, states)
-                and np.all(g[collision] >= instance.bounds[2][collision] - tolerances.collision)
-                and np.all(g[problem.road_lo_rows] >= low - tolerances.road)
-                and np.all(g[problem.road_hi_rows] <= high + tolerances.road))
+                and np.all(g[collision] >= instance.bounds[2][collision] - tolerances.escalation_slack)
+                and np.all(g[problem.road_lo_rows] >= low - tolerances.road_tolerance)
+                and np.all(g[problem.road_hi_rows] <= high + tolerances.road_tolerance))
 
 
 def within_limits(instance: Instance, states: np.ndarray, controls: np.ndarray, vehicle: VehicleParameters) -> bool:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from ..traffic import LANE_ALIGNED, Traffic, along_speed
+from .config import FollowingParameters
 
 
 def required_deceleration(speed: float, gap: float, lead_speed: float, lead_accel: float, standstill_gap: float) -> float:
@@ -37,15 +38,15 @@ def following_speed(gap: float, lead_speed: float, lead_accel: float, decel: flo
     return max(-lag + math.sqrt(lag**2 + 2.0 * decel * max(stop - standstill_gap, 0.0)), 0.0)
 
 
-def undertaking_speed(traffic: Traffic, following) -> float:
+def undertaking_speed(traffic: Traffic, following: FollowingParameters) -> float:
     """The speed cap [m/s] of passing slower traffic on the side one does not overtake on
     — in right-hand traffic (``traffic_side``) a participant ahead or alongside in the
     lane to the ego's left: no faster than ``undertake_speed`` above its speed while
     alongside, and before that no faster than following it at that speed would allow
     (Gipps' speed of :func:`following_speed`, the steady time gap ending at its rear
-    bumper) (math.inf: nobody to pass). ``following`` is the supervisor's
-    :class:`~react_mpc.planner.config.FollowingParameters`-like group (``undertake_speed``,
-    ``traffic_side``, ``standstill_gap``, ``follow_time``, ``follow_decel``).
+    bumper) (math.inf: nobody to pass). ``following`` is the controller's
+    :class:`~react_mpc.planner.config.FollowingParameters` (it reads ``undertake_speed``,
+    ``traffic_side``, ``standstill_gap``, ``follow_time`` and ``follow_decel``).
 
     The rule of German traffic law (StVO § 7 (2a): passing a slower queue on the right at
     most 20 km/h faster) and of driver-assistance speed limiters built for it; UN R157's

@@ -95,8 +95,8 @@ def select_mode(decision: Decision, lane: int, road: Road, controller: Controlle
         lane=lane,
         lateral_band=(low, high),
         opened=tuple(opened),
-        lateral_weight=controller.lateral * mode.lateral_factor,
-        risk_weight=controller.risk * mode.risk_factor,
+        lateral_weight=controller.weights.lateral * mode.lateral_factor,
+        risk_weight=controller.weights.risk * mode.risk_factor,
     )
 
 
@@ -113,10 +113,10 @@ def for_the_road(mode: ConstraintMode, ego: EgoState, road: Road, curve, control
         if mode.target_speed > curve.speed[0]:
             changes["target_speed"] = float(curve.speed[0])
         if float(np.min(curve.speed)) < ego.speed:
-            changes["min_accel"] = min(mode.min_accel, -controller.curve_decel)
+            changes["min_accel"] = min(mode.min_accel, -controller.curves.curve_decel)
     if changes:
         mode = dataclasses.replace(mode, **changes)
-    return _recovering(mode, ego, road, controller.recovery_margin, vehicle)
+    return _recovering(mode, ego, road, controller.curves.recovery_margin, vehicle)
 
 
 def _recovering(mode: ConstraintMode, ego: EgoState, road: Road, margin: float,

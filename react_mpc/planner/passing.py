@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 
 from ..scene import Participant
 from ..traffic import Traffic, along_speed, find_again, same
+from .config import ControllerParameters, PassingParameters
 
 #: Back in its first lane, a pass is over once the ego drifts across the road slower than
 #: this [m/s]: handed over to nominal at 1.5 m/s sideways, the ego snapped into the lane at
@@ -62,11 +63,12 @@ def settled(traffic: Traffic, lane: int) -> bool:
     return not traffic.over(lane) and abs(traffic.me.lateral_speed) < SETTLED_DRIFT
 
 
-def lane_clear(traffic: Traffic, lane: int, stopped: Participant, params) -> bool:
+def lane_clear(traffic: Traffic, lane: int, stopped: Participant, params: PassingParameters,
+               standstill_gap: float) -> bool:
     """May the ego move into ``lane`` to pass ``stopped``? Nobody in it beside the ego or
     ahead up to ``pass_clearance`` past the stopped participant; nobody behind in it who
-    would reach the ego within ``pass_gap_time`` (at their speed, plus ``standstill_gap``);
-    nobody ahead in it coming the other way within that time."""
+    would reach the ego within ``pass_gap_time`` (at their speed, plus ``standstill_gap``
+    [m], the following group's); nobody ahead in it coming the other way within that time."""
     ego = traffic.ego
     beyond = traffic.ahead(stopped) + 0.5 * stopped.length + params.pass_clearance
     for other in traffic.others:
@@ -78,24 +80,25 @@ def lane_clear(traffic: Traffic, lane: int, stopped: Participant, params) -> boo
         reach = 0.5 * (ego.length + other.length)
         speed = along_speed(ego, other)
         if along < -reach:  # behind: it must not reach the ego's rear within pass_gap_time
-            if -along - reach < params.standstill_gap + params.pass_gap_time * max(speed, 0.0):
+            if -along - reach < standstill_gap + params.pass_gap_time * max(speed, 0.0):
                 return False
         elif along - reach <= beyond or -speed * params.pass_gap_time >= along - reach - beyond:
             return False  # beside, within the stretch of the pass, or coming the other way soon
     return True
 
 
-def start(traffic: Traffic, stopped: Participant, params) -> Pass | None:
+def start(traffic: Traffic, stopped: Participant, controller: ControllerParameters) -> Pass | None:
     """The pass round ``stopped`` through the first clear lane beside the ego's (the
-    overtaking side first), or None when none is clear."""
+    overtaking side of ``traffic_side`` first), or None when none is clear."""
     origin = traffic.me.lane
-    for lane in traffic.lanes_beside(origin, params.traffic_side):
-        if lane_clear(traffic, lane, stopped, params):
+    following = controller.following
+    for lane in traffic.lanes_beside(origin, following.traffic_side):
+        if lane_clear(traffic, lane, stopped, controller.passing, following.standstill_gap):
             return Pass(stopped, lane, origin)
     return None
 
 
-def advance(current: Pass, traffic: Traffic, params) -> Pass | None:
+def advance(current: Pass, traffic: Traffic, controller: ControllerParameters) -> Pass | None:
     """The pass one step on (None: it has ended): out into the lane beside until
     ``pass_clearance`` past the stopped vehicle, then back into the first lane (at once if
     the vehicle moves off or is gone while the ego is over the line); ended when the ego
@@ -106,8 +109,8 @@ def advance(current: Pass, traffic: Traffic, params) -> Pass | None:
     if current.phase is Phase.BACK and here == current.origin and traffic.off_centre() < 0.5 \
             and settled(traffic, current.origin):
         return None  # back in its lane and settled there: nominal there
-    now = None if current.obstacle is None else find_again(current.obstacle, traffic.others, params.dt)
-    if now is None or now.speed > params.standstill_speed:
+    now = None if current.obstacle is None else find_again(current.obstacle, traffic.others, controller.dt)
+    if now is None or now.speed > controller.standstill.standstill_speed:
         # it moved off (or is gone): an ordinary participant again, and the ego, if it is
         # over the line, moves back (it stayed in the lane beside, the other way's perhaps)
         # — or, still moving across its lane, settles in it first
@@ -115,8 +118,9 @@ def advance(current: Pass, traffic: Traffic, params) -> Pass | None:
     phase = current.phase
     if phase is Phase.OUT:
         past = -traffic.ahead(now) - 0.5 * (traffic.ego.length + now.length)
-        if here == current.lane and past >= params.pass_clearance:
+        if here == current.lane and past >= controller.passing.pass_clearance:
             phase = Phase.BACK  # past it: back into the first lane (the lane beside may be the other way's)
-        elif not traffic.over(current.origin) and not lane_clear(traffic, current.lane, now, params):
+        elif not traffic.over(current.origin) and not lane_clear(traffic, current.lane, now, controller.passing,
+                                                                 controller.following.standstill_gap):
             return None  # not over the line yet and the lane is no longer clear: wait again
     return replace(current, obstacle=now, phase=phase)

@@ -27,10 +27,10 @@ import numpy as np
 
 from .. import _validate as check
 from .._repr import summary as _summary
-from ..ocp.instance import (ConstraintMode, CostWeights, Instance, StepScene, instantiate, slot_counts, slots_for)
+from ..ocp.instance import ConstraintMode, Instance, StepScene, instantiate, slot_counts, slots_for
 from ..ocp.problem import COST_GROUPS, AvoidanceProblem, ProblemSize, cached_problem
 from ..ocp.solvers import BACKENDS, SolverResult
-from ..ocp.verification import Tolerances, verified
+from ..ocp.verification import verified
 from ..params import RiskParameters, VehicleParameters, risk_parameters, vehicle_parameters
 from ..risk import Assessment, assess
 from ..risk.assess import reference_energy
@@ -126,7 +126,8 @@ class Planner:
         self.model = KinematicBicycle(self.vehicle, self.parameters.dt)
         self.supervisor = Supervisor(self.parameters)
         self.horizon = self.parameters.horizon
-        seconds = self.parameters.deadline if deadline is None else check.non_negative("Planner.deadline", deadline)
+        seconds = self.parameters.solver.deadline if deadline is None else \
+            check.non_negative("Planner.deadline", deadline)
         self.deadline: float | None = seconds if seconds > 0.0 else None
         self._problems: dict[tuple[int, int], tuple[AvoidanceProblem, object]] = {}
         self.reset()
@@ -135,10 +136,10 @@ class Planner:
 
     def warm_up(self) -> None:
         """Build every problem and solver ``step`` can need (idempotent)."""
-        boundaries = {self.parameters.max_lanes + 1}
+        boundaries = {self.parameters.size.max_lanes + 1}
         if self.risk.field.road_field == "paper":
             boundaries.add(2)  # eq. 7's one-lane road cannot be padded (risk/field.py)
-        for slots in slot_counts(self.parameters.max_participants):
+        for slots in slot_counts(self.parameters.size.max_participants):
             for count in sorted(boundaries):
                 self._problem(slots, count)
 
@@ -146,7 +147,7 @@ class Planner:
     @_summary
     def __repr__(self) -> str:
         p = self.parameters
-        solver = f"{self.backend}+{p.qp_solver}" if self.backend == "rti" else self.backend
+        solver = f"{self.backend}+{p.solver.qp_solver}" if self.backend == "rti" else self.backend
         deadline = "none" if self.deadline is None else f"{1e3 * self.deadline:g} ms"
         return (f"Planner({solver}, horizon {p.horizon} × {p.dt:g} s, prediction {p.prediction!r}, "
                 f"risk model {p.risk_model!r}, mode selection {'on' if p.mode_selection else 'off'}, "
@@ -207,9 +208,9 @@ class Planner:
     def _resolved(self, ego, participants, road, braking, desired_speed):
         """The step's inputs checked at the boundary: (ego, others, road, braking, desired)."""
         ego, others, road, _ = resolve_scene(ego, participants, road, self.risk)
-        if len(road.lanes) > self.parameters.max_lanes:
+        if len(road.lanes) > self.parameters.size.max_lanes:
             raise ValueError(f"road has {len(road.lanes)} lanes; this planner's problems take at most "
-                             f"ControllerParameters.max_lanes = {self.parameters.max_lanes}")
+                             f"ControllerParameters.size.max_lanes = {self.parameters.size.max_lanes}")
         braking = check.in_range("braking", braking, 0.0, 1.0)
         # A desired speed above the vehicle's top speed is capped by the mode, not refused.
         desired = ego.speed if desired_speed is None else check.non_negative("desired_speed", desired_speed)
@@ -220,11 +221,11 @@ class Planner:
         from top speed reach (None on a straight road)."""
         if road.is_straight:
             return None
-        c = self.parameters
-        travel = max(ego.speed, self.vehicle.max_speed * 0.5) * self.horizon * c.dt
-        reach = travel + self.vehicle.max_speed**2 / (2 * c.curve_decel)
+        curves = self.parameters.curves
+        travel = max(ego.speed, self.vehicle.max_speed * 0.5) * self.horizon * self.parameters.dt
+        reach = travel + self.vehicle.max_speed**2 / (2 * curves.curve_decel)
         lane = road.lanes[current_lane(road, ego.x, ego.y)].offset
-        return curve_profile(road, ego, lane, reach, c.curve_lateral_accel, c.curve_decel)
+        return curve_profile(road, ego, lane, reach, curves.curve_lateral_accel, curves.curve_decel)
 
     def _mode(self, decision: Decision, traffic: Traffic, curve: CurveProfile | None) -> ConstraintMode:
         """The constraint mode of ``decision``, fitted to the road (:func:`for_the_road`)."""
@@ -244,7 +245,7 @@ class Planner:
                           heading_ref=road.direction_at(ego.x, ego.y, ego.heading), applied=self._applied(ego),
                           curve=curve, risk_scale=risk_scale)
         return _Step(scene, traffic, assessment, decision, start, None if self.deadline is None else start + self.deadline,
-                     max(len(traffic.others) - self.parameters.max_participants, 0))
+                     max(len(traffic.others) - self.parameters.size.max_participants, 0))
 
     def _planned(self, step: _Step, mode: ConstraintMode, desired: float) -> Plan:
         """Solve → escalate → refine → verify → mitigate; any internal failure becomes a
@@ -253,8 +254,9 @@ class Planner:
             attempt = self._optimise(step, mode)
             decision = step.decision
             plan = attempt.plan
+            slack = self.parameters.verification.escalation_slack
             if self._needs_escalation(plan) or (not decision.open_lanes and not plan.fallback
-                                                and plan.max_collision_slack > self.parameters.escalation_slack):
+                                                and plan.max_collision_slack > slack):
                 # The mode REACT's level chose cannot keep the plan collision-free (the
                 # collision slacks are in use): plan again with the emergency the
                 # supervisor names, from this solution, in the same step (an emergency
@@ -338,21 +340,22 @@ class Planner:
 
     def _needs_escalation(self, plan: Plan) -> bool:
         return (self.parameters.mode_selection and plan.limits.level < 2 and not plan.fallback
-                and plan.max_collision_slack > self.parameters.escalation_slack)
+                and plan.max_collision_slack > self.parameters.verification.escalation_slack)
 
     # --- problems and solves ------------------------------------------------------------------
     def _boundaries(self, road: Road) -> int:
         """The boundary count of the problem for ``road`` (see :func:`padded_boundaries`)."""
         if self.risk.field.road_field == "paper" and len(road.lanes) == 1:
             return 2
-        return self.parameters.max_lanes + 1
+        return self.parameters.size.max_lanes + 1
 
     def _problem(self, slots: int, boundaries: int):
         key = (slots, boundaries)
         if key not in self._problems:
-            size = ProblemSize(self.horizon, slots, boundaries, self.parameters.ego_discs, self.parameters.risk_model)
+            size = ProblemSize(self.horizon, slots, boundaries, self.parameters.size.ego_discs,
+                               self.parameters.risk_model)
             problem = cached_problem(self.model, self.risk.field, size, self.baselines.drf)
-            p = self.parameters
+            p = self.parameters.solver
             if self.backend == "rti":
                 solver = BACKENDS["rti"](problem, qp_solver=p.qp_solver, tolerance=p.tolerance, eps=p.osqp_eps,
                                          max_qp_iterations=p.osqp_max_iter, hpipm_iterations=p.qp_max_iterations)
@@ -361,17 +364,6 @@ class Planner:
                                            deadline=self.deadline)
             self._problems[key] = (problem, solver)
         return self._problems[key]
-
-    @property
-    def _weights(self) -> CostWeights:
-        c = self.parameters
-        return CostWeights(heading=c.heading, speed=c.speed, accel=c.accel, steer=c.steer, accel_rate=c.accel_rate,
-                           steer_rate=c.steer_rate, terminal=c.terminal, slack_linear=c.slack_linear,
-                           slack_quadratic=c.slack_quadratic)
-
-    @property
-    def _tolerances(self) -> Tolerances:
-        return Tolerances(collision=self.parameters.escalation_slack, road=self.parameters.road_tolerance)
 
     def _initial_guess(self, x0: np.ndarray, applied: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The previous solution shifted one stage, or coasting with the inputs in force."""
@@ -426,18 +418,18 @@ class Planner:
         """Solve with ``mode``; ``guess`` (this step's states and controls) replaces the
         shifted previous solution as the starting point."""
         scene = step.scene
-        problem, solver = self._problem(slots_for(len(scene.others), self.parameters.max_participants),
+        problem, solver = self._problem(slots_for(len(scene.others), self.parameters.size.max_participants),
                                         self._boundaries(scene.road))
         guess_states, guess_controls = self._initial_guess(scene.x0, scene.applied) if guess is None else guess
-        instance = instantiate(problem, scene, mode, guess_states, self._weights, self.vehicle)
+        instance = instantiate(problem, scene, mode, guess_states, self.parameters.weights, self.vehicle)
         if guess is None and not self._warm:
             guess_states, guess_controls = self._safer_guess(instance, scene, mode, guess_states, guess_controls)
             if not scene.road.is_straight:  # the road linearised about the guess actually taken
-                instance = instantiate(problem, scene, mode, guess_states, self._weights, self.vehicle)
+                instance = instantiate(problem, scene, mode, guess_states, self.parameters.weights, self.vehicle)
         # A cold start, and an escalation (the same step under far wider bounds), get the
         # cold iterations; a warm step continues from the shifted solution.
-        iterations = self.parameters.max_iterations if (self._warm and guess is None) else \
-            self.parameters.cold_iterations
+        iterations = self.parameters.solver.max_iterations if (self._warm and guess is None) else \
+            self.parameters.solver.cold_iterations
         try:
             result = solver.solve(problem.assemble(guess_states, guess_controls, scene.applied), instance.p,
                                   instance.bounds, iterations, step.deadline)
@@ -464,7 +456,7 @@ class Planner:
         z = np.clip(result.z, lbz, ubz)  # solver tolerances may overshoot a bound by ~eps
         states, controls = self._physical(scene.x0, problem.states(z), problem.controls(z))
         defect = problem.dynamics_defect(states, controls)
-        if defect > self.parameters.defect_tolerance:
+        if defect > self.parameters.verification.defect_tolerance:
             failed = dataclasses.replace(result, status="defect",
                                          detail=f"dynamics residual {defect:.3g} after {result.detail}")
             solver.reset()
@@ -486,9 +478,9 @@ class Planner:
                            - scene.road.to_frame(guess_states[1:, 0], guess_states[1:, 1])[0])
             if moved.max() <= _FRAME_SHIFT:
                 break
-            again_instance = instantiate(problem, scene, mode, planned, self._weights, self.vehicle)
+            again_instance = instantiate(problem, scene, mode, planned, self.parameters.weights, self.vehicle)
             again = solver.solve(np.clip(result.z, again_instance.bounds[0], again_instance.bounds[1]),
-                                 again_instance.p, again_instance.bounds, self.parameters.cold_iterations,
+                                 again_instance.p, again_instance.bounds, self.parameters.solver.cold_iterations,
                                  step.deadline)
             if not again.ok:
                 break
@@ -518,7 +510,7 @@ class Planner:
         states.flags.writeable = controls.flags.writeable = False
         max_slack = 0.0 if (slacks is None or instance is None) else float(
             np.max(slacks[instance.problem.ix_slack_collision], initial=0.0))
-        safe = instance is not None and verified(instance, states, controls, self.vehicle, self._tolerances)
+        safe = instance is not None and verified(instance, states, controls, self.vehicle, self.parameters.verification)
         return Plan(states=states, controls=controls, dt=self.parameters.dt, level=step.decision.warning,
                     mode=mode.name, status=result.status, detail=result.detail, backend=self.backend,
                     iterations=result.iterations, solve_time=result.solve_time,
@@ -544,7 +536,7 @@ class Planner:
                               plan.iterations, plan.solve_time)
         states, controls, what, ok, speed = fallback.mitigation(instance, plan.states, plan.controls,
                                                                 self._options(step, mode), self.model,
-                                                                self._tolerances)
+                                                                self.parameters.verification)
         if ok:
             return self._plan(step, instance, states, controls, mode, _with(failed, f"{what} ({failed.detail})"))
         detail = f"no collision-free plan found: {plan.detail}; contact at {speed:.1f} m/s"

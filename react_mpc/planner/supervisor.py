@@ -232,9 +232,9 @@ class LevelFilter:
         # receding_speed and ends only when it closes faster than that (a cut-in car
         # settling in front hovers around zero).
         closing = 0.0 if threat is None else closing_speed(ego, threat)
-        if threat is None or closing > p.receding_speed:
+        if threat is None or closing > p.levels.receding_speed:
             self._receding = False
-        elif closing < -p.receding_speed:
+        elif closing < -p.levels.receding_speed:
             self._receding = True
         receding = self._receding
         if current is not None and current.concerns(threat):
@@ -254,12 +254,12 @@ class LevelFilter:
         # 6 m/s² 12 m ahead at 72 km/h was warned of 1.1 s late, and the constant-velocity
         # prediction does not see it brake).
         # It lets go with hysteresis: at half the braking that raised it.
-        found = traffic.lead(p.cut_in_time)
+        found = traffic.lead(p.levels.cut_in_time)
         if current is not None and found is not None and current.concerns(found.participant):
             found = None  # the car being passed is kept clear of by the collision rows, not braked for
         forced = 0
         if found is not None:
-            need = required_deceleration(ego.speed, *found.motion, p.standstill_gap)
+            need = required_deceleration(ego.speed, *found.motion, p.following.standstill_gap)
             limits = (p.nominal.max_brake, p.decelerate.max_brake)
             forced = 2 if need > limits[1] else 1 if need > limits[0] else 0
             if self._forced and need > 0.5 * limits[self._forced - 1]:
@@ -270,7 +270,7 @@ class LevelFilter:
         # A lead still closed on is a threat not yet resolved: decelerate is not left for
         # nominal while it lasts (its ending and starting again made 5 level changes in
         # one smooth approach to a slower car).
-        pressing = found is not None and ego.speed - found.speed > p.receding_speed
+        pressing = found is not None and ego.speed - found.speed > p.levels.receding_speed
         level, direction = self._held(level, direction, receding, pressing)
         return Filtered(level, direction, threat, found)
 
@@ -282,7 +282,7 @@ class LevelFilter:
             self._level, self._direction, self._lower_for = level, direction, 0
             return level, direction
         self._lower_for += 1
-        hold_steps = int(round(self.params.level_hold / self.params.dt))
+        hold_steps = int(round(self.params.levels.level_hold / self.params.dt))
         expired = self._lower_for > hold_steps and not (pressing and self._level == 1 and level == 0)
         if expired or (receding and self._level <= 1):
             self._level, self._direction, self._lower_for = level, direction, 0
@@ -335,8 +335,9 @@ class Supervisor:
             self.passing = None
         elif self.passing is not None:
             self.passing = passing.advance(self.passing, traffic, p)  # at any level: a lane no longer clear ends it
-        held = (level == 0 and self.passing is None and ego.speed < p.standstill_speed
-                and traffic.stopped_ahead(p.hold_distance, p.standstill_speed, p.move_off_time))
+        still = p.standstill
+        held = (level == 0 and self.passing is None and ego.speed < still.standstill_speed
+                and traffic.stopped_ahead(still.hold_distance, still.standstill_speed, still.move_off_time))
         started = self._standstill(traffic, held)
         if started is not None:
             self.passing = started
@@ -360,8 +361,8 @@ class Supervisor:
             decision = self._emergency(traffic, direction, threat, lead)
         else:
             lead_now = traffic.lead()
-            decision = Decision(State.DECELERATE, 1, 1, direction,
-                                min(self._latched, self._following(ego, lead_now), undertaking_speed(traffic, p)))
+            decision = Decision(State.DECELERATE, 1, 1, direction, min(self._latched, self._following(ego, lead_now),
+                                                                       undertaking_speed(traffic, p.following)))
         return self._in_pass_lanes(decision)
 
     def escalated(self, decision: Decision, ego: EgoState, desired: float) -> Decision:
@@ -383,7 +384,7 @@ class Supervisor:
     def _enter(self, state: State, level: int, ego: EgoState, desired: float) -> None:
         """The entry action of ``state`` (from ``self.state``)."""
         p = self.params
-        self._gap_cap = ego.speed + p.gap_ramp * p.dt  # a time gap too short is restored gently from here
+        self._gap_cap = ego.speed + p.following.gap_ramp * p.dt  # a time gap too short is restored gently from here
         if state is State.NOMINAL:
             self._nominal_target = max(ego.speed, desired)
             self._escaped = self.state is State.REAR
@@ -411,7 +412,7 @@ class Supervisor:
         acceleration while a warning's threat is watched (:meth:`_watch`)."""
         p, ego = self.params, traffic.ego
         previous = desired if self._nominal_target is None else self._nominal_target
-        target = max(desired, previous - p.target_ramp * p.dt)
+        target = max(desired, previous - p.following.target_ramp * p.dt)
         self._nominal_target = target
         # No speeding up towards the threat a warning has just ended about while it is still
         # ahead and not pulling away: slowing had ended the warning, speeding up brought it
@@ -420,23 +421,23 @@ class Supervisor:
         # and at 2 m/s it kept braking, to 0.4 m/s beside the van.)
         watching = self._watch(traffic)
         follower = traffic.follower() if self._escaped else None
-        if follower is not None and follower.gap < follower.speed * p.follower_time:
+        if follower is not None and follower.gap < follower.speed * p.following.follower_time:
             # After a rear escape, not slower than the car behind while it stays within
             # ``follower_time``: coming down to the desired speed in front of it brought
             # the same warning back every 9 s (7 level changes in 30 s).
             target = max(target, follower.speed)
         else:
             self._escaped = False
-        target = min(target, undertaking_speed(traffic, p))
+        target = min(target, undertaking_speed(traffic, p.following))
         lead = traffic.lead()
         following = self._following(ego, lead)
         if lead is not None:
-            if following < target and ego.speed - lead.speed > p.receding_speed:
+            if following < target and ego.speed - lead.speed > p.levels.receding_speed:
                 # Closing on a lead that limits the speed: no speeding up towards it. Within
                 # the cap alone the ego sped up after each warning and was warned again —
                 # 8 level changes approaching a slower car (CCRm).
                 following = min(following, ego.speed)
-                if nearness >= 1.0 - p.warning_margin:
+                if nearness >= 1.0 - p.levels.warning_margin:
                     # REACT is near a warning, d* ahead (the caller passes 0 otherwise): stop
                     # closing. Within the time gap REACT still warned about a lead braking
                     # gently in stop-and-go traffic (its preview keeps the ego's speed): the
@@ -460,8 +461,9 @@ class Supervisor:
         # a car closing from behind)
         # Stopped behind a stopped car there is nowhere forward to escape to: it holds (the
         # escape crept 2.2 m up to a broken-down car while a car passed in the next lane).
-        blocked = (self.passing is None and ego.speed < p.standstill_speed
-                   and traffic.stopped_ahead(p.hold_distance, p.standstill_speed, p.move_off_time))
+        still = p.standstill
+        blocked = (self.passing is None and ego.speed < still.standstill_speed
+                   and traffic.stopped_ahead(still.hold_distance, still.standstill_speed, still.move_off_time))
         return Decision(State.REAR, level, level if level == 2 else 0, direction, 0.0 if blocked else target,
                         min_accel=0.0, max_accel=0.0 if blocked else None)
 
@@ -481,7 +483,7 @@ class Supervisor:
             target = ego.speed
         ahead = traffic.lead(among=[threat]) if threat is not None else None
         if ahead is not None:  # braking in good time, at the comfort limit, is enough when there is room
-            target = following_speed(*ahead.motion, p.emergency_decel, p.standstill_gap)
+            target = following_speed(*ahead.motion, p.following.emergency_decel, p.following.standstill_gap)
         # Swerving is for what braking cannot avoid: a lead (in the lane or cutting in)
         # that braking at evade_decel stops _CONTACT_MARGIN short of is braked for in the
         # lane (with the lanes open, the ego swerved 1.3 m away from a cut-in car it was
@@ -491,8 +493,9 @@ class Supervisor:
         # ahead for a step; a threat beside or behind keeps the avoidance. Once the ego
         # has left its lane centre through the open lanes (0.5 m) they stay open until
         # the emergency ends: no swerve and back as the need hovers about evade_decel.
+        evade = p.following.evade_decel
         braking_will_do = (lead is not None
-                           and required_deceleration(ego.speed, *lead.motion, _CONTACT_MARGIN) <= p.evade_decel
+                           and required_deceleration(ego.speed, *lead.motion, _CONTACT_MARGIN) <= evade
                            and (threat is None or same(threat, lead.participant) or traffic.is_ahead(threat)))
         open_lanes = self._lanes_open or not braking_will_do
         if open_lanes and traffic.off_centre() > 0.5:
@@ -506,15 +509,16 @@ class Supervisor:
         # pass_speed is for going past the stopped car: past it, on the way back, the ego
         # speeds up as it moves over (held to 30 km/h until it had settled in its lane, it
         # braked for the cap and then sped up: an acceleration reversal within 1 s)
-        cap = desired if back else min(desired, p.pass_speed)
+        cap = desired if back else min(desired, p.passing.pass_speed)
         target = min(cap, self._following(ego, traffic.lead(lane=current.into)))
         beside = traffic.lead(lane=current.lane) if back and traffic.over(current.origin) else None
         if beside is not None:
             # still partly in the lane beside on the way back: a slower car ahead there is
             # followed too (speeding up towards one at walking pace brought REACT's level 2
             # half-way back, which ended the pass)
-            target = min(target, following_speed(*beside.motion, p.follow_decel, p.standstill_gap, p.follow_time))
-        return Decision(State.PASS, 0, 0, direction, target, max_lateral_accel=p.pass_lateral_accel)
+            f = p.following
+            target = min(target, following_speed(*beside.motion, f.follow_decel, f.standstill_gap, f.follow_time))
+        return Decision(State.PASS, 0, 0, direction, target, max_lateral_accel=p.passing.pass_lateral_accel)
 
     # --- memory -------------------------------------------------------------------------
     def _standstill(self, traffic: Traffic, held: bool) -> Pass | None:
@@ -528,16 +532,16 @@ class Supervisor:
             return None
         found = traffic.lead()
         stopped = None
-        if found is not None and found.gap <= p.hold_distance and found.participant.kind in passing.PASSABLE:
+        if found is not None and found.gap <= p.standstill.hold_distance and found.participant.kind in passing.PASSABLE:
             stopped = found.participant
         if stopped is None or self._held_behind is None or \
                 not same(stopped, find_again(self._held_behind, traffic.others, p.dt) or self._held_behind):
             self._held_for = 0
         self._held_behind = stopped
         self._held_for += 1
-        if (stopped is not None and self._held_for * p.dt >= p.pass_wait
-                and not traffic.queued(stopped, p.hold_distance)
-                and not any(True for _ in traffic.entering(p.move_off_time, crossing=True))):
+        if (stopped is not None and self._held_for * p.dt >= p.passing.pass_wait
+                and not traffic.queued(stopped, p.standstill.hold_distance)
+                and not any(True for _ in traffic.entering(p.standstill.move_off_time, crossing=True))):
             return passing.start(traffic, stopped, p)
         return None
 
@@ -562,14 +566,14 @@ class Supervisor:
         if lead is None:
             self._gap_cap = None
             return math.inf
-        p = self.params
-        cap = following_speed(*lead.motion, p.follow_decel, p.standstill_gap, p.follow_time)
+        f = self.params.following
+        cap = following_speed(*lead.motion, f.follow_decel, f.standstill_gap, f.follow_time)
         if self._gap_cap is not None:
-            self._gap_cap -= p.gap_ramp * p.dt
+            self._gap_cap -= f.gap_ramp * self.params.dt
             if self._gap_cap <= cap:  # caught up with the time gap's own cap: ramp over
                 self._gap_cap = None
             else:
-                cap = min(self._gap_cap, following_speed(*lead.motion, p.follow_decel, p.standstill_gap))
+                cap = min(self._gap_cap, following_speed(*lead.motion, f.follow_decel, f.standstill_gap))
         faster = lead.speed >= ego.speed and lead.acceleration >= -_BRAKING
         return max(cap, ego.speed) if faster else cap
 
@@ -582,8 +586,8 @@ class Supervisor:
         p = self.params
         now = find_again(self._watched, traffic.others, p.dt)
         self._watched_for += 1
-        if (now is None or not traffic.is_ahead(now) or closing_speed(traffic.ego, now) < -p.receding_speed
-                or self._watched_for * p.dt > p.watch_time):
+        if (now is None or not traffic.is_ahead(now) or closing_speed(traffic.ego, now) < -p.levels.receding_speed
+                or self._watched_for * p.dt > p.following.watch_time):
             self._watched = None  # ... or watched long enough: a car in the next lane at the ego's speed is never passed
             return False
         self._watched = now

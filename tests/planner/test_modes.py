@@ -90,7 +90,7 @@ def test_without_mode_selection_every_level_plans_nominally(two_lane_road):
     from react_mpc.traffic import Traffic
 
     assert Supervisor(plain).decide(2, "F", None, Traffic(ego, [], two_lane_road), 14.0).state == State.NOMINAL
-    assert plain.risk == 0.0
+    assert plain.weights.risk == 0.0
 
 
 def test_current_lane_falls_back_to_the_nearest_lane_off_the_road(two_lane_road):

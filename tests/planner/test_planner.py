@@ -77,7 +77,7 @@ def test_braking_lead_raises_the_level_and_the_plan_decelerates_earlier_than_pla
     # REACT keeps at least the standstill gap on its own plans; plain tracking's plans end
     # inside the braking lead and are caught by the verification (the last stage included),
     # so it is saved by verified braking fallbacks, not by its plans.
-    assert min_gap >= Planner().parameters.standstill_gap and all(p.status == "ok" for p in plans)
+    assert min_gap >= Planner().parameters.following.standstill_gap and all(p.status == "ok" for p in plans)
     assert any(p.status == "constraint_violation" for p in results["no_risk"][0])
     assert not collided and not results["no_risk"][3]
 
@@ -159,7 +159,7 @@ def test_the_drf_ablation_plans_with_the_drf_and_its_levels(two_lane_road):
 
 def test_a_warning_level_is_held_for_level_hold_then_released(two_lane_road):
     planner = Planner()
-    hold = round(planner.parameters.level_hold / planner.parameters.dt)
+    hold = round(planner.parameters.levels.level_hold / planner.parameters.dt)
     ego = ego_at(10.0)
     warned = planner.step(ego, [car(16.0, 0.0, 0.0)], two_lane_road, desired_speed=10.0)
     assert warned.assessment.level >= 1 and warned.level == warned.assessment.level

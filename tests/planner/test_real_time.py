@@ -15,7 +15,7 @@ from tests.helpers import car, ego_at
 
 
 def test_the_default_planner_has_no_wall_clock_deadline():
-    assert controller_parameters().deadline == 0.0
+    assert controller_parameters().solver.deadline == 0.0
     assert Planner().deadline is None
     assert Planner(deadline=0.05).deadline == 0.05
     with pytest.raises(ValueError, match="Planner.deadline must be >= 0, got -1"):
@@ -26,14 +26,14 @@ def test_no_problem_is_built_inside_step_for_any_participant_count_or_road():
     planner = Planner()
     built, compiled = problem_module.build_count(), dict(planner._problems)
     rng = np.random.default_rng(3)
-    for lanes in range(1, planner.parameters.max_lanes + 1):
+    for lanes in range(1, planner.parameters.size.max_lanes + 1):
         road = Road.straight(lanes=lanes)
         for n in (0, 1, 2, 3, 5, 8, 9, 17, 31, 33, 40):
             others = [car(float(x), float(y), 10.0) for x, y in
                       zip(rng.uniform(20, 200, n), rng.uniform(0, 3.5 * lanes - 3.5, n))]
             plan = planner.step(ego_at(12.0), others, road, desired_speed=12.0)
             assert np.all(np.isfinite(plan.controls))
-            assert plan.ignored == max(n - planner.parameters.max_participants, 0)
+            assert plan.ignored == max(n - planner.parameters.size.max_participants, 0)
     assert problem_module.build_count() == built
     assert planner._problems.keys() == compiled.keys()
     assert all(planner._problems[k][1] is compiled[k][1] for k in compiled)  # no solver rebuilt either

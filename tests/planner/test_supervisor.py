@@ -11,8 +11,9 @@ from react_mpc.planner.supervisor import Supervisor
 from react_mpc.traffic import Traffic
 
 P = controller_parameters()
+F = P.following  # the car-following group
 ROAD = Road.straight(lanes=2)
-HOLD = round(P.level_hold / P.dt)
+HOLD = round(P.levels.level_hold / P.dt)
 
 
 def ego(speed, x=0.0, y=0.0):
@@ -44,7 +45,7 @@ def test_an_emergency_ahead_brakes_in_good_time_towards_the_threat():
     d = decide(s, 2, "F", stopped, ego(20.0))
     gap = 70.0 - 4.5
     assert d.state == "emergency" and d.level == 2
-    assert d.target_speed == pytest.approx(following_speed(gap, 0.0, 0.0, P.emergency_decel, P.standstill_gap))
+    assert d.target_speed == pytest.approx(following_speed(gap, 0.0, 0.0, F.emergency_decel, F.standstill_gap))
     assert d.target_speed < 20.0
     close = decide(s, 2, "F", car(8.0, 0.0), ego(15.0))
     assert close.target_speed == 0.0  # inside the standstill gap: stop
@@ -102,13 +103,13 @@ def test_the_nominal_target_comes_down_gently_and_respects_a_lead():
     steps = 10
     for _ in range(steps):
         later = decide(s, 0, "F", None, ego(8.0), others=[], desired=6.0)
-    assert later.target_speed == pytest.approx(max(6.0, d.target_speed - steps * P.target_ramp * P.dt))
+    assert later.target_speed == pytest.approx(max(6.0, d.target_speed - steps * F.target_ramp * P.dt))
     lead = car(50.0, 0.0)  # stopped, far enough to need less than the nominal braking
     capped = decide(Supervisor(P), 0, "F", None, ego(14.0), others=[lead], desired=14.0)
     assert capped.state == "nominal"
     # Gipps' safe speed: reacting after follow_time, then braking at follow_decel, to stop
     # standstill_gap behind it
-    b, tau, room = P.follow_decel, P.follow_time, 50.0 - 4.5 - P.standstill_gap
+    b, tau, room = F.follow_decel, F.follow_time, 50.0 - 4.5 - F.standstill_gap
     assert capped.target_speed == pytest.approx(-b * tau + math.sqrt((b * tau) ** 2 + 2 * b * room))
 
 
@@ -173,7 +174,7 @@ def test_closing_on_a_lead_that_limits_the_speed_the_nominal_target_does_not_ris
     # 25.5 m behind a car at 5.6 m/s at 6.8 m/s: the following cap alone allows 8 m/s.
     lead = car(30.0, 5.6)
     d = decide(Supervisor(P), 0, "F", None, ego(6.8), others=[lead], desired=11.0)
-    assert following_speed(25.5, 5.6, 0.0, P.follow_decel, P.standstill_gap, P.follow_time) > 8.0
+    assert following_speed(25.5, 5.6, 0.0, F.follow_decel, F.standstill_gap, F.follow_time) > 8.0
     assert d.target_speed == pytest.approx(6.8)
     matched = decide(Supervisor(P), 0, "F", None, ego(5.6), others=[lead], desired=11.0)  # not closing
     assert matched.target_speed > 5.6
@@ -186,7 +187,7 @@ def test_after_a_rear_escape_the_ego_keeps_the_speed_of_the_car_behind_while_it_
     for _ in range(HOLD + 60):  # long after the ramp would have reached the desired 3.7 m/s
         d = decide(s, 0, "F", None, ego(6.0), others=[behind], desired=3.7)
     assert d.state == "nominal" and d.target_speed == pytest.approx(5.7)
-    far = car(-6.0 - 5.7 * P.follower_time - 4.5, 5.7)  # beyond follower_time: released for good
+    far = car(-6.0 - 5.7 * F.follower_time - 4.5, 5.7)  # beyond follower_time: released for good
     d = decide(s, 0, "F", None, ego(6.0), others=[far], desired=3.7)
     later = decide(s, 0, "F", None, ego(6.0), others=[behind], desired=3.7)
     assert d.target_speed < 5.7 and later.target_speed < 5.7
@@ -247,7 +248,7 @@ def _stopping_gap(speed, gap, lead_speed, lead_decel, reaction, decel, dt=0.0005
 def test_following_speed_stops_behind_a_lead_that_brakes_as_hard_and_is_no_more_cautious(gap, lead_speed, lead_accel):
     # Gipps' assumption: the lead may brake at any moment, at least as hard as the follower
     # will (follow_decel), or harder if it already does; the follower reacts follow_time later.
-    b, s0, tau = P.follow_decel, P.standstill_gap, P.follow_time
+    b, s0, tau = F.follow_decel, F.standstill_gap, F.follow_time
     cap = following_speed(gap, lead_speed, lead_accel, b, s0, tau)
     lead_decel = max(b, -lead_accel)
     assert _stopping_gap(cap, gap, lead_speed, lead_decel, tau, b) >= s0 - 0.05
@@ -255,7 +256,7 @@ def test_following_speed_stops_behind_a_lead_that_brakes_as_hard_and_is_no_more_
 
 
 def test_following_keeps_a_time_gap():
-    b, s0, tau = P.follow_decel, P.standstill_gap, P.follow_time
+    b, s0, tau = F.follow_decel, F.standstill_gap, F.follow_time
     for lead_speed in (5.0, 15.0, 30.0):  # the steady gap is s0 + tau * v: there the cap is the lead's speed
         steady = s0 + tau * lead_speed
         assert following_speed(steady, lead_speed, 0.0, b, s0, tau) == pytest.approx(lead_speed)
@@ -270,7 +271,7 @@ def test_following_keeps_a_time_gap():
 def test_too_close_behind_a_faster_lead_the_ego_does_not_brake_to_open_the_gap():
     faster = car(10.0, 6.0)  # 5.5 m ahead, 1.5 m/s faster: inside the time gap, opening by itself
     d = decide(Supervisor(P), 0, "F", None, ego(4.5), others=[faster], desired=10.0)
-    assert following_speed(5.5, 6.0, 0.0, P.follow_decel, P.standstill_gap, P.follow_time) < 4.5
+    assert following_speed(5.5, 6.0, 0.0, F.follow_decel, F.standstill_gap, F.follow_time) < 4.5
     assert d.target_speed == pytest.approx(4.5)
     slower = car(10.0, 3.0)  # the same gap to a slower one: the ego slows
     assert decide(Supervisor(P), 0, "F", None, ego(4.5), others=[slower], desired=10.0).target_speed < 3.0
@@ -286,7 +287,7 @@ def test_back_in_nominal_a_short_time_gap_is_restored_gently():
     for _ in range(HOLD):
         d = decide(s, 0, "F", None, ego(12.0), others=[lead], desired=25.0)
     assert d.state == "nominal"
-    cap = following_speed(15.5, 9.0, 0.0, P.follow_decel, P.standstill_gap, P.follow_time)
+    cap = following_speed(15.5, 9.0, 0.0, F.follow_decel, F.standstill_gap, F.follow_time)
     assert cap < 10.0 < d.target_speed < 12.0  # coming down at gap_ramp, not at once
     fresh = decide(Supervisor(P), 0, "F", None, ego(12.0), others=[lead], desired=25.0)
     assert fresh.target_speed == pytest.approx(cap)  # in steady nominal driving the cap holds at once
@@ -307,7 +308,7 @@ def test_a_warning_s_threat_still_ahead_is_not_sped_towards_until_passed():
     beside = car(8.0, 15.0, y=3.5)
     decide(pacing, 1, "F", beside, ego(15.0), desired=25.0)
     held = [decide(pacing, 0, "F", None, ego(15.0), others=[car(8.0, 15.0, y=3.5)], desired=25.0).max_accel
-            for _ in range(HOLD + round(P.watch_time / P.dt) + 2)]
+            for _ in range(HOLD + round(F.watch_time / P.dt) + 2)]
     assert held[HOLD + 1] == 0.0 and held[-1] is None
 
 
@@ -350,7 +351,7 @@ def test_the_rear_state_never_brakes_and_escapes_no_faster_than_the_lead_allows(
 
 def test_near_a_warning_the_ego_stops_closing_on_its_lead():
     lead = car(17.6, 2.75)  # stop-and-go: 13 m ahead, the ego 1.4 m/s faster
-    near = 1.0 - 0.5 * P.warning_margin
+    near = 1.0 - 0.5 * P.levels.warning_margin
     calm = decide(Supervisor(P), 0, "F", None, ego(4.2), others=[lead], desired=12.0, nearness=0.5)
     close = decide(Supervisor(P), 0, "F", None, ego(4.2), others=[lead], desired=12.0, nearness=near)
     assert calm.target_speed > 2.75 and close.target_speed == pytest.approx(2.75)
@@ -362,23 +363,23 @@ def test_passing_slower_traffic_on_the_right_is_at_most_undertake_speed_faster()
     from react_mpc.planner.following import undertaking_speed
 
     left = car(0.0, 8.3, y=3.5)  # alongside, in the lane to the left (right-hand traffic)
-    assert undertaking_speed(Traffic(ego(15.3), [left], ROAD), P) == pytest.approx(8.3 + P.undertake_speed)
+    assert undertaking_speed(Traffic(ego(15.3), [left], ROAD), F) == pytest.approx(8.3 + F.undertake_speed)
     ahead = car(10.0, 8.3, y=3.5)  # 5.5 m ahead
-    slowing = undertaking_speed(Traffic(ego(15.3), [ahead], ROAD), P)
-    assert 8.3 + P.undertake_speed < slowing < 15.3  # slowing in good time
+    slowing = undertaking_speed(Traffic(ego(15.3), [ahead], ROAD), F)
+    assert 8.3 + F.undertake_speed < slowing < 15.3  # slowing in good time
     right = car(0.0, 8.3, y=0.0)  # the ego in the left lane overtakes it on the left: no limit
-    assert undertaking_speed(Traffic(ego(15.3, y=3.5), [right], ROAD), P) == math.inf
+    assert undertaking_speed(Traffic(ego(15.3, y=3.5), [right], ROAD), F) == math.inf
     passed = car(-6.0, 8.3, y=3.5)
-    assert undertaking_speed(Traffic(ego(15.3), [passed], ROAD), P) == math.inf
+    assert undertaking_speed(Traffic(ego(15.3), [passed], ROAD), F) == math.inf
     left_hand = P.replace(traffic_side="left")
-    assert undertaking_speed(Traffic(ego(15.3), [left], ROAD), left_hand) == math.inf
-    assert undertaking_speed(Traffic(ego(15.3, y=3.5), [right], ROAD), left_hand) == \
-        pytest.approx(8.3 + P.undertake_speed)
+    assert undertaking_speed(Traffic(ego(15.3), [left], ROAD), left_hand.following) == math.inf
+    assert undertaking_speed(Traffic(ego(15.3, y=3.5), [right], ROAD), left_hand.following) == \
+        pytest.approx(8.3 + F.undertake_speed)
     d = decide(Supervisor(P), 0, "F", None, ego(15.3), others=[left], desired=15.3)
-    assert d.target_speed == pytest.approx(8.3 + P.undertake_speed)
+    assert d.target_speed == pytest.approx(8.3 + F.undertake_speed)
     against = EgoState(x=0.0, y=0.0, heading=math.pi, speed=15.3)  # driving against the road's s: its left is lane -1
     beside = Participant(kind="car", x=0.0, y=3.5, heading=math.pi, speed=8.3)
-    assert undertaking_speed(Traffic(against, [beside], ROAD), P) == math.inf  # to its right: overtaken on the left
+    assert undertaking_speed(Traffic(against, [beside], ROAD), F) == math.inf  # to its right: overtaken on the left
     from react_mpc.lanes import ReferencePath
 
     curve = Road.straight(lanes=2).__class__(Road.straight(lanes=2).lanes,
@@ -389,10 +390,10 @@ def test_passing_slower_traffic_on_the_right_is_at_most_undertake_speed_faster()
     right_ahead = Participant(kind="car", x=float(x), y=float(y), heading=float(curve.heading_at(x, y)), speed=15.0)
     ex, ey = curve.from_frame(0.0, 3.5)
     on_curve = EgoState(x=float(ex), y=float(ey), heading=float(curve.heading_at(ex, ey)), speed=25.0)
-    assert undertaking_speed(Traffic(on_curve, [right_ahead], curve), P) == math.inf
+    assert undertaking_speed(Traffic(on_curve, [right_ahead], curve), F) == math.inf
 
 
-WAIT = round(P.pass_wait / P.dt)
+WAIT = round(P.passing.pass_wait / P.dt)
 
 
 def held(s, stopped, others=None, steps=WAIT, e=None):
@@ -409,17 +410,17 @@ def test_held_behind_a_stopped_car_the_ego_pulls_out_round_it_when_the_next_lane
     assert held(s, stopped, steps=WAIT - 1).state == "hold"  # waits pass_wait first
     d = held(s, stopped, steps=1)
     assert (d.state, d.lane, d.via) == ("pass", 1, 0)  # the overtaking side: the lane to the left
-    assert d.warning == 0 and d.target_speed == pytest.approx(min(14.0, P.pass_speed))
-    assert d.max_lateral_accel == P.pass_lateral_accel < P.nominal.max_lateral_accel  # a lane change, not a swerve
+    assert d.warning == 0 and d.target_speed == pytest.approx(min(14.0, P.passing.pass_speed))
+    assert d.max_lateral_accel == P.passing.pass_lateral_accel < P.nominal.max_lateral_accel  # a lane change, not a swerve
     # ... and goes on passing while REACT warns about the car it passes, at level 1 or 2
     assert decide(s, 1, "F", stopped, ego(1.0, x=2.0, y=1.0), others=[stopped]).state == "pass"
     assert decide(s, 2, "F", stopped, ego(1.5, x=3.0, y=1.5)).state == "pass"
     # over the line and pass_clearance beyond the car: back into the first lane ...
-    past = 12.0 + 4.5 + P.pass_clearance + 0.1
+    past = 12.0 + 4.5 + P.passing.pass_clearance + 0.1
     d = decide(s, 0, "F", None, ego(8.0, x=past, y=3.5), others=[stopped])
     assert (d.state, d.lane, d.via) == ("pass", 0, 1)
     assert d.target_speed == pytest.approx(14.0)  # past it, no longer held to pass_speed
-    assert d.max_lateral_accel == P.pass_lateral_accel
+    assert d.max_lateral_accel == P.passing.pass_lateral_accel
     d = decide(s, 0, "F", None, ego(8.0, x=past + 8.0, y=1.0), others=[stopped])
     assert (d.state, d.lane) == ("pass", 0)  # still on the way
     drifting = EgoState(x=past + 16.0, y=0.2, heading=-0.1, speed=8.0)  # in the lane, 0.8 m/s across it
@@ -519,7 +520,7 @@ def test_a_car_that_moves_off_while_the_ego_is_out_in_the_lane_beside_sends_it_b
     drifting = EgoState(x=2.0, y=0.3, heading=-0.15, speed=5.0)  # in its lane, 0.75 m/s across it
     away = car(14.0, 6.0)  # the stopped car, moving off faster than the ego
     d = decide(s, 0, "F", None, drifting, others=[away])
-    assert (d.state, d.lane) == ("pass", 0) and d.max_lateral_accel == P.pass_lateral_accel
+    assert (d.state, d.lane) == ("pass", 0) and d.max_lateral_accel == P.passing.pass_lateral_accel
     assert decide(s, 0, "F", None, ego(5.0, x=2.5, y=0.2), others=[away]).state == "nominal"
 
 
@@ -527,13 +528,13 @@ def test_on_the_way_back_a_slow_car_ahead_in_the_lane_beside_is_followed():
     s = Supervisor(P)
     stopped = car(12.0, 0.0)
     held(s, stopped)
-    past = 12.0 + 4.5 + P.pass_clearance + 0.1
+    past = 12.0 + 4.5 + P.passing.pass_clearance + 0.1
     out = ego(8.0, x=past, y=3.5)
     slow = car(past + 20.0, 3.0, y=3.5)  # at walking pace in the lane beside, 15.5 m ahead
     d = decide(s, 0, "F", None, out, others=[stopped, slow])
     assert (d.state, d.lane) == ("pass", 0)
-    assert d.target_speed == pytest.approx(following_speed(20.0 - 4.5, 3.0, 0.0, P.follow_decel, P.standstill_gap,
-                                                           P.follow_time))
+    assert d.target_speed == pytest.approx(following_speed(20.0 - 4.5, 3.0, 0.0, F.follow_decel, F.standstill_gap,
+                                                           F.follow_time))
     assert d.target_speed < 8.0  # not up to the desired speed towards it
     alone = Supervisor(P)
     held(alone, stopped)

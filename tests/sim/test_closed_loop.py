@@ -201,7 +201,7 @@ def test_stopped_behind_a_broken_down_car_the_ego_pulls_out_round_it_and_drives_
     # out and back as a planned lane change: within pass_lateral_accel but where the
     # recovery rule lifts it for a few steps to stop the drift (at the nominal limit the ego
     # came back across the lane at 2.9 m/s² for 1 s)
-    vehicle, limit = vehicle_parameters(), controller_parameters().pass_lateral_accel
+    vehicle, limit = vehicle_parameters(), controller_parameters().passing.pass_lateral_accel
     moving = (log.note == "pass") & (log.ego[:, 3] > 2.0)
     lateral = np.abs(lateral_acceleration(log.ego[moving, 3], log.control[moving, 1], vehicle))
     assert np.percentile(lateral, 90) <= 1.02 * limit, np.percentile(lateral, 90)
