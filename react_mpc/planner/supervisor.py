@@ -360,9 +360,7 @@ class Supervisor:
         elif state is State.EMERGENCY:
             decision = self._emergency(traffic, direction, threat, lead)
         else:
-            lead_now = traffic.lead()
-            decision = Decision(State.DECELERATE, 1, 1, direction, min(self._latched, self._following(ego, lead_now),
-                                                                       undertaking_speed(traffic, p.following)))
+            decision = self._decelerate(traffic, direction)
         return self._in_pass_lanes(decision)
 
     def escalated(self, decision: Decision, ego: EgoState, desired: float) -> Decision:
@@ -445,6 +443,14 @@ class Supervisor:
                     following = min(following, max(lead.speed, 0.0))
             target = min(target, following)
         return Decision(State.NOMINAL, 0, 0, self.filter.direction, target, max_accel=0.0 if watching else None)
+
+    def _decelerate(self, traffic: Traffic, direction: str) -> Decision:
+        """DECELERATE: the target latched at entry, and no faster than following the lead
+        allows (latched at 70 % of 14 m/s, the ego closed on a car at 5.6 m/s into an
+        emergency: CCRm) nor than passing on the right allows."""
+        cap = min(self._latched, self._following(traffic.ego, traffic.lead()),
+                  undertaking_speed(traffic, self.params.following))
+        return Decision(State.DECELERATE, 1, 1, direction, cap)
 
     def _rear(self, traffic: Traffic, level: int, direction: str) -> Decision:
         """REAR: keep the speed latched at entry, or gain some at level 2, never braking."""

@@ -20,7 +20,7 @@ def _report(run: CommonRoadRun, path: Path | None, benchmark_id: str | None) -> 
     """The runner's lines: the road, then one line per outcome."""
     road = run.road
     widths = " / ".join(f"{w:.2f}" for w in sorted({round(lane.width, 2) for lane in road.lanes}))
-    shape = "straight" if road.is_straight else f"curved (radius down to {1 / road.reference.max_curvature():.0f} m)"
+    shape = "straight" if road.is_straight else f"curved (radius down to {1 / road.max_curvature():.0f} m)"
     statuses: dict[str, int] = {}
     for plan in run.plans:
         statuses[plan.status] = statuses.get(plan.status, 0) + 1
