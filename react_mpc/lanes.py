@@ -512,9 +512,11 @@ def _segment_along(a, px, py):
     return np.where(arc, turned / safe, u_line)
 
 
-#: The one curvature policy for speed and steering: the path's turn over this many metres
+#: The planner's curvature for speed and steering: the path's turn over this many metres
 #: [m] (:meth:`ReferencePath.mean_curvature`; map data's short arcs are noisy) — the curve
-#: speed, the OCP's feed-forward steering, the recovery limit.
+#: speed, the OCP's feed-forward steering, the recovery limit. (The lane-keeping law of the
+#: fallback and the simulated drivers, the prediction and REACT's preview still take the
+#: segment's own: design choice 54.)
 CURVE_WINDOW = 10.0
 
 

@@ -85,9 +85,9 @@ class Lead(NamedTuple):
 class Follower(NamedTuple):
     """The participant behind the ego in its lane."""
 
+    participant: Participant
     gap: float  # bumper to bumper [m]
     speed: float  # its speed along the ego's heading [m/s]
-    participant: Participant
 
 
 def same(a: Participant, b: Participant) -> bool:
@@ -201,7 +201,12 @@ class Traffic:
     def lead(self, cut_in_time: float = 0.0, lane: int | None = None,
              among: Sequence[Participant] | None = None) -> Lead | None:
         """The nearest participant ahead in ``lane`` (default: the ego's) — or, with
-        ``cut_in_time`` [s] > 0, entering the ego's lane within it — or None."""
+        ``cut_in_time`` [s] > 0, entering the ego's lane within it — or None. Cut-ins are
+        the ego's own lane's: with a ``lane`` given, ``cut_in_time`` must be 0.
+        ``among`` restricts the candidates (default: every participant)."""
+        if lane is not None and cut_in_time > 0.0:
+            raise ValueError(f"Traffic.lead: cut_in_time applies to the ego's lane only, got lane={lane!r} "
+                             f"and cut_in_time={cut_in_time!r}")
         best = None
         candidates = list(self.in_lane_ahead(lane, among))
         if lane is None:
@@ -223,7 +228,7 @@ class Traffic:
             if behind > 0.0 and self.body(other).lane == lane:
                 gap = behind - 0.5 * (self.ego.length + other.length)
                 if best is None or gap < best.gap:
-                    best = Follower(gap, along_speed(self.ego, other), other)
+                    best = Follower(other, gap, along_speed(self.ego, other))
         return best
 
     def reaches_into(self, other: Participant, lane: int) -> bool:
@@ -235,6 +240,13 @@ class Traffic:
         """Is any part of the ego's body outside ``lane``?"""
         here = self.road.lanes[lane]
         return abs(self.me.d - here.offset) + self.me.half > 0.5 * here.width
+
+    def nearest_lane(self) -> int:
+        """The lane holding the ego's centre, or the nearest one when it is off the road."""
+        if self.me.lane is not None:
+            return self.me.lane
+        lanes = self.road.lanes
+        return min(range(len(lanes)), key=lambda i: abs(self.me.d - lanes[i].offset))
 
     def off_centre(self) -> float:
         """The ego's distance from the centre of the lane it is in [m] (0 off the road)."""
@@ -266,14 +278,14 @@ class Traffic:
                 return True
         return False
 
-    def lanes_beside(self, lane: int | None, overtaking_first: str) -> Iterator[int]:
+    def lanes_beside(self, lane: int | None, traffic_side: str) -> Iterator[int]:
         """The lanes beside ``lane`` behind a dashed marking, on the road: the overtaking
-        side first (the ego's left in ``overtaking_first = "right"``-hand traffic)."""
+        side first (the ego's left in ``traffic_side = "right"``-hand traffic)."""
         if lane is None:
             return
         left = self.left_step()
         here = self.road.lanes[lane]
-        for step in ((left, -left) if overtaking_first == "right" else (-left, left)):
+        for step in ((left, -left) if traffic_side == "right" else (-left, left)):
             target = lane + step
             marking = here.left if step == 1 else here.right
             if 0 <= target < len(self.road.lanes) and marking == "dashed":

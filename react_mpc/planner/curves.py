@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..lanes import CURVE_WINDOW, lane_curvature
-from ..scene import EgoState, Road
-from ..traffic import travels_against
+from ..traffic import Traffic
+
 
 @dataclass(frozen=True)
 class CurveProfile:
@@ -26,16 +26,18 @@ class CurveProfile:
         return np.interp(self.sign * (s - self.s0), self.ahead, self.speed)
 
 
-def curve_profile(road: Road, ego: EgoState, lane_offset: float, reach: float, lateral_accel: float,
+def curve_profile(traffic: Traffic, lane_offset: float, reach: float, lateral_accel: float,
                   decel: float) -> CurveProfile | None:
-    """The curve speed along the lane at ``lane_offset`` [m] ahead of the ego for ``reach``
-    [m] (None on a straight road): the highest speed from which the lane beyond can be
-    driven within ``lateral_accel`` [m/s²], braking for its tighter parts at ``decel``
-    [m/s²]: v(a) = min over a' ≥ a of √(a_lat / |κ_lane(a')| + 2·b·(a' − a)) [m/s]."""
+    """The curve speed along the lane at ``lane_offset`` [m] ahead of the ego of
+    ``traffic`` for ``reach`` [m] (None on a straight road): the highest speed from which
+    the lane beyond can be driven within ``lateral_accel`` [m/s²], braking for its tighter
+    parts at ``decel`` [m/s²]: v(a) = min over a' ≥ a of √(a_lat / |κ_lane(a')| + 2·b·(a' − a))
+    [m/s]."""
+    road = traffic.road
     if road.is_straight:
         return None
-    s0, _ = (float(v) for v in road.to_frame(ego.x, ego.y))
-    sign = -1.0 if travels_against(ego.heading, float(road.heading_along(s0))) else 1.0
+    s0 = traffic.me.s
+    sign = -1.0 if traffic.against else 1.0
     ahead = np.arange(0.0, reach + 1.0, 1.0)
     kappa = road.mean_curvature(s0 + sign * ahead, CURVE_WINDOW)
     lane_kappa = np.abs(lane_curvature(kappa, lane_offset))

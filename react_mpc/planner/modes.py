@@ -24,7 +24,8 @@ from ..lanes import CURVE_WINDOW, half_extent, lane_curvature
 from ..ocp.instance import ConstraintMode
 from ..params import VehicleParameters
 from ..risk.riskmap import REAR_SECTORS
-from ..scene import EgoState, Road
+from ..scene import Road
+from ..traffic import Traffic
 from .config import ControllerParameters
 from .supervisor import Decision
 
@@ -100,7 +101,7 @@ def select_mode(decision: Decision, lane: int, road: Road, controller: Controlle
     )
 
 
-def for_the_road(mode: ConstraintMode, ego: EgoState, road: Road, curve, controller: ControllerParameters,
+def for_the_road(mode: ConstraintMode, traffic: Traffic, curve, controller: ControllerParameters,
                  vehicle: VehicleParameters) -> ConstraintMode:
     """``mode`` fitted to the road ahead, whatever the state chose — the one adjustment
     after :func:`select_mode`: no faster than the ``curve`` allows (:class:`CurveProfile`,
@@ -112,15 +113,14 @@ def for_the_road(mode: ConstraintMode, ego: EgoState, road: Road, curve, control
     if curve is not None:
         if mode.target_speed > curve.speed[0]:
             changes["target_speed"] = float(curve.speed[0])
-        if float(np.min(curve.speed)) < ego.speed:
+        if float(np.min(curve.speed)) < traffic.ego.speed:
             changes["min_accel"] = min(mode.min_accel, -controller.curves.curve_decel)
     if changes:
         mode = dataclasses.replace(mode, **changes)
-    return _recovering(mode, ego, road, controller.curves.recovery_margin, vehicle)
+    return _recovering(mode, traffic, controller.curves.recovery_margin, vehicle)
 
 
-def _recovering(mode: ConstraintMode, ego: EgoState, road: Road, margin: float,
-                vehicle: VehicleParameters) -> ConstraintMode:
+def _recovering(mode: ConstraintMode, traffic: Traffic, margin: float, vehicle: VehicleParameters) -> ConstraintMode:
     """``mode`` with its lateral-acceleration limit raised, up to the vehicle's, where
     the ego's own motion needs more to stay in the mode's band (``recovery_margin`` ×
     :func:`recovery_lateral_accel`). A comfort limit is for the manoeuvres a mode
@@ -130,8 +130,9 @@ def _recovering(mode: ConstraintMode, ego: EgoState, road: Road, margin: float,
     braked for, to spend fewer stages over it, into a second warning (curved cut-in)."""
     if margin <= 0.0:
         return mode
-    s, lateral = (float(v) for v in road.to_frame(ego.x, ego.y))
-    relative = math.remainder(ego.heading - float(road.heading_along(s)), 2 * math.pi)
+    ego, road, me = traffic.ego, traffic.road, traffic.me
+    s, lateral = me.s, me.d
+    relative = math.remainder(ego.heading - me.road_heading, 2 * math.pi)
     kappa = float(lane_curvature(road.mean_curvature(s, CURVE_WINDOW), road.lanes[mode.lane].offset)) \
         if not road.is_straight else 0.0
     half = half_extent(ego.width, ego.length, relative)

@@ -7,7 +7,11 @@ car, moves back into its first lane and the pass ends once it has settled there.
 second, small machine inside the supervisor's PASS state, with two phases::
 
     OUT ──(past the car by pass_clearance, or the car moved off / is gone)──▶ BACK ──(settled)──▶ ended
-     └──(the lane beside stops being clear while the ego is still in its own lane)──▶ ended
+     ├──(the lane beside stops being clear while the ego is still in its own lane)──▶ ended
+     └──(the car moves off while the ego is still settled in its lane)──▶ ended
+
+and, in either phase, an emergency ends it unless it comes from behind once the ego is
+over the line (the supervisor's rule).
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ from . import fallback
 from .config import ControllerParameters, controller_parameters
 from .curves import CurveProfile, curve_profile, curve_speed
 from .fallback import lane_plan, shifted_controls
-from .modes import current_lane, for_the_road, select_mode
+from .modes import for_the_road, select_mode
 from .plan import LazyCost, Plan
 from .prediction import predict
 from .supervisor import Decision, Supervisor
@@ -183,9 +183,9 @@ class Planner:
         """
         start = time.perf_counter()
         ego, others, road, braking, desired = self._resolved(ego, participants, road, braking, desired_speed)
-        curve = self._curve(road, ego)
-        desired = min(desired, curve_speed(curve))
         traffic = Traffic(ego, others, road)  # every body projected onto the road once
+        curve = self._curve(traffic)
+        desired = min(desired, curve_speed(curve))
         predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions, road,
                             traffic)
         predicted_at = time.perf_counter()
@@ -216,23 +216,23 @@ class Planner:
         desired = ego.speed if desired_speed is None else check.non_negative("desired_speed", desired_speed)
         return ego, others, road, braking, desired
 
-    def _curve(self, road: Road, ego: EgoState) -> CurveProfile | None:
+    def _curve(self, traffic: Traffic) -> CurveProfile | None:
         """The curve speed along the ego's lane ahead, as far as the horizon and braking
         from top speed reach (None on a straight road)."""
+        road, ego = traffic.road, traffic.ego
         if road.is_straight:
             return None
         curves = self.parameters.curves
         travel = max(ego.speed, self.vehicle.max_speed * 0.5) * self.horizon * self.parameters.dt
         reach = travel + self.vehicle.max_speed**2 / (2 * curves.curve_decel)
-        lane = road.lanes[current_lane(road, ego.x, ego.y)].offset
-        return curve_profile(road, ego, lane, reach, curves.curve_lateral_accel, curves.curve_decel)
+        lane = road.lanes[traffic.nearest_lane()].offset
+        return curve_profile(traffic, lane, reach, curves.curve_lateral_accel, curves.curve_decel)
 
     def _mode(self, decision: Decision, traffic: Traffic, curve: CurveProfile | None) -> ConstraintMode:
         """The constraint mode of ``decision``, fitted to the road (:func:`for_the_road`)."""
-        ego, road = traffic.ego, traffic.road
-        lane = current_lane(road, ego.x, ego.y) if decision.lane is None else decision.lane
-        mode = select_mode(decision, lane, road, self.parameters, self.vehicle, traffic.against)
-        return for_the_road(mode, ego, road, curve, self.parameters, self.vehicle)
+        lane = traffic.nearest_lane() if decision.lane is None else decision.lane
+        mode = select_mode(decision, lane, traffic.road, self.parameters, self.vehicle, traffic.against)
+        return for_the_road(mode, traffic, curve, self.parameters, self.vehicle)
 
     def _context(self, traffic: Traffic, predicted: np.ndarray, curve, assessment: Assessment, decision: Decision,
                  start: float) -> _Step:

@@ -8,9 +8,9 @@ hazard. The supervisor is the small state machine between the warning and the mo
 
 A step is: the **level filter** (:class:`LevelFilter`: the car being passed ignored,
 receding threats resolved, the required-deceleration backstop, hysteresis) → the pass
-moved on (:mod:`react_mpc.planner.passing`) → the **state** (:func:`next_state`, the
-table below) → the state's **entry action** on a change → the state's **target rule**
-→ a :class:`Decision`, the only thing :func:`react_mpc.planner.modes.select_mode` turns
+moved on (:mod:`react_mpc.planner.passing`) → the standstill timer (which may start a
+pass from HOLD) → the **state** (:func:`next_state`, the table below) → the state's
+**entry action** on a change → the state's **target rule** → a :class:`Decision`, the only thing :func:`react_mpc.planner.modes.select_mode` turns
 into bounds. The state follows from the filtered level and the scene whatever the state
 was; memory lives in the filter (the held level), the pass, the standstill timer and the
 latched targets. The table (generated from :data:`TRANSITIONS`, checked by a test):
@@ -111,10 +111,9 @@ from typing import Callable, NamedTuple
 from ..risk.riskmap import AHEAD_SECTORS, REAR_SECTORS
 from ..scene import EgoState, Participant
 from ..traffic import Lead, Traffic, along_speed, closing_speed, find_again, same
-from . import passing
 from .config import ControllerParameters
 from .following import following_speed, required_deceleration, undertaking_speed
-from .passing import Pass, Phase
+from .passing import PASSABLE, Pass, Phase, advance as advance_pass, start as start_pass
 
 #: A lead decelerating harder than this [m/s²] is braking: its gap will not open by itself.
 _BRAKING = 0.5
@@ -193,6 +192,11 @@ class Decision:
     lane: int | None = None  # the lane to drive in (None: the one the ego is in) ...
     via: int | None = None  # ... from this one, both in the band while the ego moves over (a pass)
     max_lateral_accel: float | None = None  # a tighter lateral-acceleration bound than the mode's [m/s²], or None
+
+    def __post_init__(self) -> None:
+        if self.state not in STATES:  # a State, or its name
+            raise ValueError(f"Decision.state must be one of {', '.join(STATES)}, got {self.state!r}")
+        object.__setattr__(self, "state", State(self.state))
 
 
 class Filtered(NamedTuple):
@@ -334,11 +338,9 @@ class Supervisor:
             # back to the first lane left the ego braking-free 4.5 m behind the stopped car)
             self.passing = None
         elif self.passing is not None:
-            self.passing = passing.advance(self.passing, traffic, p)  # at any level: a lane no longer clear ends it
-        still = p.standstill
-        held = (level == 0 and self.passing is None and ego.speed < still.standstill_speed
-                and traffic.stopped_ahead(still.hold_distance, still.standstill_speed, still.move_off_time))
-        started = self._standstill(traffic, held)
+            self.passing = advance_pass(self.passing, traffic, p)  # at any level: a lane no longer clear ends it
+        held = level == 0 and self._stopped_behind(traffic)
+        started = self._pass_after_standstill(traffic, held)
         if started is not None:
             self.passing = started
         state = next_state(Situation(level, behind, self.passing is not None, held))
@@ -380,17 +382,19 @@ class Supervisor:
 
     # --- entry actions ------------------------------------------------------------------
     def _enter(self, state: State, level: int, ego: EgoState, desired: float) -> None:
-        """The entry action of ``state`` (from ``self.state``)."""
+        """The entry action of ``state`` (from ``self.state``). HOLD has none (the
+        standstill timer counts from it); a PASS starts with no time-gap ramp; every other
+        state restores a time gap that is too short gently from the speed at entry."""
         p = self.params
-        self._gap_cap = ego.speed + p.following.gap_ramp * p.dt  # a time gap too short is restored gently from here
+        if state is State.HOLD:
+            return
+        self._gap_cap = None if state is State.PASS else ego.speed + p.following.gap_ramp * p.dt
         if state is State.NOMINAL:
             self._nominal_target = max(ego.speed, desired)
             self._escaped = self.state is State.REAR
             warned = self.state in (State.DECELERATE, State.EMERGENCY) and self._threat is not None
             self._watched, self._watched_for = (self._threat if warned else None), 0
-        elif state is State.PASS:
-            self._gap_cap = None
-        elif state is not State.HOLD:  # a warning state: latch its target
+        elif state is not State.PASS:  # a warning state: latch its target
             self._entered_level, self._lanes_open, self._threat = level, False, None
             if state is State.DECELERATE:
                 self._latched = p.decelerate.speed_factor * min(desired, ego.speed)
@@ -467,9 +471,7 @@ class Supervisor:
         # a car closing from behind)
         # Stopped behind a stopped car there is nowhere forward to escape to: it holds (the
         # escape crept 2.2 m up to a broken-down car while a car passed in the next lane).
-        still = p.standstill
-        blocked = (self.passing is None and ego.speed < still.standstill_speed
-                   and traffic.stopped_ahead(still.hold_distance, still.standstill_speed, still.move_off_time))
+        blocked = self._stopped_behind(traffic)
         return Decision(State.REAR, level, level if level == 2 else 0, direction, 0.0 if blocked else target,
                         min_accel=0.0, max_accel=0.0 if blocked else None)
 
@@ -527,18 +529,20 @@ class Supervisor:
         return Decision(State.PASS, 0, 0, direction, target, max_lateral_accel=p.passing.pass_lateral_accel)
 
     # --- memory -------------------------------------------------------------------------
-    def _standstill(self, traffic: Traffic, held: bool) -> Pass | None:
-        """Counts the steps held behind the same stopped vehicle (from entering HOLD; any
-        other step restarts it) and, after ``pass_wait`` behind one with nobody ahead of
-        it and nobody on the way into the lane, the pass that starts through a clear lane
-        beside, or None."""
+    def _pass_after_standstill(self, traffic: Traffic, held: bool) -> Pass | None:
+        """The standstill timer: counts the steps held behind the same stopped vehicle,
+        from entering HOLD (a step not held, or the first held one after another state —
+        a pass given up included —, restarts it) and, after ``pass_wait`` behind one with
+        nobody ahead of it and nobody on the way into the lane, returns the pass that
+        starts through a clear lane beside (else None)."""
         p = self.params
-        if not held:
+        if not held or self.state is not State.HOLD:
             self._held_for, self._held_behind = 0, None
+        if not held:
             return None
         found = traffic.lead()
         stopped = None
-        if found is not None and found.gap <= p.standstill.hold_distance and found.participant.kind in passing.PASSABLE:
+        if found is not None and found.gap <= p.standstill.hold_distance and found.participant.kind in PASSABLE:
             stopped = found.participant
         if stopped is None or self._held_behind is None or \
                 not same(stopped, find_again(self._held_behind, traffic.others, p.dt) or self._held_behind):
@@ -548,8 +552,15 @@ class Supervisor:
         if (stopped is not None and self._held_for * p.dt >= p.passing.pass_wait
                 and not traffic.queued(stopped, p.standstill.hold_distance)
                 and not any(True for _ in traffic.entering(p.standstill.move_off_time, crossing=True))):
-            return passing.start(traffic, stopped, p)
+            return start_pass(traffic, stopped, p)
         return None
+
+    def _stopped_behind(self, traffic: Traffic) -> bool:
+        """Stopped (below ``standstill_speed``), no pass in progress, behind a participant
+        within ``hold_distance`` stopped in the lane or on its way into it."""
+        still = self.params.standstill
+        return (self.passing is None and traffic.ego.speed < still.standstill_speed
+                and traffic.stopped_ahead(still.hold_distance, still.standstill_speed, still.move_off_time))
 
     def _in_pass_lanes(self, decision: Decision) -> Decision:
         """``decision`` in the lanes of a pass in progress (a warning during it keeps them):

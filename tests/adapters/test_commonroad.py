@@ -144,7 +144,7 @@ def test_unevenly_spaced_vertices_keep_the_curve_s_curvature():
     points = np.column_stack([300.0 * np.sin(s / 300.0), 300.0 * (1 - np.cos(s / 300.0))])
     path = adapter.reference_path(points)
     inside = np.linspace(10.0, path.length - 10.0, 50)
-    assert path.curvature_at(inside) == pytest.approx(np.full(inside.shape, 1 / 300), rel=0.05)
+    assert path.curvature_along(inside) == pytest.approx(np.full(inside.shape, 1 / 300), rel=0.05)
     assert np.max(np.abs(path.to_frame(*points.T)[1])) <= adapter.PATH_TOLERANCE
     assert len(path.segments) < len(points) / 2  # coarser than the vertices: the planner's queries are faster
 

@@ -578,3 +578,14 @@ def test_the_architecture_page_shows_the_same_table():
 
     page = (Path(__file__).resolve().parents[2] / "docs" / "architecture.md").read_text(encoding="utf-8")
     assert transition_table() in page
+
+
+def test_a_pass_given_up_at_once_waits_pass_wait_again():
+    s = Supervisor(P)
+    stopped = car(12.0, 0.0)
+    assert held(s, stopped).state == "pass"  # held pass_wait: out it goes
+    beside = car(0.0, 0.0, y=3.5)  # the lane beside fills before the ego has moved over
+    assert held(s, stopped, others=[stopped, beside], steps=1).state == "hold"  # given up
+    # the lane clear again: pass_wait counts from entering HOLD, the step it gave up on the first
+    assert held(s, stopped, steps=WAIT - 2).state == "hold"
+    assert held(s, stopped, steps=1).state == "pass"
