@@ -41,8 +41,12 @@ def _signature(obj) -> str:
 
 
 def _members(cls) -> list[str]:
+    """The public members of ``cls``, its own and those it inherits from the package's classes."""
+    own = {}
+    for base in reversed([base for base in cls.__mro__ if base.__module__.startswith("react_mpc")]):
+        own.update(vars(base))
     lines = []
-    for name, member in sorted(vars(cls).items()):
+    for name, member in sorted(own.items()):
         if name.startswith("_"):
             continue
         if isinstance(member, property):

@@ -11,6 +11,7 @@ import dataclasses
 import warnings
 from dataclasses import dataclass
 from functools import cache
+from collections.abc import Mapping
 from typing import Any
 
 from . import _validate as check
@@ -102,8 +103,39 @@ def _replace(parameters, changes: dict[str, Any]):
     return dataclasses.replace(parameters, **changes)
 
 
+class ParameterGroup:
+    """A frozen dataclass of parameters used together (a risk or controller group, the
+    OCP's weights and tolerances): :meth:`replace` is the copy with some fields changed."""
+
+    def replace(self, **changes: Any):
+        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
+        return _replace(self, changes)
+
+
+def replace_grouped(owner: str, parameters, changes: dict[str, Any], groups: Mapping[str, type],
+                    group_of: Mapping[str, str], whole: tuple[str, ...], described: str):
+    """``parameters`` (a dataclass of :class:`ParameterGroup` s) with ``changes`` applied, each
+    by its own name — one of ``whole`` (a whole group or a field of ``parameters`` itself,
+    replaced as given) or a grouped parameter (``group_of`` names its group; a group's
+    changes are applied together, so values valid only together, such as T1 and T2, may
+    change at once). An unknown name (``described`` lists the known ones), or one given
+    both alone and in its whole group, is a ``ValueError`` naming ``owner``."""
+    unknown = [name for name in changes if name not in group_of and name not in whole]
+    if unknown:
+        raise ValueError(f"{owner} has no parameter {', '.join(map(repr, unknown))}; {described}")
+    direct = {name: value for name, value in changes.items() if name in whole}
+    both = sorted(name for name in changes if group_of.get(name) in direct)
+    if both:
+        raise ValueError(f"{owner}.replace: {', '.join(both)} given both alone and in a whole group")
+    for group in groups:
+        own = {name: value for name, value in changes.items() if group_of.get(name) == group}
+        if own:
+            direct[group] = _replace(getattr(parameters, group), own)
+    return dataclasses.replace(parameters, **direct)
+
+
 @dataclass(frozen=True)
-class FieldParameters:
+class FieldParameters(ParameterGroup):
     """The REACT field U_a of eq. 1–8 (:mod:`react_mpc.risk.field`), ``[<set>.field]`` of ``models/risk.toml``.
 
     Everything the field's formula reads, and so everything compiled into the planner's
@@ -146,13 +178,9 @@ class FieldParameters:
         check.one_of(f"{name}.energy", self.energy, ("absolute", "relative"))
         check.one_of(f"{name}.road_field", self.road_field, ("band", "paper"))
 
-    def replace(self, **changes: Any) -> "FieldParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
-
 
 @dataclass(frozen=True)
-class GridParameters:
+class GridParameters(ParameterGroup):
     """Where and when the field is sampled (:mod:`react_mpc.risk.riskmap`), ``[<set>.grid]``.
 
     Ω — the box around the ego, ``max(min, v·time)`` ahead and behind and ``half_width``
@@ -183,13 +211,9 @@ class GridParameters:
         check.positive_int(f"{name}.n_long", self.n_long)
         check.positive_int(f"{name}.n_lat", self.n_lat)
 
-    def replace(self, **changes: Any) -> "GridParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
-
 
 @dataclass(frozen=True)
-class NormalisationParameters:
+class NormalisationParameters(ParameterGroup):
     """The runtime risk R_t = 1 − exp(−Ū / (κ·½·m_ego·max(v, v_floor)²)) (:func:`react_mpc.risk.normalise`),
     ``[<set>.normalisation]``; the planner divides its REACT cost by the same reference energy."""
 
@@ -200,13 +224,9 @@ class NormalisationParameters:
         check.positive("NormalisationParameters.speed_floor", self.speed_floor)
         check.positive("NormalisationParameters.reference_fraction", self.reference_fraction)
 
-    def replace(self, **changes: Any) -> "NormalisationParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
-
 
 @dataclass(frozen=True)
-class WarningParameters:
+class WarningParameters(ParameterGroup):
     """The graded warning of eq. 11 and Table 2 (:mod:`react_mpc.risk.warning`), ``[<set>.warning]``."""
 
     T1: float  # Table 2's lower threshold on R_t [-]
@@ -220,10 +240,6 @@ class WarningParameters:
         check.in_range(f"{name}.T2", self.T2, 0.0, 1.0)
         if self.T1 >= self.T2:
             raise ValueError(f"{name}.T1 must be < T2, got T1={self.T1!r}, T2={self.T2!r}")
-
-    def replace(self, **changes: Any) -> "WarningParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
 
 
 #: The groups of :class:`RiskParameters`, by attribute name, in the order of ``models/risk.toml``.
@@ -259,19 +275,8 @@ class RiskParameters:
         """A copy with some parameters changed (validated again), each by its own name
         (``replace(T1=0.2, beta=64.0)``) or a whole group (``replace(warning=...)``); an
         unknown name is a ``ValueError`` naming it."""
-        unknown = [name for name in changes if name not in _GROUP_OF and name not in RISK_GROUPS]
-        if unknown:
-            raise ValueError(f"RiskParameters has no parameter {', '.join(map(repr, unknown))}; "
-                             f"its groups: {', '.join(RISK_GROUPS)}; its parameters: {', '.join(_GROUP_OF)}")
-        groups = {name: value for name, value in changes.items() if name in RISK_GROUPS}
-        both = sorted(name for name in changes if _GROUP_OF.get(name) in groups)
-        if both:
-            raise ValueError(f"RiskParameters.replace: {', '.join(both)} given both alone and in a whole group")
-        for group in RISK_GROUPS:
-            own = {name: value for name, value in changes.items() if _GROUP_OF.get(name) == group}
-            if own:  # all at once: T1 and T2 may only be valid together
-                groups[group] = getattr(self, group).replace(**own)
-        return dataclasses.replace(self, **groups)
+        return replace_grouped("RiskParameters", self, changes, RISK_GROUPS, _GROUP_OF, tuple(RISK_GROUPS),
+                               f"its groups: {', '.join(RISK_GROUPS)}; its parameters: {', '.join(_GROUP_OF)}")
 
     def flat(self) -> dict[str, Any]:
         """Every parameter by its own name (the names :meth:`replace` takes), group by group."""

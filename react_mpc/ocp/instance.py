@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import _validate as check
 from ..lanes import CURVE_WINDOW, lane_curvature
-from ..params import VehicleParameters, _replace
+from ..params import ParameterGroup, VehicleParameters
 from ..risk.field import N_ROW, boundary_weights, padded_boundaries
 from ..scene import EgoState, Participant, Road
 from ..traffic import travels_against
@@ -65,7 +65,7 @@ class ConstraintMode:
 
 
 @dataclass(frozen=True)
-class CostWeights:
+class CostWeights(ParameterGroup):
     """The weights of the OCP's residuals and slacks (``[<set>.weights]`` of
     ``models/controller.toml``, :class:`react_mpc.planner.config.ControllerParameters`'s
     ``weights``): every term ½·weight·residual², summed over the stages. ``lateral`` and
@@ -90,10 +90,6 @@ class CostWeights:
         for field in ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk",
                       "slack_linear", "slack_quadratic"):
             check.non_negative(f"CostWeights.{field}", getattr(self, field))
-
-    def replace(self, **changes) -> "CostWeights":
-        """A copy with some weights changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
 
 
 @dataclass(frozen=True, eq=False)

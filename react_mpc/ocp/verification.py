@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _validate as check
-from ..params import VehicleParameters, _replace
+from ..params import ParameterGroup, VehicleParameters
 from ..risk.field import N_ROW
 from ..vehicle.bicycle import lateral_acceleration
 from ..vehicle.limits import grip_usage, rate_exceeded
@@ -21,7 +21,7 @@ from .instance import Instance
 
 
 @dataclass(frozen=True)
-class Tolerances:
+class Tolerances(ParameterGroup):
     """How far a verified plan may be from its rows (``[<set>.verification]`` of
     ``models/controller.toml``, :class:`react_mpc.planner.config.ControllerParameters`'s
     ``verification``)."""
@@ -33,10 +33,6 @@ class Tolerances:
     def __post_init__(self) -> None:
         for field in ("defect_tolerance", "escalation_slack", "road_tolerance"):
             check.positive(f"Tolerances.{field}", getattr(self, field))
-
-    def replace(self, **changes) -> "Tolerances":
-        """A copy with some tolerances changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
 
 
 def _values(instance: Instance, states: np.ndarray, controls: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ from typing import Any
 from .. import _validate as check
 from ..ocp.instance import CostWeights
 from ..ocp.verification import Tolerances
-from ..params import _replace, from_table
+from ..params import ParameterGroup, from_table, replace_grouped
 from ..resources import load_toml
 
 MODES = ("nominal", "decelerate", "emergency")  # selected by warning level 0, 1, 2
@@ -58,7 +58,7 @@ class ModeParameters:
 
 
 @dataclass(frozen=True)
-class SizeParameters:
+class SizeParameters(ParameterGroup):
     """The compiled problems' size (``[<set>.size]``): what :class:`react_mpc.ocp.problem.ProblemSize` is built from."""
 
     ego_discs: int  # discs covering the ego body for the collision and road-edge rows [-]
@@ -69,13 +69,9 @@ class SizeParameters:
         for field in ("ego_discs", "max_participants", "max_lanes"):
             check.positive_int(f"SizeParameters.{field}", getattr(self, field))
 
-    def replace(self, **changes: Any) -> "SizeParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
-
 
 @dataclass(frozen=True)
-class SolverParameters:
+class SolverParameters(ParameterGroup):
     """The OCP's solvers (``[<set>.solver]``, :mod:`react_mpc.ocp.solvers`): the real-time
     iteration's QP solver and iteration counts, IPOPT's for the reference backend, and the
     optional wall-clock deadline."""
@@ -101,13 +97,9 @@ class SolverParameters:
             check.positive(f"{name}.{field}", getattr(self, field))
         check.non_negative(f"{name}.deadline", self.deadline)
 
-    def replace(self, **changes: Any) -> "SolverParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
-
 
 @dataclass(frozen=True)
-class LevelParameters:
+class LevelParameters(ParameterGroup):
     """The supervisor's level filter (``[<set>.levels]``, :class:`react_mpc.planner.supervisor.LevelFilter`):
     hysteresis, receding threats, the backstop's cut-in leads, and how near a warning
     nominal stops closing on a lead."""
@@ -123,13 +115,9 @@ class LevelParameters:
             check.non_negative(f"{name}.{field}", getattr(self, field))
         check.in_range(f"{name}.warning_margin", self.warning_margin, 0.0, 0.99)
 
-    def replace(self, **changes: Any) -> "LevelParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
-
 
 @dataclass(frozen=True)
-class FollowingParameters:
+class FollowingParameters(ParameterGroup):
     """Car following and the warning states' targets (``[<set>.following]``,
     :mod:`react_mpc.planner.following` and the supervisor's target rules): Gipps' safe
     speed behind a lead, the gap restored after a state change, passing slower traffic on
@@ -158,13 +146,9 @@ class FollowingParameters:
                       "watch_time", "follower_time"):
             check.non_negative(f"{name}.{field}", getattr(self, field))
 
-    def replace(self, **changes: Any) -> "FollowingParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
-
 
 @dataclass(frozen=True)
-class StandstillParameters:
+class StandstillParameters(ParameterGroup):
     """Stopped behind a stopped participant (``[<set>.standstill]``, the supervisor's HOLD)."""
 
     standstill_speed: float  # below this the ego is stopped, and so is a participant [m/s]
@@ -175,13 +159,9 @@ class StandstillParameters:
         for field in ("standstill_speed", "hold_distance", "move_off_time"):
             check.non_negative(f"StandstillParameters.{field}", getattr(self, field))
 
-    def replace(self, **changes: Any) -> "StandstillParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
-
 
 @dataclass(frozen=True)
-class PassingParameters:
+class PassingParameters(ParameterGroup):
     """Pulling out round a stopped vehicle (``[<set>.passing]``, :mod:`react_mpc.planner.passing`)."""
 
     pass_wait: float  # held this long behind a lone stopped participant, the ego pulls out round it (inf: never) [s]
@@ -199,13 +179,9 @@ class PassingParameters:
         check.non_negative(f"{name}.pass_gap_time", self.pass_gap_time)
         check.non_negative(f"{name}.pass_clearance", self.pass_clearance)
 
-    def replace(self, **changes: Any) -> "PassingParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
-
 
 @dataclass(frozen=True)
-class CurveParameters:
+class CurveParameters(ParameterGroup):
     """The road's adjustment of every mode (``[<set>.curves]``, :func:`react_mpc.planner.modes.for_the_road`):
     the curve speed (:mod:`react_mpc.planner.curves`) and the lateral-acceleration recovery rule."""
 
@@ -217,10 +193,6 @@ class CurveParameters:
         check.positive("CurveParameters.curve_lateral_accel", self.curve_lateral_accel)
         check.positive("CurveParameters.curve_decel", self.curve_decel)
         check.non_negative("CurveParameters.recovery_margin", self.recovery_margin)
-
-    def replace(self, **changes: Any) -> "CurveParameters":
-        """A copy with some fields changed (validated again); an unknown name is a ``ValueError``."""
-        return _replace(self, changes)
 
 
 #: The groups of :class:`ControllerParameters`, by attribute name, in the order of ``models/controller.toml``.
@@ -295,21 +267,10 @@ class ControllerParameters:
         (``replace(traffic_side="left", pass_wait=math.inf)``), a top-level one or mode
         (``replace(dt=0.05, nominal=...)``) or a whole group (``replace(following=...)``);
         an unknown name is a ``ValueError`` naming it."""
-        own = TOP_LEVEL + MODES + tuple(CONTROLLER_GROUPS)
-        unknown = [name for name in changes if name not in _GROUP_OF and name not in own]
-        if unknown:
-            raise ValueError(f"ControllerParameters has no parameter {', '.join(map(repr, unknown))}; "
-                             f"its top-level parameters: {', '.join(TOP_LEVEL)}; its modes: {', '.join(MODES)}; "
-                             f"its groups: {', '.join(CONTROLLER_GROUPS)}; their parameters: {', '.join(_GROUP_OF)}")
-        direct = {name: value for name, value in changes.items() if name in own}
-        both = sorted(name for name in changes if _GROUP_OF.get(name) in direct)
-        if both:
-            raise ValueError(f"ControllerParameters.replace: {', '.join(both)} given both alone and in a whole group")
-        for group in CONTROLLER_GROUPS:
-            grouped = {name: value for name, value in changes.items() if _GROUP_OF.get(name) == group}
-            if grouped:  # all at once: a group's changes are validated together
-                direct[group] = dataclasses.replace(getattr(self, group), **grouped)
-        return dataclasses.replace(self, **direct)
+        return replace_grouped("ControllerParameters", self, changes, CONTROLLER_GROUPS, _GROUP_OF,
+                               TOP_LEVEL + MODES + tuple(CONTROLLER_GROUPS),
+                               f"its top-level parameters: {', '.join(TOP_LEVEL)}; its modes: {', '.join(MODES)}; "
+                               f"its groups: {', '.join(CONTROLLER_GROUPS)}; their parameters: {', '.join(_GROUP_OF)}")
 
     def flat(self) -> dict[str, Any]:
         """Every grouped parameter by its own name (the names :meth:`replace` takes), group by group."""
