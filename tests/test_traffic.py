@@ -61,6 +61,11 @@ def test_lines_and_lanes_beside():
     assert list(Traffic(ego(y=3.5), [], Road.straight(lanes=3)).lanes_beside(1, "left")) == [0, 2]
 
 
+def test_the_nearest_lane_falls_back_to_the_nearest_one_off_the_road():
+    assert Traffic(ego(y=3.0), [], ROAD).nearest_lane() == 1
+    assert Traffic(ego(y=-9.0), [], ROAD).nearest_lane() == 0
+
+
 def test_stopped_ahead_and_queued():
     stopped = car(12.0, speed=0.0)
     traffic = Traffic(ego(speed=0.0), [stopped, car(22.0, speed=0.0)], ROAD)

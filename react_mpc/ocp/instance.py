@@ -122,9 +122,7 @@ class Instance:
 
     problem: AvoidanceProblem
     p: np.ndarray  # the parameter vector
-    active: np.ndarray  # (N, slots): the slots holding a real participant
     bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # (lbz, ubz, lbg, ubg)
-    stages: RoadStages
     x0: np.ndarray  # (x, y, ψ, v) now
     applied: np.ndarray  # the inputs in force now
     speed_limit: np.ndarray  # (N,) the highest speed at stages 1..N (v_max, or above it while the jerk limit keeps accelerating)
@@ -164,7 +162,7 @@ def instantiate(problem: AvoidanceProblem, scene: StepScene, mode: ConstraintMod
     bounds, speed_limit, grip_limit = _bounds(problem, scene, mode, active, caps, vehicle)
     _, radius = disc_geometry(scene.ego.length, scene.ego.width, problem.size.discs)
     edges = scene.road.boundaries()
-    return Instance(problem, p, active, bounds, stages, scene.x0, scene.applied, speed_limit, grip_limit,
+    return Instance(problem, p, bounds, scene.x0, scene.applied, speed_limit, grip_limit,
                     (edges[0][0] + radius, edges[-1][0] - radius))
 
 

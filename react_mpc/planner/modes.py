@@ -36,15 +36,6 @@ SAFE_SIDES = {"F": ("left", "right"), "FL": ("right",), "L": ("right",), "RL": (
               "B": (), "RR": ("left",), "R": ("left",), "FR": ("left",)}
 
 
-def current_lane(road: Road, x: float, y: float) -> int:
-    """The lane holding the point, or the nearest one when it is off the road."""
-    index = road.lane_index(x, y)
-    if index is not None:
-        return index
-    _, lateral = road.to_frame(x, y)
-    return min(range(len(road.lanes)), key=lambda i: abs(float(lateral) - road.lanes[i].offset))
-
-
 def select_mode(decision: Decision, lane: int, road: Road, controller: ControllerParameters,
                 vehicle: VehicleParameters, against: bool = False) -> ConstraintMode:
     """The constraint mode of the supervisor's ``decision`` (``planner/supervisor.py``),

@@ -3,7 +3,7 @@ import math
 import pytest
 
 from react_mpc import EgoState, Road, controller_parameters, vehicle_parameters
-from react_mpc.planner.modes import current_lane, select_mode
+from react_mpc.planner.modes import select_mode
 from react_mpc.planner.supervisor import Decision, State, Supervisor
 
 CONTROLLER = controller_parameters()
@@ -91,11 +91,6 @@ def test_without_mode_selection_every_level_plans_nominally(two_lane_road):
 
     assert Supervisor(plain).decide(2, "F", None, Traffic(ego, [], two_lane_road), 14.0).state == State.NOMINAL
     assert plain.weights.risk == 0.0
-
-
-def test_current_lane_falls_back_to_the_nearest_lane_off_the_road(two_lane_road):
-    assert current_lane(two_lane_road, 0.0, 3.0) == 1
-    assert current_lane(two_lane_road, 0.0, -9.0) == 0
 
 
 def test_driving_against_the_road_axis_swaps_the_sides(two_lane_road):
