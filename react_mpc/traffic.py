@@ -176,6 +176,20 @@ class Traffic:
             if ahead > 0.0 and self.body(other).lane == lane:
                 yield other, ahead
 
+    def reaching_into(self, lane: int | None = None) -> Iterator[tuple[Participant, float]]:
+        """(participant, ahead [m]) of every participant with any part of its body in
+        ``lane`` (default: the ego's; none when the ego is off the road) and any part of it
+        beside or ahead of the ego's body (its front beyond the ego's rear): what the ego
+        has to keep clear of in its lane, a car cutting in alongside included."""
+        lane = self.me.lane if lane is None else lane
+        if lane is None:
+            return
+        for other in self.others:
+            ahead = self.ahead(other)
+            if ahead > -0.5 * (self.ego.length + other.length) and (
+                    self.body(other).lane == lane or self.reaches_into(other, lane)):
+                yield other, ahead
+
     def entering(self, within: float, crossing: bool = False,
                  among: Sequence[Participant] | None = None) -> Iterator[tuple[Participant, float]]:
         """(participant, ahead [m]) of every participant ahead of the ego whose centre is

@@ -51,6 +51,18 @@ def test_the_follower_is_the_nearest_behind_in_the_lane():
     assert Traffic(ego(y=9.0), [behind], ROAD).follower() is None  # off the road: no lane to share
 
 
+def test_reaching_into_the_lane_counts_any_body_part_alongside_or_ahead():
+    ahead, alongside, behind = car(20.0), car(-3.0, y=2.4), car(-6.0)  # alongside: over the line
+    beside, passed = car(10.0, y=3.5), car(-4.6)  # its body in the lane beside; its front behind the ego's rear
+    traffic = Traffic(ego(), [ahead, alongside, behind, beside, passed], ROAD)
+    found = dict((id(other), distance) for other, distance in traffic.reaching_into())
+    assert set(found) == {id(ahead), id(alongside)}
+    assert found[id(alongside)] == pytest.approx(-3.0)  # ahead is centre to centre along the road
+    assert [other for other, _ in traffic.in_lane_ahead()] == [ahead]  # by its centre, ahead only
+    assert {id(o) for o, _ in traffic.reaching_into(lane=1)} == {id(alongside), id(beside)}
+    assert list(Traffic(ego(y=9.0), [ahead], ROAD).reaching_into()) == []  # off the road: no lane
+
+
 def test_lines_and_lanes_beside():
     traffic = Traffic(ego(y=1.2), [car(5.0, y=2.4)], ROAD)
     assert traffic.over(0) and not Traffic(ego(), [], ROAD).over(0)  # the ego's body across its lane's edge

@@ -57,9 +57,10 @@ import math
 
 import numpy as np
 
-from ..lanes import half_extent
 from ..params import vehicle_parameters
 from ..risk.riskmap import REAR_SECTORS, SECTORS
+from ..scene import EgoState, Participant
+from ..traffic import Traffic
 from .scenario import Scenario
 from .simulator import Log
 
@@ -103,34 +104,30 @@ def _alarms(flags: np.ndarray, times: np.ndarray, notes, t_pnr: float, allowance
             "miss": first_after is None or first_after > t_pnr - allowance}
 
 
-def _ahead_in_lane(log: Log, road, k: int, bodies: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Gaps [m] (bumper to bumper) to, and speeds of, the participants ahead of the ego in
-    its lane at step k: their centre in it; or, with ``bodies``, any part of their body in
-    it and any part of them beside or ahead of the ego (gaps then ≤ 0 alongside)."""
-    gaps, speeds, _ = _ahead_in_lane_indexed(log, road, k, bodies)
-    return gaps, speeds
+def _traffic(log: Log, road, k: int) -> tuple[Traffic, dict[int, int]]:
+    """Step k of the log as a :class:`~react_mpc.traffic.Traffic` snapshot — the lane
+    queries the planner asks, asked of the recording — and each participant's index in
+    the log (participants not present at k, NaN rows, are left out)."""
+    x, y, heading, speed = log.ego[k]
+    ego = EgoState(x=x, y=y, heading=heading, speed=max(speed, 0.0), length=log.ego_size[0], width=log.ego_size[1])
+    others, index = [], {}
+    for i, (px, py, ph, pv) in enumerate(log.participants[k]):
+        if np.isfinite([px, py, ph, pv]).all():
+            # the kind and the speed's sign do not enter a lane query
+            other = Participant(kind="car", x=px, y=py, heading=ph, speed=abs(pv),
+                                length=log.participant_sizes[i, 0], width=log.participant_sizes[i, 1])
+            index[id(other)] = i
+            others.append(other)
+    return Traffic(ego, others, road), index
 
 
-def _ahead_in_lane_indexed(log: Log, road, k: int, bodies: bool = False):
-    """:func:`_ahead_in_lane` and the participants' indices."""
-    x, y, heading, _ = log.ego[k]
-    others = log.participants[k]
-    if others.shape[0] == 0:
-        return np.zeros(0), np.zeros(0), np.zeros(0, int)
-    along = np.cos(heading) * (others[:, 0] - x) + np.sin(heading) * (others[:, 1] - y)
-    lane = road.lane_index(x, y)
-    same = np.array([road.lane_index(px, py) == lane for px, py in others[:, :2]])
-    gaps = along - 0.5 * (log.ego_size[0] + log.participant_sizes[:, 0])
-    ahead = along > 0.0
-    if bodies and lane is not None:
-        here = road.lanes[lane]
-        _, lateral = road.to_frame(others[:, 0], others[:, 1])
-        relative = others[:, 2] - road.heading_at(others[:, 0], others[:, 1])
-        half = half_extent(log.participant_sizes[:, 1], log.participant_sizes[:, 0], relative)
-        same |= np.abs(lateral - here.offset) < here.width / 2 + half
-        ahead = gaps > -(log.ego_size[0] + log.participant_sizes[:, 0])  # alongside counts as ahead
-    keep = ahead & same
-    return gaps[keep], others[keep, 3], np.flatnonzero(keep)
+def _ahead(traffic: Traffic, index: dict[int, int], pairs, speeds: np.ndarray):
+    """(gaps [m] bumper to bumper, logged ``speeds`` [m/s], log indices) of a query's
+    (participant, ahead) pairs."""
+    pairs = list(pairs)
+    gaps = np.array([traffic.gap(other, ahead) for other, ahead in pairs], float)
+    which = np.array([index[id(other)] for other, _ in pairs], int)
+    return gaps, speeds[which], which
 
 
 def _braking_needed(speed: float, gaps: np.ndarray, speeds: np.ndarray, accels: np.ndarray) -> np.ndarray:
@@ -184,8 +181,9 @@ def driving_quality(scenario: Scenario, log: Log) -> dict:
     slow, slow_from = 0.0, None  # this stretch's slow distance, and the ego's lateral position at its start
 
     for k in range(len(log.time)):
-        distances, speeds = _ahead_in_lane(log, road, k)
-        reaching, reaching_speeds, which = _ahead_in_lane_indexed(log, road, k, bodies=True)  # a car cutting in is ahead
+        traffic, index = _traffic(log, road, k)
+        distances, speeds, _ = _ahead(traffic, index, traffic.in_lane_ahead(), log.participants[k, :, 3])
+        reaching, reaching_speeds, which = _ahead(traffic, index, traffic.reaching_into(), log.participants[k, :, 3])  # a car cutting in is ahead
         gaps = log.clearance[k] if log.clearance.shape[1] else np.full(1, np.inf)
         closing = gaps < log.clearance[k - 1] if k > 0 and log.clearance.shape[1] else np.zeros(gaps.shape, bool)
         # Yielding is not needless: nobody within the envelope, and nobody closing in
