@@ -156,7 +156,10 @@ class ReferencePath:
         passes within ``tolerance`` [m] of, ending within 0.01 rad of the next point's
         tangent, so a line sampled every metre is a few segments, not hundreds (the risk
         map projects its grid on every segment near Ω), and centimetre noise in map data
-        is smoothed over instead of becoming curvature."""
+        is smoothed over instead of becoming curvature. A line that turns back on itself — by
+        more than :data:`MAX_TURN` between the chords into and out of one point — is refused
+        (no centre line of a road folds back; the arcs through such a point make a loop); a
+        closed line (a ring) is taken, its arcs ending where they would meet their start."""
         pts = np.asarray(points, float)
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
             raise ValueError(f"ReferencePath.through points must be (M >= 2, 2), got shape {pts.shape}")
@@ -187,6 +190,13 @@ class ReferencePath:
         direction = np.arctan2(chords[:, 1], chords[:, 0])
         lengths = np.hypot(chords[:, 0], chords[:, 1])
         turn = np.remainder(direction[1:] - direction[:-1] + math.pi, 2 * math.pi) - math.pi
+        folds = np.flatnonzero(np.abs(turn) > MAX_TURN)
+        if folds.size:
+            k = int(folds[0]) + 1  # the point the line turns back at, among those kept
+            before, at, after = (tuple(float(v) for v in pts[m]) for m in (k - 1, k, k + 1))
+            raise ValueError(f"ReferencePath.through points[{kept[k]}] = {at}: the line turns back on itself there "
+                             f"(from {before} to {at} and back towards {after}, a turn of "
+                             f"{math.degrees(abs(turn[k - 1])):.0f}°, more than {math.degrees(MAX_TURN):.0f}°)")
         inner = direction[:-1] + turn * lengths[:-1] / (lengths[:-1] + lengths[1:])
         # Where a chord is much longer than its neighbour, it is a straight (maps sample
         # curves densely and straights sparsely): the joint's tangent is that chord's, not
@@ -202,6 +212,8 @@ class ReferencePath:
             j, arc = i + 1, _arc_to(pts[i], headings[i], pts[i + 1])
             while j < last and j - i < _MAX_RUN:
                 candidate = _arc_to(pts[i], headings[i], pts[j + 1])
+                if candidate is None:  # a ring closing on the arc's start: the arc ends before it
+                    break
                 kappa, length = candidate
                 if j + 1 < last and abs(math.remainder(headings[i] + kappa * length - headings[j + 1], 2 * math.pi)) \
                         > _HEADING_TOLERANCE:
@@ -459,17 +471,22 @@ class ReferencePath:
                 f"max curvature {self.max_curvature():.3g} 1/m)")
 
 
+#: ReferencePath.through refuses a line turning by more than this between two chords [rad].
+MAX_TURN = math.radians(150.0)
 #: ReferencePath.through: an arc spans at most this many points, ending within this of the next point's tangent [rad].
 _MAX_RUN, _HEADING_TOLERANCE = 400, 0.01
 #: ... and a chord this many times longer than its neighbour is taken as a straight.
 _STRAIGHT_RATIO = 3.0
 
 
-def _arc_to(start, heading: float, end) -> tuple[float, float]:
-    """(curvature, length) of the arc leaving ``start`` along ``heading`` that ends at ``end``."""
+def _arc_to(start, heading: float, end) -> tuple[float, float] | None:
+    """(curvature, length) of the arc leaving ``start`` along ``heading`` that ends at
+    ``end``; None where there is none (``end`` at the start, or straight behind it)."""
     dx, dy = end[0] - start[0], end[1] - start[1]
     chord = math.hypot(dx, dy)
     alpha = math.remainder(math.atan2(dy, dx) - heading, 2 * math.pi)  # half the arc's turn
+    if chord < 1e-9 or abs(math.sin(alpha)) < 1e-12 < abs(alpha):
+        return None
     if abs(alpha) < 1e-9:
         return 0.0, chord
     return 2 * math.sin(alpha) / chord, chord * alpha / math.sin(alpha)

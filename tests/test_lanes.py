@@ -4,6 +4,7 @@ lines, tangent frames, and the straight road as the special case it was before c
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -205,3 +206,26 @@ def test_world_keyed_and_arc_length_keyed_queries_have_different_names():
         assert S_CURVE.heading_at(45.0) == S_CURVE.heading_along(45.0)  # the old name, for one release
     with pytest.warns(DeprecationWarning, match="curvature_along"):
         assert S_CURVE.curvature_at(45.0) == S_CURVE.curvature_along(45.0)
+
+
+@pytest.mark.parametrize("points, at, turn", [
+    ([(0, 0), (10, 0), (0, 0)], "points[1] = (10.0, 0.0)", "180°"),  # the trial's reproducer: a ZeroDivisionError
+    ([(0, 0), (10, 0), (0, 0.5)], "points[1] = (10.0, 0.0)", "177°"),
+    ([(0, 0), (5, 0), (5, 0), (10, 0), (2, 1)], "points[3] = (10.0, 0.0)", "173°"),  # the index among the points given
+])
+def test_a_sampled_line_that_turns_back_on_itself_is_refused_naming_the_point(points, at, turn):
+    with pytest.raises(ValueError, match=rf"ReferencePath\.through {re.escape(at)}: the line turns back on itself "
+                                         rf"there .*a turn of {turn}, more than 150°"):
+        ReferencePath.through(points)
+
+
+def test_a_sampled_ring_closes_on_itself_as_a_circle():
+    ring = [(50.0 * math.cos(t), 50.0 * math.sin(t)) for t in np.linspace(0.0, 2 * math.pi, 16, endpoint=False)]
+    path = ReferencePath.through(ring + [ring[0]])  # closing exactly on its first point: was a ZeroDivisionError
+    assert path.length == pytest.approx(2 * math.pi * 50.0, rel=1e-9)
+    assert path.max_curvature() == pytest.approx(1 / 50.0, rel=1e-9)
+    x, y, _ = path.segments[-1].end()
+    assert (x, y) == pytest.approx((50.0, 0.0), abs=1e-9)
+    # a tight hairpin that does not fold back is kept
+    hairpin = [(0.0, -10.0), (10.0, 0.0), (0.0, 10.0)]
+    assert ReferencePath.through(hairpin).max_curvature() == pytest.approx(0.1, rel=1e-9)
