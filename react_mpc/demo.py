@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 from ._cli import Parser, Progress, add_verbose, add_version, configure_logging, fail, guard_pipe
+from ._files import safe_stem
 from .figures import write_animation, write_figures
 from .risk.riskmap import SECTORS
 from .sim import HumanDriver, ReactController, list_scenarios, load_scenario, metrics, simulate
@@ -78,8 +79,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") 
         with Progress(f"{scenario.name}: {name}", quiet=quiet) as progress:
             runs[name] = simulate(scenario, controller, progress=progress)
     results = {name: metrics(scenario, run.log) for name, run in runs.items()}
-    for name, run in runs.items():
-        run.log.save(args.out / f"{scenario.name}-{name}.npz")
+    logs = [run.log.save(args.out / f"{safe_stem(scenario.name)}-{name}.npz") for name, run in runs.items()]
     figures = [] if args.no_figures else write_figures(runs, args.out)
     if args.animate:
         with Progress(f"{scenario.name}: animation", unit="frames", quiet=quiet) as progress:
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") 
               f" acceleration, RMS jerk {m['rms_jerk']:.1f} m/s³, {m['time_hard_braking']:.1f} s below -3 m/s²,"
               f" needless stop {m['needless_stop_time']:.1f} s, creep {m['creep']:.2f} m, braking for a threat"
               f" behind {m['rear_braking_time']:.1f} s, progress {m['progress']:.0%}")
-    written = [p.name for p in figures] + [f"{scenario.name}-{n}.npz" for n in runs]
+    written = [p.name for p in figures + logs]
     print(f"\nwritten to {args.out}/: " + ", ".join(written))
     return 0
 

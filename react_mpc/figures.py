@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._files import atomic_path
+from ._files import atomic_path, safe_stem
 from .risk import assess
 from .risk.riskmap import predicted
 from .scene import EgoState, Participant
@@ -531,13 +531,14 @@ def _thresholds(scenario, log) -> tuple[float, float]:
 
 
 def write_figures(runs: dict, out: Path) -> list[Path]:
-    """The demo's three figures (with the comparison runs drawn in), written atomically."""
+    """The demo's three figures (with the comparison runs drawn in), written atomically into
+    ``out`` under the scenario's name (as a file stem: ``_files.safe_stem``)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    name = runs["react"].scenario.name
+    name = safe_stem(runs["react"].scenario.name)
     written = []
     for suffix, build in (("heatmap", heatmap_figure), ("trajectories", trajectories_figure),
                           ("profiles", profiles_figure)):
@@ -698,7 +699,7 @@ def write_animation(run, out: Path, *, step: int = 2, progress=None) -> Path:
         if progress is not None:  # progress(done, total) of the frames drawn
             progress(len(images), len(frames))
     plt.close(fig)
-    path = out / f"{scenario.name}.gif"
+    path = out / f"{safe_stem(scenario.name)}.gif"
     with atomic_path(path) as temporary:
         images[0].save(temporary, format="GIF", save_all=True, append_images=images[1:], loop=0,
                        duration=max(20, int(round(1000 * step * log.dt))))

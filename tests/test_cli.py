@@ -205,3 +205,22 @@ def test_a_scenario_whose_name_differs_from_its_file_is_logged(tmp_path, caplog)
     with caplog.at_level("WARNING", logger="react_mpc"):
         assert load_scenario(other).name == "cut_in"
     assert any("differs from the file name" in r.getMessage() for r in caplog.records)
+
+
+def test_a_name_that_is_no_file_name_is_refused_before_the_simulation(tmp_path, capsys):
+    out = tmp_path / "out"
+    for name in ("../../x", "cut/in", ""):
+        path = _edited(tmp_path, 'name = "cut_in"', f'name = "{name}"')
+        line = _usage_error(capsys, demo, [str(path), "--out", str(out), "--quiet"])
+        assert "edited.toml: name:" in line
+    assert not out.exists()  # refused before the folder, the runs and the files
+
+
+def test_the_demo_names_its_files_after_the_scenario_inside_out(tmp_path, capsys):
+    path = _edited(tmp_path, 'name = "cut_in"', 'name = "cut in, v2"', "v2.toml")
+    path.write_text(path.read_text(encoding="utf-8").replace("duration = 10.0", "duration = 0.3"), encoding="utf-8")
+    out = tmp_path / "out"
+    assert demo([str(path), "--out", str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["cut in, v2-heatmap.png", "cut in, v2-profiles.png",
+                                                     "cut in, v2-react.npz", "cut in, v2-trajectories.png"]
+    assert "cut in, v2-react.npz" in capsys.readouterr().out

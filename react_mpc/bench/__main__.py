@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from .._cli import Parser, Progress, add_verbose, add_version, configure_logging, fail, guard_pipe
+from .._files import safe_stem
 from .latency import PARTS, ROADS, assessment_latency, deadline_study, planner_latency
 
 
@@ -280,7 +281,7 @@ def _warnings(args, parser) -> int:
     except ValueError as error:  # a chain file that is not one
         fail(parser, str(error))
     result = {**summary(rows, None if args.split == "all" else args.split), "risk_set": args.risk}
-    plot = plot_curves(result, args.out / f"warnings-{args.risk}-{args.split}.png")
+    plot = plot_curves(result, args.out / (safe_stem(f"warnings-{args.risk}-{args.split}") + ".png"))
     if args.json:
         json.dump({**result, "counts": counts, "plot": str(plot)}, sys.stdout, indent=2, default=float)
         print()

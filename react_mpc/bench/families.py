@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sim.scenario import Scenario, ScenarioError, _Table, list_scenarios, read_scenario_file, scenario_from_data
+from ..sim.scenario import (Scenario, ScenarioError, _Table, list_scenarios, read_scenario_file, scenario_from_data,
+                            scenario_name)
 
 
 @dataclass(frozen=True)
@@ -146,6 +147,7 @@ def load_family(name: str) -> Family:
             follow_table.fail(key, f"must be a key or [key, offset], got {source!r}")
         follow[key] = source
     table.done()
+    scenario_name(_Table(data, path.name, ""))  # a bad name is the name's fault, not met as the first range's
     family = Family(name=data.get("name", name) if isinstance(data.get("name"), str) else str(name),
                     variations=variations, ranges=ranges, choices=choices, follow=follow, data=data, path=path)
     _check_extremes(family)  # first: a bad bound is named, not met as a bad sampled value

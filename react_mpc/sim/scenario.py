@@ -19,6 +19,7 @@ import numpy as np
 
 from ..params import PARTICIPANT_KINDS, participant_type, vehicle_parameters
 from ..resources import data_dir
+from .._files import MAX_STEM, stem_problem
 from .._repr import num as _num, plural as _plural, summary as _summary, text as _text
 from ..lanes import ReferencePath
 from ..scene import MARKINGS, MAX_ACCELERATION, MAX_COORDINATE, MAX_SPEED, EgoState, Participant, Road
@@ -50,6 +51,7 @@ LIMITS = {
     "distance": 10_000.0,  # lateral offsets, trigger gaps [m]
     "waypoints": 10_000,
     "replay_rows": 1_000_000,
+    "name": MAX_STEM,  # characters; the name is a file stem (react_mpc/_files.py::stem_problem)
 }
 
 
@@ -506,10 +508,20 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         raise ScenarioError(f"{path.name}: {error}") from None
 
 
+def scenario_name(top: _Table) -> str:
+    """The scenario's ``name``: the demo's figures and logs are files of that name, so it
+    must be one (``_files.stem_problem``) — refused on loading, before any work."""
+    name = top.string("name")
+    problem = stem_problem(name)
+    if problem is not None:
+        top.fail("name", f"names the output files, so it {problem}; got {_text(name)}")
+    return name
+
+
 def _scenario(data: dict, path: Path) -> Scenario:
     file = path.name
     top = _Table(data, file, "")
-    name = top.string("name")
+    name = scenario_name(top)
     description = top.string("description", "")
     duration = top.number("duration", positive=True, maximum=LIMITS["duration"])
     dt = top.number("dt", 0.1, positive=True, maximum=LIMITS["dt"])

@@ -298,6 +298,15 @@ def test_the_runner_prints_the_outcome_and_writes_the_solution(tmp_path, capsys)
     assert capsys.readouterr().out.split()[::2] == sorted([CURVED, STOPPED])
 
 
+def test_the_runner_names_its_default_solution_file_safely(tmp_path, monkeypatch, capsys):
+    # CommonRoad's solution_<benchmark id>.xml, the id's colons (no file name on Windows) as _
+    monkeypatch.chdir(tmp_path)
+    assert adapter.main([STOPPED, "--max-steps", "2", "--quiet"]) == 0
+    assert [p.name for p in tmp_path.iterdir()] == [f"solution_KS2_WX1_{STOPPED}_2020a.xml"]
+    assert f"solution file written: solution_KS2_WX1_{STOPPED}_2020a.xml (KS2:WX1:{STOPPED}:2020a)" in \
+        capsys.readouterr().out
+
+
 def test_the_runner_names_bad_input_in_one_line(tmp_path, capsys):
     for argv, named in ((["nowhere.xml"], "nowhere.xml: no such file, nor a shipped scenario"),
                         ([CURVED, "--vehicle-type", "TANK"], "vehicle_type must be one of"),

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from ..._cli import guard_pipe
+from ..._files import safe_stem
 from ..._repr import plural as _plural
 from .driver import VEHICLE_TYPE, _vehicle_type
 from .reading import _INSTALL, _require, load, shipped_scenarios
@@ -112,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_solution:
         solution = solution_of(run, args.vehicle_type, args.cost_function)
         benchmark = solution.benchmark_id
-        path = args.out if args.out is not None else Path(f"solution_{benchmark}.xml")  # CommonRoad's naming
+        # CommonRoad's naming, from the file's benchmark id: user text, so made a safe file name
+        path = args.out if args.out is not None else Path(safe_stem(f"solution_{benchmark}") + ".xml")
         try:
             write_solution(run, path, args.vehicle_type, args.cost_function)
         except OSError as error:
