@@ -165,6 +165,11 @@ def _family_file(tmp_path: Path, extra: str) -> Path:
     ('[family.choices]\n"participants.0.kind" = ["truck", "tank"]\n', ("family.choices", "participants.0.kind", "tank")),
     ('[family.ranges]\n"participants.5.x" = [1.0, 2.0]\n', ("participants.5.x", "does not exist")),
     ('[family.ranges]\n"participants.0.speed_kmh" = [40.0, 1e6]\n', ("family.ranges", "participants.0.speed_kmh", "at 1000000.0")),
+    # issue 28: the source of a follow named under its own key, not a KeyError under the first range's
+    ('[family.ranges]\n"ego.speed_kmh" = [16.0, 24.0]\n[family.follow]\n"ego.desired_kmh" = ""\n',
+     ("family.follow.ego.desired_kmh", "takes its value from ''", "no key of the scenario")),
+    ('[family.follow]\n"ego.desired_kmh" = ["ego.speed", 1.0]\n', ("family.follow.ego.desired_kmh", "'ego.speed'")),
+    ('[family.follow]\n"ego.desire" = "ego.speed_kmh"\n', ("family.follow.ego.desire", "no key of the scenario")),
 ])
 def test_a_bad_family_is_refused_before_the_sweep_naming_its_key(tmp_path, capsys, extra, named):
     path = _family_file(tmp_path, extra)

@@ -75,7 +75,17 @@ def _set(data, dotted: str, value, family: str) -> None:
 
 def _get(data, dotted: str, family: str):
     node, key = _walk(data, dotted, family)
+    if isinstance(node, dict) and key not in node:
+        raise ScenarioError(f"{family}: family: key {dotted!r} does not exist in the scenario")
     return node[key]
+
+
+def _exists(data, dotted: str) -> bool:
+    try:
+        _get(data, dotted, "")
+    except ScenarioError:
+        return False
+    return True
 
 
 def scenario_sources(items) -> list[str]:
@@ -145,6 +155,13 @@ def load_family(name: str) -> Family:
             and isinstance(source[1], (int, float)) and not isinstance(source[1], bool) and math.isfinite(source[1]))
         if not ok:
             follow_table.fail(key, f"must be a key or [key, offset], got {source!r}")
+        other = source if isinstance(source, str) else source[0]
+        # Named here, not met as a KeyError while the first range's extremes are tried.
+        if not (_exists(data, other) or other in ranges or other in choices or other in follow_table.data):
+            follow_table.fail(key, f"takes its value from {other!r}, which is no key of the scenario "
+                                   f"(a dotted path such as 'ego.speed_kmh'; list entries by index)")
+        if not (_exists(data, key) or key.startswith("annotations.")):
+            follow_table.fail(key, "is no key of the scenario (a dotted path such as 'ego.desired_kmh')")
         follow[key] = source
     table.done()
     scenario_name(_Table(data, path.name, ""))  # a bad name is the name's fault, not met as the first range's

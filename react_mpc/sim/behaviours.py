@@ -18,6 +18,7 @@ from ..lanes import lane_length_ratio
 from ..resources import parameter_set
 from ..scene import EgoState, Participant
 from ..traffic import travels_against
+from .geometry import distinct_points
 from .scenario import Behaviour, ParticipantSpec
 
 
@@ -174,11 +175,20 @@ class LaneFollow:
 
 
 class Path:
-    """Along a polyline of waypoints at constant speed (turning or crossing), then straight on."""
+    """Along a polyline of waypoints at constant speed (turning or crossing), then straight on.
+
+    A waypoint that repeats the point before it (the first one the participant's own
+    position, often) is dropped: the zero-length leg it makes has no direction, and the
+    participant — stepped past the path's end along its last leg — stood still there
+    while it reported its speed. A path of no length at all is straight on along the
+    initial heading (the loader refuses one)."""
 
     def __init__(self, spec: ParticipantSpec):
         start = spec.initial
-        points = np.array([(start.x, start.y), *spec.behaviour.params["waypoints"]])
+        points = distinct_points([(start.x, start.y), *spec.behaviour.params["waypoints"]])
+        if len(points) < 2:
+            points = np.array([(start.x, start.y), (start.x + math.cos(start.heading),
+                                                    start.y + math.sin(start.heading))])
         self.points = points
         self.lengths = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
         self.travelled = 0.0
@@ -189,7 +199,7 @@ class Path:
         i = min(int(np.searchsorted(lengths, d, side="right")) - 1, len(points) - 2)
         direction = points[i + 1] - points[i]
         heading = math.atan2(direction[1], direction[0])
-        position = points[i] + direction / max(np.linalg.norm(direction), 1e-9) * (d - lengths[i])
+        position = points[i] + direction / np.linalg.norm(direction) * (d - lengths[i])
         yaw_rate = math.remainder(heading - state.heading, 2 * math.pi) / dt
         return dataclasses.replace(state, x=float(position[0]), y=float(position[1]), heading=heading,
                                    yaw_rate=yaw_rate, acceleration=0.0)

@@ -49,3 +49,18 @@ def clearance(a: np.ndarray, b: np.ndarray) -> float:
     if overlap(a, b):
         return 0.0
     return min(_points_to_boundary(a, b), _points_to_boundary(b, a))
+
+
+#: Consecutive polyline points closer than this are one point [m].
+SAME_POINT = 1e-6
+
+
+def distinct_points(points) -> np.ndarray:
+    """A polyline (M, 2) with each point that repeats the one kept before it dropped: a
+    zero-length leg has no direction, so a body moved along it would stand still."""
+    points = np.asarray(points, float).reshape(-1, 2)
+    kept = [0] if len(points) else []
+    for i in range(1, len(points)):
+        if math.hypot(*(points[i] - points[kept[-1]])) > SAME_POINT:
+            kept.append(i)
+    return points[kept]

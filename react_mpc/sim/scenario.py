@@ -7,6 +7,7 @@ immutable and knows nothing of controllers.
 
 from __future__ import annotations
 
+import codecs
 import logging
 import math
 import tomllib
@@ -23,7 +24,7 @@ from .._files import MAX_STEM, stem_problem
 from .._repr import num as _num, plural as _plural, summary as _summary, text as _text
 from ..lanes import ReferencePath
 from ..scene import MARKINGS, MAX_ACCELERATION, MAX_COORDINATE, MAX_SPEED, EgoState, Participant, Road
-from .geometry import corners, overlap
+from .geometry import SAME_POINT, corners, distinct_points, overlap
 
 _log = logging.getLogger(__name__)
 
@@ -41,6 +42,7 @@ LIMITS = {
     "dt": 1.0,  # [s]
     "lanes": 64,
     "lane_width": 20.0,  # [m]
+    "lane_width_min": 2.0,  # [m]: narrower is no lane for a road vehicle (the SUMO highway builder's floor too)
     "participants": 1000,
     "coordinate": MAX_COORDINATE,  # |x|, |y| [m]
     "speed_kmh": MAX_SPEED / KMH,  # every speed, desired and target speed [km/h]
@@ -48,6 +50,7 @@ LIMITS = {
     "size": 50.0,  # length, width [m]
     "mass": 1e6,  # [kg]
     "time": 3600.0,  # behaviour times [s]
+    "turn_radius_min": 1.0,  # [m], as a curved road's |radius|
     "distance": 10_000.0,  # lateral offsets, trigger gaps [m]
     "waypoints": 10_000,
     "replay_rows": 1_000_000,
@@ -283,7 +286,7 @@ class Scenario:
 def _road(table: _Table) -> RoadSpec:
     kind = table.string("type", choices=ROAD_TYPES)
     lanes = table.integer("lanes", minimum=1, maximum=LIMITS["lanes"])
-    width = table.number("lane_width", 3.5, positive=True, maximum=LIMITS["lane_width"])
+    width = table.number("lane_width", 3.5, minimum=LIMITS["lane_width_min"], maximum=LIMITS["lane_width"])
     inner = table.string("inner", "dashed", choices=MARKINGS)
     edges = table.string("edges", "solid", choices=MARKINGS)
     road = Road.straight(lanes=lanes, lane_width=width, inner=inner, edges=edges)
@@ -347,18 +350,18 @@ def _turn(table: _Table, approach: Road, crossing: Road, route: str, at: float, 
     northbound; right: the outermost lane, southbound) — the approach road's lanes carried
     round the turn, so the lanes beside the ego stay the lanes beside it."""
     default = 10.0 if route == "left" else 6.0
-    radius = table.number("turn_radius", default, positive=True, maximum=100.0)
+    radius = table.number("turn_radius", default, minimum=LIMITS["turn_radius_min"], maximum=100.0)
     left = route == "left"
     # Lane i of the northbound crossing road is offset_i to its left, west: x = x0 − offset_i.
     exit_x = crossing.origin[0] - (crossing.lanes[0].offset if left else crossing.lanes[-1].offset)
     arc_start = exit_x - radius  # either way the quarter circle ends radius metres further east
-    path = ReferencePath.from_pieces((arc_start - _ROUTE_APPROACH, 0.0), 0.0,
-                                     [(_ROUTE_APPROACH, 0.0), (radius * math.pi / 2, (1.0 if left else -1.0) / radius),
-                                      (_ROUTE_EXIT, 0.0)])
-    try:
+    try:  # the route's own checks (its lanes round the turn) are the turn radius's
+        path = ReferencePath.from_pieces((arc_start - _ROUTE_APPROACH, 0.0), 0.0,
+                                         [(_ROUTE_APPROACH, 0.0),
+                                          (radius * math.pi / 2, (1.0 if left else -1.0) / radius), (_ROUTE_EXIT, 0.0)])
         return Road(lanes=approach.lanes, path=path)
     except ValueError as error:
-        table.fail("turn_radius", str(error))
+        table.fail("turn_radius", f"{radius:g} m gives no route: {error}")
 
 
 def _pose(table: _Table, road: Road) -> dict:
@@ -419,10 +422,16 @@ def _behaviour(table: _Table, base: Path) -> Behaviour:
         desired = table.number("desired_kmh", None, minimum=0.0, maximum=speed)
         p["desired"] = None if desired is None else desired * KMH
     elif kind == "replay":
-        csv = base / table.string("csv")
-        if not csv.is_file():
-            table.fail("csv", f"no such file {csv}")
-        if csv.stat().st_size > LIMITS["file_bytes"]:
+        name = table.string("csv")
+        csv = base / name
+        try:  # a name the system cannot take (too long, a NUL byte) is the file's mistake too
+            found = "\0" not in name and csv.is_file()
+            size = csv.stat().st_size if found else 0
+        except OSError as error:
+            table.fail("csv", f"cannot read {_text(name)}: {error.strerror or error}")
+        if not found:
+            table.fail("csv", f"no such file {_text(str(csv), 200)}")
+        if size > LIMITS["file_bytes"]:
             table.fail("csv", f"{csv.name} is larger than {LIMITS['file_bytes']} bytes")
         columns = table.table("columns")
         names = {k: columns.string(k) for k in ("time", "position", "speed")}
@@ -487,8 +496,9 @@ def read_scenario_file(source: str | Path) -> tuple[dict, Path]:
     if path.stat().st_size > LIMITS["file_bytes"]:
         raise ScenarioError(f"{path.name}: larger than {LIMITS['file_bytes']} bytes")
     try:
-        with path.open("rb") as handle:
-            return tomllib.load(handle), path
+        raw = path.read_bytes()
+        # A byte-order mark (Windows editors write one) is no TOML statement; the text after it is read.
+        return tomllib.loads(raw.removeprefix(codecs.BOM_UTF8).decode("utf-8")), path
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{path.name}: not valid TOML: {error}") from None
     except UnicodeDecodeError as error:
@@ -561,6 +571,12 @@ def _scenario(data: dict, path: Path) -> Scenario:
         behaviour = _behaviour(table.table("behaviour", {"type": "constant"}), path.parent)
         table.done()
         participant = Participant(kind=kind, id=ident, **pose)
+        if behaviour.type == "idm" and behaviour.params["leader"] == ident:
+            table.fail("behaviour.leader", f"participant {ident!r} cannot follow itself (give another id or 'ego')")
+        if behaviour.type == "path" and len(distinct_points([(participant.x, participant.y),
+                                                             *behaviour.params["waypoints"]])) < 2:
+            table.fail("behaviour.waypoints", f"the path has no length: every waypoint is within {SAME_POINT:g} m of "
+                                              f"the participant's position ({participant.x:g}, {participant.y:g})")
         if behaviour.type == "lane":  # it follows the ego's road: it must be driving along it
             off = math.remainder(participant.heading - float(road.road.heading_at(participant.x, participant.y)),
                                  math.pi)
