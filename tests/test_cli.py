@@ -212,6 +212,60 @@ def test_a_scenario_whose_name_differs_from_its_file_is_logged(tmp_path, caplog)
     assert any("differs from the file name" in r.getMessage() for r in caplog.records)
 
 
+@pytest.mark.parametrize("seed", ["99999999999999999999999", str(2**63), "-1", "1e3", "9" * 5000])
+def test_a_seed_the_database_cannot_store_is_refused_as_the_flags_are_read(tmp_path, capsys, seed):
+    db = tmp_path / "bench.sqlite"
+    line = _usage_error(capsys, bench, ["sweep", "--controllers", "cruise", "--scenarios", "free_driving",
+                                        "--variations", "1", "--db", str(db), "--seed", seed, "--quiet"])
+    assert "--seed" in line and "9223372036854775807" in line and seed[:20] in line and len(line) < 300
+    assert not db.exists()  # before any run (the run used to end in an OverflowError)
+    assert "--seed" in _usage_error(capsys, bench, ["fuzz", "--seed", seed])
+
+
+def test_the_largest_seed_is_stored(tmp_path):
+    from react_mpc.bench.sweep import MAX_SEED, plan_cases
+
+    assert {case.seed for case in plan_cases(["cruise"], ["free_driving"], 1, MAX_SEED)} == {MAX_SEED}
+    with pytest.raises(ValueError, match=r"seed must be an integer in \[0, 9223372036854775807\]"):
+        plan_cases(["cruise"], ["free_driving"], 1, MAX_SEED + 1)
+
+
+def test_the_report_never_writes_to_the_database_it_reads(tmp_path, capsys):
+    import hashlib
+    import sqlite3
+
+    other = tmp_path / "other.sqlite"
+    with sqlite3.connect(other) as connection:
+        connection.execute("CREATE TABLE notes (text TEXT)")
+        connection.execute("INSERT INTO notes VALUES ('mine')")
+    connection.close()
+    before = hashlib.sha256(other.read_bytes()).hexdigest()
+    line = _usage_error(capsys, bench, ["report", "--db", str(other), "--out", str(tmp_path / "plots")])
+    assert "--db" in line and "is not a react-mpc results database" in line and "runs" in line
+    assert hashlib.sha256(other.read_bytes()).hexdigest() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.sqlite"]  # no journal, no -wal, no plots
+    with sqlite3.connect(other) as connection:
+        assert connection.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+        assert [r[0] for r in connection.execute("SELECT name FROM sqlite_master")] == ["notes"]
+    connection.close()
+    missing = tmp_path / "missing.sqlite"
+    assert "no such results database" in _usage_error(capsys, bench, ["report", "--db", str(missing)])
+    assert not missing.exists()
+
+
+def test_a_results_database_is_reported_unchanged(tmp_path, capsys):
+    import hashlib
+
+    from react_mpc.bench.sweep import connect
+
+    db = tmp_path / "bench.sqlite"
+    connect(db).close()
+    before = hashlib.sha256(db.read_bytes()).hexdigest()
+    assert bench(["report", "--db", str(db), "--json", "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.strip() == "[]"
+    assert hashlib.sha256(db.read_bytes()).hexdigest() == before
+
+
 def test_a_name_that_is_no_file_name_is_refused_before_the_simulation(tmp_path, capsys):
     out = tmp_path / "out"
     for name in ("../../x", "cut/in", ""):

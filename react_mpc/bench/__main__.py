@@ -21,6 +21,21 @@ def _add_ngsim_and_jobs(command) -> None:
     command.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
 
 
+def _seed(text: str) -> int:
+    """``--seed``: an integer in [0, 2**63 - 1], the range the results database stores —
+    checked as the flags are read, before any work (a larger one failed after the sweep)."""
+    from .sweep import MAX_SEED
+
+    try:
+        value = int(text)
+    except ValueError:  # not a number, or more digits than int() reads
+        value = None
+    if value is None or not 0 <= value <= MAX_SEED:
+        shown = text if len(text) <= 40 else text[:39] + "…"
+        raise argparse.ArgumentTypeError(f"must be an integer from 0 to {MAX_SEED} (2**63 - 1), got {shown!r}")
+    return value
+
+
 def _ngsim_and_jobs(parser, args) -> Path:
     """The NGSIM folder the command reads (checked), after checking ``--jobs``."""
     from .calibration import ngsim_folder
@@ -76,7 +91,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
                      help="comma-separated shipped scenario names, scenario files and folders of them, or 'all' "
                           "(default: every shipped scenario); each is a family of variations")
     run.add_argument("--variations", type=int, default=None, help="per family (default: each family's own)")
-    run.add_argument("--seed", type=int, default=0, help="seed of the families' variations (default 0)")
+    run.add_argument("--seed", type=_seed, default=0, help="seed of the families' variations (default 0)")
     run.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     run.add_argument("--time-limit", type=float, default=120.0, help="per run [s] (default 120)")
     run.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database")
@@ -89,7 +104,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     fz = sub.add_parser("fuzz", parents=[common],
                      help="random valid scenes, injected solver faults and mutated scenario files")
     fz.add_argument("--steps", type=int, default=3000, help="planner steps in all (default 3000; docs/robustness.md: 100000)")
-    fz.add_argument("--seed", type=int, default=0, help="seed of the random scenes (default 0)")
+    fz.add_argument("--seed", type=_seed, default=0, help="seed of the random scenes (default 0)")
     fz.add_argument("--backend", default="rti", choices=("rti", "ipopt"))
     fz.add_argument("--qp-solver", default="hpipm", choices=("hpipm", "osqp"), help="the rti backend's QP solver")
     fz.add_argument("--loop-steps", type=int, default=5, help="closed-loop steps after each isolated one (default 5)")
@@ -193,8 +208,6 @@ def _sweep(args, parser) -> int:
         fail(parser, f"--time-limit must be > 0 seconds, got {args.time_limit}")
     if args.db.exists() and not args.db.is_file():
         fail(parser, f"--db {args.db}: is not a file")
-    if args.seed < 0:
-        fail(parser, f"--seed must be >= 0, got {args.seed}")
     _check_folder(parser, "--out", args.out)
     try:
         cases = plan_cases(controllers, items, args.variations, args.seed)
@@ -220,8 +233,6 @@ def _fuzz(args, parser) -> int:
     for flag, value in (("--steps", args.steps), ("--jobs", args.jobs)):
         if value < 1:
             fail(parser, f"{flag} must be >= 1, got {value}")
-    if args.seed < 0:
-        fail(parser, f"--seed must be >= 0, got {args.seed}")
     for flag, value in (("--loop-steps", args.loop_steps), ("--fault-scenes", args.fault_scenes),
                         ("--mutations", args.mutations)):
         if value < 0:

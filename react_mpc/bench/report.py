@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import __version__
 from .._files import atomic_path
-from .sweep import connect
+from .sweep import connect_readonly
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -115,7 +115,7 @@ def _mean(values) -> float | None:
 
 
 def report(database: Path) -> list[dict]:
-    connection = connect(database)
+    connection = connect_readonly(database)
     try:
         return summarise(_rows(connection))
     finally:
@@ -173,7 +173,7 @@ def quality_table(summary: list[dict]) -> str:
 
 def export_csv(database: Path, path: Path) -> Path:
     """All rows as CSV, written atomically."""
-    connection = connect(database)
+    connection = connect_readonly(database)
     try:
         rows = _rows(connection)
     finally:

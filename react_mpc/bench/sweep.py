@@ -270,17 +270,42 @@ CREATE TABLE IF NOT EXISTS runs (
 
 
 def connect(path: Path) -> sqlite3.Connection:
+    """The results database at ``path`` to write to: created if missing, in WAL mode."""
     path.parent.mkdir(parents=True, exist_ok=True)
     connection = sqlite3.connect(path)
     connection.execute("PRAGMA journal_mode=WAL")
     connection.execute(SCHEMA)
+    _check_layout(connection, path)
+    return connection
+
+
+def connect_readonly(path: Path) -> sqlite3.Connection:
+    """The results database at ``path`` to read (the report): opened read-only, so a file
+    that is not one — someone else's SQLite file, a mistyped ``--db`` — is refused as it
+    was, never given a ``runs`` table or switched to WAL. ``ValueError`` for a missing file
+    or one without this package's ``runs`` table."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"no such results database {path}")
+    connection = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+    try:
+        _check_layout(connection, path)
+    except BaseException:
+        connection.close()
+        raise
+    return connection
+
+
+def _check_layout(connection: sqlite3.Connection, path: Path) -> None:
     present = {row[1] for row in connection.execute("PRAGMA table_info(runs)")}
+    if not present:
+        connection.close()
+        raise ValueError(f"{path} is not a react-mpc results database (it has no table 'runs')")
     missing = [c for c in ("scenario_hash", *COLUMNS) if c not in present]
     if missing:
         connection.close()
         raise ValueError(f"results database {path} has an older layout (no column {', '.join(missing)}); "
                          "move it away or give another --db")
-    return connection
 
 
 def _store(connection, case: Case, status: str, row: dict | None, detail: str, wall: float) -> None:
@@ -354,11 +379,18 @@ def _exit_detail(process) -> str:
     return f"worker exited with code {code}"
 
 
+#: A run's seed is stored in SQLite's INTEGER column: a signed 64-bit integer.
+MAX_SEED = 2**63 - 1
+
+
 def plan_cases(controllers, scenarios, variations: int | None, seed: int) -> list[Case]:
     """Every (controller, variation) of each scenario family; ``scenarios`` are shipped
     names, scenario files or folders of them (see :func:`scenario_sources`). Raises
     :class:`~react_mpc.sim.scenario.ScenarioError` for a bad file, ``ValueError`` for two
-    different files that declare the same scenario name."""
+    different files that declare the same scenario name or a ``seed`` outside [0, MAX_SEED]
+    (refused before any run: the database could not store it)."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"seed must be an integer in [0, {MAX_SEED}] (2**63 - 1), got {seed!r}")
     cases, seen = [], {}
     for source in scenario_sources(scenarios):
         family = load_family(source)
