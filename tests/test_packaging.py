@@ -95,3 +95,19 @@ def test_citation_and_changelog_name_this_version():
     assert re.search(rf"^version: {re.escape(react_mpc.__version__)}$", citation, re.M)
     assert "REACT: Runtime-Enabled Active Collision-avoidance Technique" in citation
     assert react_mpc.__version__ in (ROOT / "CHANGELOG.md").read_text(encoding="utf-8").split("\n## ")[1].splitlines()[0]
+
+
+def test_the_test_extra_pins_every_part_of_sumo_to_one_release():
+    import tomllib
+
+    from packaging.requirements import Requirement
+
+    extra = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["optional-dependencies"]
+    pins = {}
+    for text in extra["test"]:
+        requirement = Requirement(text)
+        if requirement.name in ("eclipse-sumo", "libsumo", "sumo-data"):
+            (spec,) = requirement.specifier  # one exact version each: ranges resolved to 1.29 beside libsumo's 1.28
+            assert spec.operator == "==", text
+            pins[requirement.name] = spec.version
+    assert set(pins) == {"eclipse-sumo", "libsumo", "sumo-data"} and len(set(pins.values())) == 1, pins

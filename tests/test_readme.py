@@ -74,6 +74,15 @@ def test_docs_examples_print_what_the_page_shows(page):
         assert masked(run(code, page, line, namespace)) == masked(expected), f"{page.name}:{line}"
 
 
+@pytest.mark.parametrize("page, index", [(p, i) for p in PAGES[1:] for i in range(1, len(examples(p)))],
+                         ids=lambda value: value.name if isinstance(value, Path) else str(value))
+def test_each_later_docs_example_runs_on_its_own(page, index):
+    # A reader copies one block, not the page: each block after a page's first (which the
+    # test above runs from an empty namespace) must run alone and print what it shows.
+    code, expected, line = examples(page)[index]
+    assert masked(run(code, page, line, {"__name__": "__main__"})) == masked(expected), f"{page.name}:{line}"
+
+
 # --- links -------------------------------------------------------------------------------
 
 LINK = re.compile(r"!?\[[^\]]*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")
