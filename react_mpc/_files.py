@@ -39,6 +39,9 @@ _RESERVED = frozenset('/\\:*?"<>|')
 #: ... nor these Unicode categories: control characters (NUL, newline, …), line and
 #: paragraph separators, and lone surrogates (not encodable as a file name).
 _BAD_CATEGORIES = frozenset({"Cc", "Zl", "Zp", "Cs"})
+#: ... nor be, before its first '.', one of Windows' device names (any case): "CON.gif" opens
+#: the console there, not a file.
+_DEVICES = frozenset({"CON", "PRN", "AUX", "NUL", *(f"{port}{n}" for port in ("COM", "LPT") for n in range(1, 10))})
 
 
 def _bad_character(char: str) -> bool:
@@ -50,8 +53,9 @@ def stem_problem(text: str) -> str | None:
 
     The rule: 1 to :data:`MAX_STEM` characters (at most :data:`MAX_STEM_BYTES` bytes as
     UTF-8), none a control character (NUL, a newline, …) nor one of ``/ \\ : * ? " < > |``,
-    no leading ``.`` (a hidden file; ``.`` and ``..`` are folders) and no leading or trailing
-    white space or trailing ``.`` (Windows drops those)."""
+    no leading ``.`` (a hidden file; ``.`` and ``..`` are folders), no leading or trailing
+    white space or trailing ``.`` (Windows drops those), and not one of Windows' device names
+    (``CON``, ``NUL``, ``COM1``, … in any case) before its first ``.``."""
     if not isinstance(text, str) or not text:
         return "must not be empty"
     if len(text) > MAX_STEM:
@@ -65,6 +69,8 @@ def stem_problem(text: str) -> str | None:
         return "must not start with '.'"
     if text != text.strip() or text.endswith("."):
         return "must not start or end with white space, nor end with '.'"
+    if text.split(".")[0].rstrip().upper() in _DEVICES:
+        return f"must not be a device name of Windows ({text.split('.')[0].rstrip()!r}: CON, PRN, AUX, NUL, COM1-9, LPT1-9)"
     return None
 
 
@@ -73,7 +79,8 @@ def safe_stem(text: str) -> str:
     when :func:`stem_problem` finds nothing wrong with it (what the scenario loader lets
     through), else with each forbidden character replaced by ``_``, cut to :data:`MAX_STEM`
     characters and :data:`MAX_STEM_BYTES` bytes, leading dots and white space and trailing
-    dots and white space removed — ``"unnamed"`` if nothing is left. Every file name made
+    dots and white space removed, a device name given a trailing ``_`` (``CON`` → ``CON_``)
+    — ``"unnamed"`` if nothing is left. Every file name made
     from user text goes through it."""
     text = str(text)
     if stem_problem(text) is None:
@@ -83,4 +90,7 @@ def safe_stem(text: str) -> str:
         cleaned = cleaned[:-1]
     while cleaned != (trimmed := cleaned.strip().lstrip(".").rstrip(".")):
         cleaned = trimmed
+    device, dot, rest = cleaned.partition(".")
+    if device.rstrip().upper() in _DEVICES:
+        cleaned = (device.rstrip() + "_" + dot + rest)[:MAX_STEM]
     return cleaned if stem_problem(cleaned) is None else "unnamed"

@@ -8,7 +8,8 @@ import pytest
 from react_mpc._files import MAX_STEM, safe_stem, stem_problem
 
 
-@pytest.mark.parametrize("text", ["cut_in", "cut in, v2", "Überholen-3", "r157 (50 kmh)", "é" * 100, "x" * MAX_STEM])
+@pytest.mark.parametrize("text", ["cut_in", "cut in, v2", "Überholen-3", "r157 (50 kmh)", "é" * 100, "x" * MAX_STEM,
+                                  "console", "COM10", "aux_road"])
 def test_a_file_name_is_its_own_stem(text):
     assert stem_problem(text) is None
     assert safe_stem(text) == text
@@ -29,6 +30,9 @@ def test_a_file_name_is_its_own_stem(text):
     ("x" * 300, "at most 100 characters", "x" * 100),
     ("€" * 90, "at most 200 bytes", "€" * 66),
     ("\ud800", "'\\ud800'", "_"),
+    ("CON", "device name of Windows ('CON'", "CON_"),  # CON.gif is the console on Windows
+    ("nul.v2", "device name of Windows ('nul'", "nul_.v2"),
+    ("Com1", "device name of Windows ('Com1'", "Com1_"),
 ])
 def test_text_that_is_no_file_name_is_named_and_made_one(text, reason, stem):
     assert reason in stem_problem(text)

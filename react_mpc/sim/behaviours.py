@@ -210,6 +210,11 @@ class IDM:
 
     def __init__(self, spec: ParticipantSpec):
         self.leader = spec.behaviour.params["leader"]
+        # The loader refuses this too; a spec built through the API would see no one ahead
+        # (its own position is no gap) and drive through whatever is.
+        if self.leader == spec.initial.id:
+            raise ValueError(f"participant {spec.initial.id!r}: behaviour.leader {self.leader!r} is itself "
+                             "(a participant cannot follow itself; give another id or 'ego')")
         desired = spec.behaviour.params["desired"]
         self.desired = spec.initial.speed if desired is None else desired
         self.params = idm_parameters()

@@ -178,6 +178,10 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
     agents = [behaviour_for(spec, road) for spec in scenario.participants]
     others = [spec.initial for spec in scenario.participants]
     ids = [p.id for p in others]
+    for spec in scenario.participants:  # a Scenario built through the API: named here, not a KeyError at step 0
+        if spec.behaviour.type == "idm" and spec.behaviour.params["leader"] not in {*ids, "ego"}:
+            raise ValueError(f"participant {spec.initial.id!r}: behaviour.leader {spec.behaviour.params['leader']!r} "
+                             f"is no participant of the scenario, nor 'ego'")
     rows: dict[str, list] = {k: [] for k in ("time", "ego", "control", "level", "risk", "direction", "dominant",
                                              "message", "note", "response", "latency", "plan", "participants", "clearance")}
     plans = []

@@ -68,6 +68,23 @@ def test_an_idm_participant_following_itself_is_refused(tmp_path):
         load_scenario(path)
 
 
+def test_an_idm_leader_a_scenario_built_through_the_api_cannot_serve_is_refused_before_the_run():
+    # The loader's checks bypassed: following itself it drove through the van ahead; an
+    # unknown leader was a KeyError at the first step.
+    from react_mpc.sim import CruiseController, simulate
+    from react_mpc.sim.scenario import Behaviour
+
+    scenario = load_scenario("cut_in")
+    obstacle = scenario.participants[1]
+    assert obstacle.initial.id == "obstacle"
+    for leader, match in (("obstacle", r"participant 'obstacle': behaviour\.leader 'obstacle' is itself"),
+                          ("van", r"participant 'obstacle': behaviour\.leader 'van' is no participant")):
+        spec = dataclasses.replace(obstacle, behaviour=Behaviour("idm", {"leader": leader, "desired": None}))
+        edited = dataclasses.replace(scenario, participants=(scenario.participants[0], spec))
+        with pytest.raises(ValueError, match=match):
+            simulate(edited, CruiseController())
+
+
 @pytest.mark.parametrize("name, reason", [
     ("../../x", r"must not hold '/'"),
     ("cut/in", r"must not hold '/'"),
@@ -78,6 +95,7 @@ def test_an_idm_participant_following_itself_is_refused(tmp_path):
     ("line\\nbreak", r"must not hold '\\n'"),
     ("x" * 300, r"must hold at most 100 characters \(it holds 300\)"),
     (" cut_in", r"must not start or end with white space"),
+    ("aux", r"must not be a device name of Windows \('aux'"),
 ])
 def test_a_name_that_cannot_be_a_file_name_is_refused(tmp_path, name, reason):
     path = _cut_in(tmp_path, 'name = "cut_in"', f'name = "{name}"')
