@@ -165,6 +165,11 @@ def _family_file(tmp_path: Path, extra: str) -> Path:
     ('[family.choices]\n"participants.0.kind" = ["truck", "tank"]\n', ("family.choices", "participants.0.kind", "tank")),
     ('[family.ranges]\n"participants.5.x" = [1.0, 2.0]\n', ("participants.5.x", "does not exist")),
     ('[family.ranges]\n"participants.0.speed_kmh" = [40.0, 1e6]\n', ("family.ranges", "participants.0.speed_kmh", "at 1000000.0")),
+    # issue 28: the source of a follow named under its own key, not a KeyError under the first range's
+    ('[family.ranges]\n"ego.speed_kmh" = [16.0, 24.0]\n[family.follow]\n"ego.desired_kmh" = ""\n',
+     ("family.follow.ego.desired_kmh", "takes its value from ''", "no key of the scenario")),
+    ('[family.follow]\n"ego.desired_kmh" = ["ego.speed", 1.0]\n', ("family.follow.ego.desired_kmh", "'ego.speed'")),
+    ('[family.follow]\n"ego.desire" = "ego.speed_kmh"\n', ("family.follow.ego.desire", "no key of the scenario")),
 ])
 def test_a_bad_family_is_refused_before_the_sweep_naming_its_key(tmp_path, capsys, extra, named):
     path = _family_file(tmp_path, extra)
@@ -205,3 +210,76 @@ def test_a_scenario_whose_name_differs_from_its_file_is_logged(tmp_path, caplog)
     with caplog.at_level("WARNING", logger="react_mpc"):
         assert load_scenario(other).name == "cut_in"
     assert any("differs from the file name" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize("seed", ["99999999999999999999999", str(2**63), "-1", "1e3", "9" * 5000])
+def test_a_seed_the_database_cannot_store_is_refused_as_the_flags_are_read(tmp_path, capsys, seed):
+    db = tmp_path / "bench.sqlite"
+    line = _usage_error(capsys, bench, ["sweep", "--controllers", "cruise", "--scenarios", "free_driving",
+                                        "--variations", "1", "--db", str(db), "--seed", seed, "--quiet"])
+    assert "--seed" in line and "9223372036854775807" in line and seed[:20] in line and len(line) < 300
+    assert not db.exists()  # before any run (the run used to end in an OverflowError)
+    assert "--seed" in _usage_error(capsys, bench, ["fuzz", "--seed", seed])
+
+
+def test_the_largest_seed_is_stored(tmp_path):
+    from react_mpc.bench.sweep import MAX_SEED, plan_cases
+
+    assert {case.seed for case in plan_cases(["cruise"], ["free_driving"], 1, MAX_SEED)} == {MAX_SEED}
+    with pytest.raises(ValueError, match=r"seed must be an integer in \[0, 9223372036854775807\]"):
+        plan_cases(["cruise"], ["free_driving"], 1, MAX_SEED + 1)
+
+
+def test_the_report_never_writes_to_the_database_it_reads(tmp_path, capsys):
+    import hashlib
+    import sqlite3
+
+    other = tmp_path / "other.sqlite"
+    with sqlite3.connect(other) as connection:
+        connection.execute("CREATE TABLE notes (text TEXT)")
+        connection.execute("INSERT INTO notes VALUES ('mine')")
+    connection.close()
+    before = hashlib.sha256(other.read_bytes()).hexdigest()
+    line = _usage_error(capsys, bench, ["report", "--db", str(other), "--out", str(tmp_path / "plots")])
+    assert "--db" in line and "is not a react-mpc results database" in line and "runs" in line
+    assert hashlib.sha256(other.read_bytes()).hexdigest() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.sqlite"]  # no journal, no -wal, no plots
+    with sqlite3.connect(other) as connection:
+        assert connection.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+        assert [r[0] for r in connection.execute("SELECT name FROM sqlite_master")] == ["notes"]
+    connection.close()
+    missing = tmp_path / "missing.sqlite"
+    assert "no such results database" in _usage_error(capsys, bench, ["report", "--db", str(missing)])
+    assert not missing.exists()
+
+
+def test_a_results_database_is_reported_unchanged(tmp_path, capsys):
+    import hashlib
+
+    from react_mpc.bench.sweep import connect
+
+    db = tmp_path / "bench.sqlite"
+    connect(db).close()
+    before = hashlib.sha256(db.read_bytes()).hexdigest()
+    assert bench(["report", "--db", str(db), "--json", "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.strip() == "[]"
+    assert hashlib.sha256(db.read_bytes()).hexdigest() == before
+
+
+def test_a_name_that_is_no_file_name_is_refused_before_the_simulation(tmp_path, capsys):
+    out = tmp_path / "out"
+    for name in ("../../x", "cut/in", ""):
+        path = _edited(tmp_path, 'name = "cut_in"', f'name = "{name}"')
+        line = _usage_error(capsys, demo, [str(path), "--out", str(out), "--quiet"])
+        assert "edited.toml: name:" in line
+    assert not out.exists()  # refused before the folder, the runs and the files
+
+
+def test_the_demo_names_its_files_after_the_scenario_inside_out(tmp_path, capsys):
+    path = _edited(tmp_path, 'name = "cut_in"', 'name = "cut in, v2"', "v2.toml")
+    path.write_text(path.read_text(encoding="utf-8").replace("duration = 10.0", "duration = 0.3"), encoding="utf-8")
+    out = tmp_path / "out"
+    assert demo([str(path), "--out", str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["cut in, v2-heatmap.png", "cut in, v2-profiles.png",
+                                                     "cut in, v2-react.npz", "cut in, v2-trajectories.png"]
+    assert "cut in, v2-react.npz" in capsys.readouterr().out
