@@ -124,6 +124,11 @@ class ReferencePath:
         object.__setattr__(self, "_end", segments[-1].end())
         object.__setattr__(self, "_starts", [float(v) for v in starts])
 
+    def __reduce__(self):
+        # Pickled and copied as its segments: the tables above are rebuilt read-only
+        # (numpy would give the arrays back writeable).
+        return type(self), (self.segments,)
+
     # --- construction -------------------------------------------------------------------
     @classmethod
     def straight(cls, origin: tuple[float, float] = (0.0, 0.0), heading: float = 0.0) -> "ReferencePath":

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Callable, Iterator, Mapping
 
 import numpy as np
 
+from .._frozen import FrozenDict, ReadOnlyArrays
 from ..risk import Assessment
 from .._repr import num as _num, plural as _plural, summary as _summary, text as _text
 from .modes import ConstraintMode
@@ -18,17 +18,36 @@ FALLBACK_REASONS = ("deadline", "solver_failed", "non_finite", "defect", "constr
 
 class LazyCost(Mapping):
     """A read-only cost breakdown evaluated on first access: it takes one more CasADi
-    evaluation of the objective, which a control loop that never looks should not pay."""
+    evaluation of the objective, which a control loop that never looks should not pay.
+    Pickled or copied, it is evaluated first and travels as its values (the evaluation
+    closes over the compiled problem, which stays in the process that built it)."""
 
     def __init__(self, evaluate: Callable[[], Mapping[str, float]]):
         self._evaluate: Callable[[], Mapping[str, float]] | None = evaluate
         self._values: dict[str, float] | None = None
 
+    @classmethod
+    def evaluated(cls, values: Mapping[str, float]) -> "LazyCost":
+        """A breakdown whose values are already known."""
+        cost = cls(None)
+        cost._values = {name: float(value) for name, value in values.items()}
+        return cost
+
     def _get(self) -> dict[str, float]:
-        if self._values is None:
-            self._values = {name: float(value) for name, value in self._evaluate().items()}
+        values = self._values
+        if values is None:
+            # Read once: a plan read from two threads may evaluate twice, but never calls
+            # an evaluation the other thread has just dropped (_values is set before it is).
+            evaluate = self._evaluate
+            if evaluate is None:
+                return self._values
+            values = {name: float(value) for name, value in evaluate().items()}
+            self._values = values
             self._evaluate = None
-        return self._values
+        return values
+
+    def __reduce__(self):
+        return LazyCost.evaluated, (self._get(),)
 
     def __getitem__(self, key: str) -> float:
         return self._get()[key]
@@ -44,7 +63,7 @@ class LazyCost(Mapping):
 
 
 @dataclass(frozen=True)
-class Plan:
+class Plan(ReadOnlyArrays):
     """Planned trajectory and everything needed to trust (or distrust) it.
 
     ``states`` (N+1, 4): x, y, heading, speed at t_k = k·dt, row 0 the current state;
@@ -55,6 +74,9 @@ class Plan:
     optimiser's, with the least violation. Every plan is finite and applicable; ``safe``
     says whether it was verified collision-free against the predictions (no slack) and
     within the road band along the whole horizon — "ok" implies it.
+
+    A plan pickles and deep-copies (its arrays stay read-only, its cost breakdown is
+    evaluated on the way), so it can be logged or returned from a process pool.
     """
 
     states: np.ndarray
@@ -74,7 +96,7 @@ class Plan:
     assessment: Assessment
     max_collision_slack: float = 0.0  # largest collision-constraint violation the solver accepted
     ignored: int = 0  # participants beyond max_participants left out of the problem (the farthest over the horizon)
-    timing: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))  # where step_time went [s]: prediction (with the input
+    timing: Mapping[str, float] = field(default_factory=FrozenDict)  # where step_time went [s]: prediction (with the input
     # checks), assessment, linearisation (QP data), qp (the QP solver; IPOPT: its whole call), other
 
     safe: bool = False  # verified: no collision with a predicted participant, within the road band, at every stage

@@ -20,12 +20,12 @@ import math
 import logging
 import time
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Sequence
 
 import numpy as np
 
 from .. import _validate as check
+from .._frozen import FrozenDict
 from .._repr import summary as _summary
 from ..ocp.instance import ConstraintMode, Instance, StepScene, instantiate, slot_counts, slots_for
 from ..ocp.problem import COST_GROUPS, AvoidanceProblem, ProblemSize, cached_problem
@@ -202,7 +202,7 @@ class Planner:
         timing = {"prediction": predicted_at - start, "assessment": assessed_at - predicted_at,
                   "linearisation": linearisation, "qp": qp}
         timing["other"] = max(step_time - sum(timing.values()), 0.0)
-        return dataclasses.replace(plan, step_time=step_time, timing=MappingProxyType(timing))
+        return dataclasses.replace(plan, step_time=step_time, timing=FrozenDict(timing))
 
     # --- the pipeline ---------------------------------------------------------------------
     def _resolved(self, ego, participants, road, braking, desired_speed):
@@ -495,7 +495,7 @@ class Planner:
         decision vector, whose slacks enter the cost breakdown (a fallback plan is costed
         with zero slack)."""
         if instance is None:
-            cost = LazyCost(lambda: dict.fromkeys(COST_GROUPS, 0.0))
+            cost = LazyCost.evaluated(dict.fromkeys(COST_GROUPS, 0.0))
             defect = 0.0
         else:
             problem, p = instance.problem, instance.p

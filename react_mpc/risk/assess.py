@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from .. import _validate as check
+from .._frozen import FrozenDict
 from .._repr import energy as _energy, num as _num, summary as _summary, text as _text
 from ..params import NormalisationParameters, RiskParameters
 from ..scene import EgoState, Participant, Road
@@ -135,7 +135,7 @@ def assess(
         direction=direction,
         risk=risk,
         raw_risk=raw,
-        sector_risks=MappingProxyType(dict(zip(SECTORS, map(float, sectors)))),
+        sector_risks=FrozenDict(zip(SECTORS, map(float, sectors))),
         dominant=dominant,
         dominant_index=dominant_index,
         thresholds=(t1, t2),

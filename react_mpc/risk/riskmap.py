@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._frozen import ReadOnlyArrays
 from ..lanes import lane_length_ratio
 from ..params import FieldParameters, GridParameters, RiskParameters
 from ..scene import EgoState, Participant, Road
@@ -74,7 +75,7 @@ def participant_rows(participants: tuple[Participant, ...]) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class RiskMap:
+class RiskMap(ReadOnlyArrays):
     """Ω and its risk: cell centres in Ω's frame (along the ego's road) and in the world, cell risks [J].
 
     ``participant_risk`` holds each participant's share (P × n_lat × n_long), ``road_risk``
