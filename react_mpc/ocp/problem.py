@@ -40,6 +40,7 @@ or a bound, so the three modes of the planner share one compiled problem.
 
 from __future__ import annotations
 
+import copy
 import math
 import threading
 from dataclasses import dataclass
@@ -251,14 +252,15 @@ class AvoidanceProblem:
         self.ng = g.numel()
 
         self.z, self.p, self.g, self.objective = z, p, g, objective
-        self._rollout_map = NumpyFunction(vehicle.discrete.map(N))
+        self._rollout = vehicle.discrete.map(N)
+        self._stage_rows = stage_rows
+        self.nlp_solvers: dict = {}  # IPOPT solvers of this problem (solvers.py), shared by its owned copies
         terms = {"tracking": 0.5 * ca.sumsqr(groups["tracking"]), "comfort": 0.5 * ca.sumsqr(groups["comfort"]),
                  "risk": ca.sum1(risk_stages), "slack": 0.5 * ca.sumsqr(groups["slack"]) + ca.dot(linear, z)}
         self.cost_terms = ca.Function("cost_terms", [z, p], [terms[name] for name in COST_GROUPS],
                                       ["z", "p"], list(COST_GROUPS))
         self.constraints = ca.Function("constraints", [z, p], [g], ["z", "p"], ["g"])
-        self._constraints_numpy = NumpyFunction(self.constraints)
-        self._stage_rows_numpy = NumpyFunction(stage_rows)
+        self._buffers()
         jac_r = ca.jacobian(residual, z)
         hessian = ca.triu(ca.mtimes(jac_r.T, jac_r))  # Gauss–Newton part, upper triangle
         gradient = ca.mtimes(jac_r.T, residual) + linear
@@ -274,6 +276,26 @@ class AvoidanceProblem:
             [hessian, gradient, ca.densify(ca.horzcat(*risk_gradient)), ca.horzcat(*risk_hessian),
              ca.densify(risk_stages), g, ca.jacobian(g, z), objective],
             ["z", "p"], ["H", "q", "risk_gradient", "risk_hessian", "risk", "g", "J", "f"])
+
+    def _buffers(self) -> None:
+        """The numpy buffers the numeric helpers below evaluate through (see :meth:`owned`)."""
+        self._rollout_map = NumpyFunction(self._rollout)
+        self._constraints_numpy = NumpyFunction(self.constraints)
+        self._stage_rows_numpy = NumpyFunction(self._stage_rows)
+
+    def owned(self) -> AvoidanceProblem:
+        """This problem with numeric buffers of its own.
+
+        The symbols, the CasADi functions and the index layout are shared: nothing changes
+        them after construction, and CasADi evaluates one function from several threads at
+        once, each evaluation in memory of its own. A buffer is the exception — one
+        evaluation's arguments, results and work memory — so each planner takes its own
+        copy of the problem, and planners stepped from different threads never evaluate
+        into the same buffer (shared, two planners built in one thread and stepped from
+        two gave plans that differed from run to run)."""
+        twin = copy.copy(self)
+        twin._buffers()
+        return twin
 
     @staticmethod
     def _stage_functions(risk: FieldParameters, size: ProblemSize, drf: DRFParameters | None, P, discs: int):
@@ -397,7 +419,8 @@ class AvoidanceProblem:
 
 
 # --- building once per process --------------------------------------------------------
-_built = threading.local()  # per thread: NumpyFunction buffers are not shared between threads
+_built: dict = {}  # shared by every thread: a problem holds no evaluation state of its own (see owned)
+_building = threading.Lock()  # one build at a time, so two threads never build the same problem twice
 _builds = [0]
 
 
@@ -408,19 +431,18 @@ def build_count() -> int:
 
 def cached_problem(vehicle: KinematicBicycle, risk: FieldParameters, size: ProblemSize,
                    drf: DRFParameters | None = None) -> AvoidanceProblem:
-    """The problem for these parameters and size, built on first request in this thread.
+    """The problem for these parameters and size, built on first request in this process.
 
     Everything compiled into a problem is in the key — the vehicle and its time step, the
     REACT field's parameters (``RiskParameters.field``), the size and, for the DRF cost, its
     parameters — and everything else (weights, references, bounds, modes) is a run-time
     parameter, so planners of different controller sets, and of risk sets that differ only
-    in Ω, R_t or the warning, share problems.
+    in Ω, R_t or the warning, share problems. The problem is shared by every thread; a
+    planner evaluates it through buffers of its own (:meth:`AvoidanceProblem.owned`).
     """
-    cache = getattr(_built, "problems", None)
-    if cache is None:
-        cache = _built.problems = {}
     key = (vehicle.parameters, vehicle.dt, risk, size, drf if size.risk_model == "drf" else None)
-    if key not in cache:
-        cache[key] = AvoidanceProblem(vehicle, risk, size, drf)
-        _builds[0] += 1
-    return cache[key]
+    with _building:
+        if key not in _built:
+            _built[key] = AvoidanceProblem(vehicle, risk, size, drf)
+            _builds[0] += 1
+        return _built[key]

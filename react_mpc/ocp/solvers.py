@@ -295,7 +295,7 @@ class _HPIPM:
         pass
 
 
-_ipopt_built = threading.local()
+_ipopt_building = threading.Lock()
 
 
 class IpoptSolver:
@@ -304,6 +304,9 @@ class IpoptSolver:
     Its work is bounded by ``max_iterations``; with a ``deadline`` configured (seconds per
     step, fixed for the solver's life), IPOPT's own wall-time limit is set to it once, at
     construction, and a call that ends after its absolute deadline reports "deadline".
+    The ``nlpsol`` is built once per problem and options and shared (IPOPT keeps nothing
+    between calls); each solver calls it through a buffer of its own, so its memory and
+    its statistics are its own when solvers are stepped from several threads.
     """
 
     name = "ipopt"
@@ -314,25 +317,23 @@ class IpoptSolver:
         ipopt = {"print_level": 0, "sb": "yes", "max_iter": max_iterations, "tol": tolerance, "mu_strategy": "adaptive"}
         if deadline is not None:
             ipopt["max_wall_time"] = deadline
-        key = (id(problem), max_iterations, tolerance, deadline)
-        cache = getattr(_ipopt_built, "solvers", None)
-        if cache is None:
-            cache = _ipopt_built.solvers = {}
-        if key not in cache:  # stateless between calls, so planners in one thread share it
-            cache[key] = ca.nlpsol("react_mpc_ipopt", "ipopt", {"x": problem.z, "p": problem.p,
-                                                               "f": problem.objective, "g": problem.g},
-                                   {"print_time": False, "ipopt": ipopt})
-        self._solver = cache[key]
+        key = (max_iterations, tolerance, deadline)
+        with _ipopt_building:
+            if key not in problem.nlp_solvers:
+                problem.nlp_solvers[key] = ca.nlpsol(
+                    "react_mpc_ipopt", "ipopt", {"x": problem.z, "p": problem.p, "f": problem.objective, "g": problem.g},
+                    {"print_time": False, "ipopt": ipopt})
+        self._solver = problem.nlp_solvers[key]
+        self._call = NumpyFunction(self._solver)
 
     def solve(self, z: np.ndarray, p: np.ndarray, bounds, iterations: int = 0,
               deadline: float | None = None) -> SolverResult:
         """IPOPT to convergence (``iterations`` is ignored: IPOPT's own limit applies)."""
         lbz, ubz, lbg, ubg = bounds
         start = time.perf_counter()
-        out = self._solver(x0=np.clip(z, lbz, ubz), p=p, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+        z_out = self._call(np.clip(z, lbz, ubz), p, lbz, ubz, lbg, ubg)[0]  # x0, p, bounds; multipliers from 0
         elapsed = time.perf_counter() - start
-        stats = self._solver.stats()
-        z_out = np.asarray(out["x"]).ravel()
+        stats = self._call.stats()
         message = str(stats.get("return_status", "unknown"))
         iterations = int(stats.get("iter_count", 0))
         if not np.all(np.isfinite(z_out)):

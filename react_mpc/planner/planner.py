@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import logging
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -102,11 +103,18 @@ class Planner:
 
     ``warm_up`` (default) builds, at construction, the problem for every participant-slot
     count up to ``max_participants`` and every road up to ``max_lanes`` lanes — about a
-    second per parameter set on a quiet machine, once per process and thread (planners
-    with the same vehicle, time step and risk parameters share them). With
+    second per parameter set on a quiet machine, once per process (planners with the same
+    vehicle, time step and risk parameters share them, in any thread). With
     ``warm_up=False`` call :meth:`warm_up` before the loop; otherwise a missing problem is
     built inside ``step``. A scene with more participants than ``max_participants`` plans
     against the nearest ones (``plan.ignored`` counts the rest).
+
+    Threads: a planner owns everything a step changes (its warm start, supervisor, solvers
+    and evaluation buffers; the compiled problems it shares are never changed), so planners
+    built in one thread and stepped from several plan exactly as they would one after the
+    other. One planner is one episode and serves one thread at a time: ``step``,
+    :meth:`reset` or :meth:`warm_up` called while another thread is inside one of them on
+    the same planner raises ``RuntimeError`` instead of mixing two episodes' warm starts.
     """
 
     def __init__(self, parameters: ControllerParameters | str = "default", *, backend: str | None = None,
@@ -130,18 +138,44 @@ class Planner:
             check.non_negative("Planner.deadline", deadline)
         self.deadline: float | None = seconds if seconds > 0.0 else None
         self._problems: dict[tuple[int, int], tuple[AvoidanceProblem, object]] = {}
+        self._busy = threading.Lock()  # held by the thread inside step, reset or warm_up (see _enter)
+        self._holder = ""
         self.reset()
         if check.boolean("Planner.warm_up", warm_up):
             self.warm_up()
 
     def warm_up(self) -> None:
         """Build every problem and solver ``step`` can need (idempotent)."""
-        boundaries = {self.parameters.size.max_lanes + 1}
-        if self.risk.field.road_field == "paper":
-            boundaries.add(2)  # eq. 7's one-lane road cannot be padded (risk/field.py)
-        for slots in slot_counts(self.parameters.size.max_participants):
-            for count in sorted(boundaries):
-                self._problem(slots, count)
+        self._enter("warm_up")
+        try:
+            boundaries = {self.parameters.size.max_lanes + 1}
+            if self.risk.field.road_field == "paper":
+                boundaries.add(2)  # eq. 7's one-lane road cannot be padded (risk/field.py)
+            for slots in slot_counts(self.parameters.size.max_participants):
+                for count in sorted(boundaries):
+                    self._problem(slots, count)
+        finally:
+            self._busy.release()
+
+    def _enter(self, method: str) -> None:
+        """Take the planner for this thread, or refuse: two threads in one planner would
+        interleave their warm starts and supervisor states (plans off by up to 8 m/s²,
+        no error). Never waits: a second caller is a bug in the caller, not a queue."""
+        if not self._busy.acquire(blocking=False):
+            raise RuntimeError(
+                f"Planner.{method} called from thread {threading.current_thread().name!r} while thread "
+                f"{self._holder!r} is inside this planner: a Planner serves one thread at a time (it "
+                f"holds one episode's warm start); give each thread a Planner of its own")
+        self._holder = threading.current_thread().name
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_busy"]  # a lock does not travel; a copy starts free
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._busy = threading.Lock()
 
     # --- public API ---------------------------------------------------------------------
     @_summary
@@ -156,13 +190,17 @@ class Planner:
 
     def reset(self) -> None:
         """Start a new episode: forget the warm start and the previous plan."""
-        self._previous: Plan | None = None
-        self.supervisor.reset()
-        self._guess: tuple[np.ndarray, np.ndarray] | None = None
-        self._warm = False
-        self._commanded = np.zeros(2)  # the first control of the last plan: the actuators' state if not given
-        for _, solver in self._problems.values():
-            solver.reset()
+        self._enter("reset")
+        try:
+            self._previous: Plan | None = None
+            self.supervisor.reset()
+            self._guess: tuple[np.ndarray, np.ndarray] | None = None
+            self._warm = False
+            self._commanded = np.zeros(2)  # the first control of the last plan: the actuators' state if not given
+            for _, solver in self._problems.values():
+                solver.reset()
+        finally:
+            self._busy.release()
 
     def step(
         self,
@@ -180,7 +218,17 @@ class Planner:
         [m/s] defaults to the current speed; ``predictions`` optionally gives, per
         participant, an (N+1, 2..4) array of predicted x, y[, heading[, speed]] at
         t_k = k·dt (``None`` entries use the configured motion model).
+
+        Raises ``RuntimeError`` if another thread is inside this planner (see :class:`Planner`).
         """
+        self._enter("step")
+        try:
+            return self._step(ego, participants, road, braking, desired_speed, predictions)
+        finally:
+            self._busy.release()
+
+    # --- the pipeline ---------------------------------------------------------------------
+    def _step(self, ego, participants, road, braking, desired_speed, predictions) -> Plan:
         start = time.perf_counter()
         ego, others, road, braking, desired = self._resolved(ego, participants, road, braking, desired_speed)
         traffic = Traffic(ego, others, road)  # every body projected onto the road once
@@ -204,7 +252,6 @@ class Planner:
         timing["other"] = max(step_time - sum(timing.values()), 0.0)
         return dataclasses.replace(plan, step_time=step_time, timing=FrozenDict(timing))
 
-    # --- the pipeline ---------------------------------------------------------------------
     def _resolved(self, ego, participants, road, braking, desired_speed):
         """The step's inputs checked at the boundary: (ego, others, road, braking, desired)."""
         ego, others, road, _ = resolve_scene(ego, participants, road, self.risk)
@@ -354,7 +401,8 @@ class Planner:
         if key not in self._problems:
             size = ProblemSize(self.horizon, slots, boundaries, self.parameters.size.ego_discs,
                                self.parameters.risk_model)
-            problem = cached_problem(self.model, self.risk.field, size, self.baselines.drf)
+            # The compiled problem is shared; the buffers it is evaluated through are this planner's.
+            problem = cached_problem(self.model, self.risk.field, size, self.baselines.drf).owned()
             p = self.parameters.solver
             if self.backend == "rti":
                 solver = BACKENDS["rti"](problem, qp_solver=p.qp_solver, tolerance=p.tolerance, eps=p.osqp_eps,
