@@ -75,8 +75,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") 
                              ("human", HumanDriver(scenario.ego.vehicle))):
         if name == "human" and not args.compare:
             continue
-        with Progress(f"{scenario.name}: {name}", quiet=quiet) as progress:
-            runs[name] = simulate(scenario, controller, progress=progress)
+        try:
+            with Progress(f"{scenario.name}: {name}", quiet=quiet) as progress:
+                runs[name] = simulate(scenario, controller, progress=progress)
+        except ValueError as error:  # input the planner refuses (a dt it cannot serve, an ego off its road)
+            fail(parser, f"{args.scenario}: {error}")
     results = {name: metrics(scenario, run.log) for name, run in runs.items()}
     for name, run in runs.items():
         run.log.save(args.out / f"{scenario.name}-{name}.npz")

@@ -34,13 +34,31 @@ MAX_YAW_RATE = 10.0
 MAX_LANES = 64
 #: Lanes wider than this are refused [m].
 MAX_LANE_WIDTH = 20.0
+#: Lanes narrower than this are refused [m]: no road user travels in one. The narrowest
+#: lanes of real maps are bicycle lanes and sidewalks (CommonRoad's bicycle lanelets, SUMO's
+#: 2 m sidewalks, about 1–2 m); the shipped scenarios' lanes are 3.0–3.75 m, highway-env's
+#: 4 m. The scenario loader takes its floor from here.
+MIN_LANE_WIDTH = 1.0
+#: A body's length or width above this is refused [m]: longer than any road vehicle (a
+#: road train is about 50 m); the scenario loader's limit too.
+MAX_BODY_SIZE = 50.0
+#: Masses outside [MIN_MASS, MAX_MASS] are refused [kg], here and by the scenario loader:
+#: nothing on a road weighs less than a kilogram or more than a thousand tonnes. Beyond
+#: them the kinetic-energy terms under- or overflow (an ego of 1e-300 kg gave non-finite
+#: plans, a participant of 1e308 kg a solver error).
+MIN_MASS = 1.0
+MAX_MASS = 1e6
 
 
 def _fill_body(obj, owner: str, defaults) -> None:
     """Validate length, width and mass, taking the missing ones from ``defaults``."""
-    for name in ("length", "width", "mass"):
+    for name, low, high in (("length", 0.0, MAX_BODY_SIZE), ("width", 0.0, MAX_BODY_SIZE),
+                            ("mass", MIN_MASS, MAX_MASS)):
         value = getattr(obj, name)
-        value = getattr(defaults, name) if value is None else check.positive(f"{owner}.{name}", value)
+        if value is None:
+            value = getattr(defaults, name)
+        else:
+            value = check.in_range(f"{owner}.{name}", check.positive(f"{owner}.{name}", value), low, high)
         object.__setattr__(obj, name, value)
 
 
@@ -141,7 +159,7 @@ class Lane:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "offset", check.bounded("Lane.offset", self.offset, MAX_COORDINATE))
-        object.__setattr__(self, "width", check.in_range("Lane.width", self.width, 1e-3, MAX_LANE_WIDTH))
+        object.__setattr__(self, "width", check.in_range("Lane.width", self.width, MIN_LANE_WIDTH, MAX_LANE_WIDTH))
         check.one_of("Lane.left", self.left, MARKINGS)
         check.one_of("Lane.right", self.right, MARKINGS)
 
@@ -228,7 +246,7 @@ class Road:
         check.positive_int("Road.straight lanes", lanes)
         if lanes > MAX_LANES:  # refused before building them
             raise ValueError(f"Road.straight lanes must be at most MAX_LANES = {MAX_LANES}, got {lanes!r}")
-        width = check.in_range("Road.straight lane_width", lane_width, 1e-3, MAX_LANE_WIDTH)
+        width = check.in_range("Road.straight lane_width", lane_width, MIN_LANE_WIDTH, MAX_LANE_WIDTH)
         check.one_of("Road.straight inner", inner, MARKINGS)
         check.one_of("Road.straight edges", edges, MARKINGS)
         built = []

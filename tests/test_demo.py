@@ -36,3 +36,20 @@ def test_demo_lists_and_animates(tmp_path, capsys):
 def test_demo_rejects_unknown_scenarios():
     result = subprocess.run([sys.executable, "-m", "react_mpc.demo", "roundabout"], capture_output=True, text=True)
     assert result.returncode == 2 and "no such scenario file" in result.stderr
+
+
+def test_demo_names_a_dt_the_planner_cannot_serve_in_one_line(tmp_path, capsys):
+    """issue 28: a scenario of dt = 1 s ran the planner's 0.1 s controls held for a second."""
+    from react_mpc.resources import data_dir
+
+    text = (data_dir("scenarios") / "cut_in.toml").read_text(encoding="utf-8")
+    path = tmp_path / "cut_in.toml"
+    path.write_text(text.replace("duration = 10.0", "duration = 10.0\ndt = 1.0", 1), encoding="utf-8")
+    try:
+        main([str(path), "--no-figures", "--out", str(tmp_path / "out")])
+    except SystemExit as exit:
+        assert exit.code == 2
+    else:
+        raise AssertionError("the demo ran a dt the planner cannot serve")
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and "scenario.dt = 1 s but the controller 'react' must be stepped every 0.1 s" in error[0]

@@ -25,6 +25,11 @@ from react_mpc import EgoState, Lane, Participant, Road, assess, risk_parameters
         (dict(acceleration=25.0), r"EgoState\.acceleration must lie in \[-20, 20\]"),
         (dict(steering=0.6), r"EgoState\.steering must lie in \[-0\.5, 0\.5\]"),  # the sedan's lock
         (dict(heading=True), "EgoState.heading"),
+        # issue 28: the scenario loader's bounds (scene.MIN_MASS, MAX_MASS, MAX_BODY_SIZE)
+        (dict(mass=1e308), r"EgoState\.mass must lie in \[1\.0, 1000000\.0\], got 1e\+308"),
+        (dict(mass=1e-300), r"EgoState\.mass must lie in \[1\.0, 1000000\.0\], got 1e-300"),
+        (dict(length=1e300), r"EgoState\.length must lie in \[0\.0, 50\.0\], got 1e\+300"),
+        (dict(width=60.0), r"EgoState\.width must lie in \[0\.0, 50\.0\], got 60\.0"),
     ],
 )
 def test_bad_ego_state_names_the_field(kwargs, field):
@@ -47,6 +52,9 @@ def test_bad_ego_state_names_the_field(kwargs, field):
         (dict(x=-2e8), "Participant.x"),
         (dict(acceleration=-50.0), "Participant.acceleration"),
         (dict(yaw_rate=20.0), "Participant.yaw_rate"),
+        (dict(mass=1e308), r"Participant\.mass must lie in \[1\.0, 1000000\.0\], got 1e\+308"),
+        (dict(mass=0.5), r"Participant\.mass must lie in \[1\.0, 1000000\.0\], got 0\.5"),
+        (dict(length=1e300), r"Participant\.length must lie in \[0\.0, 50\.0\]"),
     ],
 )
 def test_bad_participant_names_the_field(kwargs, field):
@@ -75,6 +83,23 @@ def test_bad_roads_are_refused():
         Road(lanes=Lane(0.0, 3.5, "solid", "solid"))
     with pytest.raises(ValueError, match="Road.origin"):
         Road(lanes=(Lane(0.0, 3.5, "solid", "solid"),), origin=5)
+
+
+@pytest.mark.parametrize("width", [0.001, 0.01, 0.99])
+def test_a_lane_narrower_than_any_road_user_is_refused(width):
+    with pytest.raises(ValueError, match=rf"Road\.straight lane_width must lie in \[1\.0, 20\.0\], got {width!r}"):
+        Road.straight(lanes=2, lane_width=width)
+    with pytest.raises(ValueError, match=rf"Lane\.width must lie in \[1\.0, 20\.0\], got {width!r}"):
+        Lane(offset=0.0, width=width, left="solid", right="solid")
+
+
+def test_the_scenario_loader_bounds_bodies_with_the_apis_constants():
+    from react_mpc import scene
+    from react_mpc.sim.scenario import LIMITS
+
+    assert (LIMITS["mass"], LIMITS["size"]) == (scene.MAX_MASS, scene.MAX_BODY_SIZE)
+    Road.straight(lanes=1, lane_width=scene.MIN_LANE_WIDTH)  # the floor itself is a lane
+    EgoState(x=0, y=0, heading=0, speed=0, mass=scene.MIN_MASS, length=scene.MAX_BODY_SIZE)
 
 
 def test_lane_index_is_none_off_the_road():

@@ -63,12 +63,14 @@ def _speed(vehicle, who: str) -> float:
     return max(speed, 0.0)
 
 
-def ego_state(vehicle, applied: tuple[float, float] | None = None) -> EgoState:
+def ego_state(vehicle, applied: tuple[float, float] | None = None, *, vehicle_set: str = "sedan") -> EgoState:
     """The planner's ego from a highway-env vehicle (frames: module docstring). ``applied``
-    is the (acceleration, steering) in force in this project's frame, e.g. the last command."""
+    is the (acceleration, steering) in force in this project's frame, e.g. the last command;
+    ``vehicle_set`` the ``models/vehicles.toml`` set the planner plans for
+    (:attr:`Planner.vehicle_name <react_mpc.planner.Planner.vehicle_name>`)."""
     acceleration, steering = (None, None) if applied is None else applied
     return EgoState(x=float(vehicle.position[0]), y=-float(vehicle.position[1]), heading=-float(vehicle.heading),
-                    speed=_speed(vehicle, "ego"), acceleration=acceleration, steering=steering,
+                    speed=_speed(vehicle, "ego"), acceleration=acceleration, steering=steering, vehicle=vehicle_set,
                     length=float(vehicle.LENGTH), width=float(vehicle.WIDTH))
 
 
@@ -283,8 +285,15 @@ class ReactDriver:
 
     def act(self, env) -> np.ndarray:
         u = env.unwrapped
-        plan = self.planner.step(ego_state(u.vehicle, self._applied), participants(u.road, u.vehicle),
-                                 self.road(env), desired_speed=self.desired_speed)
+        frequency = float(u.config.get("policy_frequency", 0.0) or 0.0)
+        dt = self.planner.parameters.dt
+        if frequency > 0.0 and not math.isclose(frequency * dt, 1.0, rel_tol=1e-9):
+            # each action is held for 1 / policy_frequency: the plan's first control is planned for dt
+            raise ValueError(f"highway-env's policy_frequency = {frequency:g} Hz holds each action "
+                             f"{1.0 / frequency:g} s, but the planner's ControllerParameters.dt is {dt:g} s; "
+                             f"make policy_frequency {1.0 / dt:g} (CONFIG)")
+        ego = ego_state(u.vehicle, self._applied, vehicle_set=self.planner.vehicle_name or "sedan")
+        plan = self.planner.step(ego, participants(u.road, u.vehicle), self.road(env), desired_speed=self.desired_speed)
         self.last_plan = plan
         self._applied = (float(plan.controls[0][0]), float(plan.controls[0][1]))
         return action_of(plan, u.action_type)

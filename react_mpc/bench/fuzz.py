@@ -98,6 +98,8 @@ def random_scene(rng: np.random.Generator, vehicle) -> tuple[EgoState, list[Part
         return float(x), float(y)
 
     low, high = -width / 2, (lanes - 0.5) * width
+    # off the road: up to 3 m beyond its edge, inside the planner's bound (OFF_ROAD_LANES
+    # widths of a lane of at least 2.8 m, planner/inputs.py), so still valid input
     off_road = rng.random() < 0.1
     lateral = float(rng.uniform(low - 3.0, high + 3.0) if off_road else rng.uniform(low + 0.9, high - 0.9))
     ex, ey = world(0.0, lateral)

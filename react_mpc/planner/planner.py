@@ -44,6 +44,7 @@ from . import fallback
 from .config import ControllerParameters, controller_parameters
 from .curves import CurveProfile, curve_profile, curve_speed
 from .fallback import lane_plan, shifted_controls
+from .inputs import check_on_road, check_speed, check_vehicle, vehicle_sets
 from .modes import for_the_road, select_mode
 from .plan import LazyCost, Plan
 from .prediction import predict
@@ -119,6 +120,7 @@ class Planner:
         self.vehicle = vehicle_parameters(vehicle) if isinstance(vehicle, str) else vehicle
         if not isinstance(self.vehicle, VehicleParameters):
             raise ValueError(f"vehicle must be VehicleParameters or a set name, got {vehicle!r}")
+        self._vehicle_sets = vehicle_sets(self.vehicle)
         self.risk = risk_parameters(risk) if isinstance(risk, str) else risk
         if not isinstance(self.risk, RiskParameters):
             raise ValueError(f"risk must be RiskParameters or a set name, got {risk!r}")
@@ -144,6 +146,12 @@ class Planner:
                 self._problem(slots, count)
 
     # --- public API ---------------------------------------------------------------------
+    @property
+    def vehicle_name(self) -> str | None:
+        """The ``models/vehicles.toml`` set of this planner's vehicle, the ``EgoState.vehicle``
+        it plans for (None: parameters of the user's own, which take any)."""
+        return self._vehicle_sets[0] if self._vehicle_sets else None
+
     @_summary
     def __repr__(self) -> str:
         p = self.parameters
@@ -180,10 +188,18 @@ class Planner:
         [m/s] defaults to the current speed; ``predictions`` optionally gives, per
         participant, an (N+1, 2..4) array of predicted x, y[, heading[, speed]] at
         t_k = k·dt (``None`` entries use the configured motion model).
+
+        Call it once every ``parameters.dt``: a plan holds each control for one stage, and
+        the supervisor's timers count steps. Besides what the scene objects refuse, a
+        ``ValueError`` names an ego of another vehicle set than the planner's, one faster
+        than its vehicle's ``max_speed`` by more than ``SPEED_TOLERANCE``, and one
+        farther beyond the road's edge than ``OFF_ROAD_LANES`` widths of the edge's lane
+        (:mod:`react_mpc.planner.inputs`).
         """
         start = time.perf_counter()
         ego, others, road, braking, desired = self._resolved(ego, participants, road, braking, desired_speed)
         traffic = Traffic(ego, others, road)  # every body projected onto the road once
+        check_on_road(traffic)
         curve = self._curve(traffic)
         desired = min(desired, curve_speed(curve))
         predicted = predict(others, self.horizon, self.parameters.dt, self.parameters.prediction, predictions, road,
@@ -208,6 +224,8 @@ class Planner:
     def _resolved(self, ego, participants, road, braking, desired_speed):
         """The step's inputs checked at the boundary: (ego, others, road, braking, desired)."""
         ego, others, road, _ = resolve_scene(ego, participants, road, self.risk)
+        check_vehicle(ego, self._vehicle_sets)
+        check_speed(ego, self.vehicle)
         if len(road.lanes) > self.parameters.size.max_lanes:
             raise ValueError(f"road has {len(road.lanes)} lanes; this planner's problems take at most "
                              f"ControllerParameters.size.max_lanes = {self.parameters.size.max_lanes}")

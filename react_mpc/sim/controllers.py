@@ -3,9 +3,11 @@ cruise control (IDM) and a human driver with a perception–reaction delay (the 
 "without warning" condition).
 
 A controller has ``reset()`` and ``act(t, ego, participants, road, desired_speed, braking)
--> Action``; ``Action.responding`` marks the steps where it reacts to a hazard, which the
-metrics score as its warnings (``first_response_time``, ``response_miss``, ...). Users plug in their own by providing the same two methods; the benchmark's
-registry of named controllers is ``react_mpc.bench.sweep.CONTROLLERS``.
+-> Action``, and optionally ``period`` [s], the only step length it can serve (the
+simulator refuses a scenario of another ``dt``); ``Action.responding`` marks the steps
+where it reacts to a hazard, which the metrics score as its warnings
+(``first_response_time``, ``response_miss``, ...). Users plug in their own by providing
+the same two methods; the benchmark's registry of named controllers is ``react_mpc.bench.sweep.CONTROLLERS``.
 """
 
 from __future__ import annotations
@@ -57,6 +59,11 @@ class ReactController:
 
     def __repr__(self) -> str:
         return f"ReactController({self.planner!r})"
+
+    @property
+    def period(self) -> float:
+        """The planner's step [s] (``ControllerParameters.dt``): the only ``dt`` it can be run at."""
+        return self.planner.parameters.dt
 
     def reset(self) -> None:
         self.planner.reset()

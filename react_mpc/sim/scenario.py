@@ -21,7 +21,8 @@ from ..params import PARTICIPANT_KINDS, participant_type, vehicle_parameters
 from ..resources import data_dir
 from .._repr import num as _num, plural as _plural, summary as _summary, text as _text
 from ..lanes import ReferencePath
-from ..scene import MARKINGS, MAX_ACCELERATION, MAX_COORDINATE, MAX_SPEED, EgoState, Participant, Road
+from ..scene import (MARKINGS, MAX_ACCELERATION, MAX_BODY_SIZE, MAX_COORDINATE, MAX_LANE_WIDTH, MAX_MASS, MAX_SPEED,
+                     MIN_LANE_WIDTH, MIN_MASS, EgoState, Participant, Road)
 from .geometry import corners, overlap
 
 _log = logging.getLogger(__name__)
@@ -39,13 +40,13 @@ LIMITS = {
     "steps": 100_000,  # duration / dt
     "dt": 1.0,  # [s]
     "lanes": 64,
-    "lane_width": 20.0,  # [m]
+    "lane_width": MAX_LANE_WIDTH,  # [m], and at least MIN_LANE_WIDTH (the API's bounds, react_mpc/scene.py)
     "participants": 1000,
     "coordinate": MAX_COORDINATE,  # |x|, |y| [m]
     "speed_kmh": MAX_SPEED / KMH,  # every speed, desired and target speed [km/h]
     "accel": MAX_ACCELERATION,  # [m/s²]
-    "size": 50.0,  # length, width [m]
-    "mass": 1e6,  # [kg]
+    "size": MAX_BODY_SIZE,  # length, width [m]
+    "mass": MAX_MASS,  # [kg], and at least MIN_MASS (the API's bounds, react_mpc/scene.py)
     "time": 3600.0,  # behaviour times [s]
     "distance": 10_000.0,  # lateral offsets, trigger gaps [m]
     "waypoints": 10_000,
@@ -281,7 +282,7 @@ class Scenario:
 def _road(table: _Table) -> RoadSpec:
     kind = table.string("type", choices=ROAD_TYPES)
     lanes = table.integer("lanes", minimum=1, maximum=LIMITS["lanes"])
-    width = table.number("lane_width", 3.5, positive=True, maximum=LIMITS["lane_width"])
+    width = table.number("lane_width", 3.5, minimum=MIN_LANE_WIDTH, maximum=LIMITS["lane_width"])
     inner = table.string("inner", "dashed", choices=MARKINGS)
     edges = table.string("edges", "solid", choices=MARKINGS)
     road = Road.straight(lanes=lanes, lane_width=width, inner=inner, edges=edges)
@@ -378,8 +379,9 @@ def _pose(table: _Table, road: Road) -> dict:
         x, y = table.number("x", maximum=c), table.number("y", maximum=c)
         heading = math.radians(table.number("heading_deg", 0.0, maximum=3600.0))
     pose = dict(x=x, y=y, heading=heading, speed=table.number("speed_kmh", minimum=0.0, maximum=LIMITS["speed_kmh"]) * KMH)
-    for key in ("length", "width", "mass"):
-        value = table.number(key, None, positive=True, maximum=LIMITS["mass" if key == "mass" else "size"])
+    for key, low, high in (("length", None, LIMITS["size"]), ("width", None, LIMITS["size"]),
+                           ("mass", MIN_MASS, LIMITS["mass"])):
+        value = table.number(key, None, positive=True, minimum=low, maximum=high)
         if value is not None:
             pose[key] = value
     return pose

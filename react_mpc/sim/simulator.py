@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -159,6 +160,20 @@ class _Unassessed:
 _NOT_ASSESSED = _Unassessed()
 
 
+def _check_period(controller, dt: float) -> None:
+    """A controller with a ``period`` [s] must be stepped every ``period``: a
+    :class:`ReactController`'s plan holds each control for its planner's
+    ``ControllerParameters.dt``, and the planner's timers count steps of it. A
+    ``scenario.dt`` of 1 s held the planner's 0.1 s control for a second."""
+    period = getattr(controller, "period", None)
+    if period is None or math.isclose(float(period), dt, rel_tol=1e-9, abs_tol=1e-12):
+        return
+    name = getattr(controller, "name", type(controller).__name__)
+    raise ValueError(f"scenario.dt = {dt:g} s but the controller {name!r} must be stepped every {float(period):g} s "
+                     f"(its period; a ReactController's is its planner's ControllerParameters.dt): give the scenario "
+                     f"dt = {float(period):g}, or plan with controller_parameters().replace(dt={dt:g})")
+
+
 def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor: bool = True,
              progress: Callable[[int, int], None] | None = None) -> Run:
     """Run ``scenario`` in closed loop with ``controller``; stops at a collision.
@@ -166,10 +181,13 @@ def simulate(scenario: Scenario, controller, *, actuator_delay: int = 0, monitor
     With ``monitor`` (default) REACT assesses every step a controller that does not plan
     (its warnings are what the metrics score); without it such steps are logged as not
     assessed — level −1, risk NaN — which only a caller asking about collisions alone
-    (the benchmark's avoidability oracle) should want.
+    (the benchmark's avoidability oracle) should want. A controller with a ``period``
+    (a :class:`ReactController`: its planner's ``ControllerParameters.dt``) is refused
+    a scenario of another ``dt`` with a ``ValueError``, before the first step.
     """
-    controller.reset()
     dt = scenario.dt
+    _check_period(controller, dt)
+    controller.reset()
     ego = scenario.ego
     applied = np.array([ego.acceleration or 0.0, ego.steering or 0.0])  # not given in the scenario: at rest
     plant = Plant(ego.vehicle, dt, applied, actuator_delay)

@@ -96,6 +96,27 @@ def test_the_planner_drives_highway_env_without_a_crash(env):
     assert "ok" in statuses and not {"error", "non_finite", "defect"} & set(statuses)
 
 
+def test_a_policy_frequency_the_planner_cannot_serve_is_refused():
+    """issue 28: an action held 1 s for a plan whose first control is planned for 0.1 s."""
+    from react_mpc import Planner
+
+    environment = gym.make("highway-fast-v0", config={**adapter.CONFIG, "policy_frequency": 1})
+    environment.reset(seed=3)
+    driver = adapter.ReactDriver(Planner(warm_up=False), desired_speed=25.0)
+    with pytest.raises(ValueError, match=r"policy_frequency = 1 Hz holds each action 1 s, but the planner's "
+                                         r"ControllerParameters\.dt is 0\.1 s"):
+        driver.act(environment)
+    environment.close()
+
+
+def test_the_ego_is_the_planners_vehicle(env):
+    from react_mpc import Planner
+
+    driver = adapter.ReactDriver(Planner(vehicle="suv", warm_up=False), desired_speed=25.0)
+    driver.act(env)  # the ego an SUV, as the planner: not refused
+    assert adapter.ego_state(env.unwrapped.vehicle, vehicle_set="suv").vehicle == "suv"
+
+
 def test_an_observation_gives_the_same_scene_as_the_simulator_state():
     environment = gym.make("highway-fast-v0", config={**adapter.CONFIG, "observation": adapter.OBSERVATION})
     observation, _ = environment.reset(seed=5)

@@ -140,6 +140,15 @@ def test_small_negative_speeds_are_standstill_and_reversing_is_named():
         adapter.ego_state(sumo, "ego")
 
 
+def test_the_drivers_ego_is_the_vehicle_its_planner_plans_for(scene):
+    """Planner.step refuses an ego of another vehicle set (issue 28): the driver names the planner's."""
+    from react_mpc import Planner
+
+    driver = adapter.ReactDriver(Planner(vehicle="suv", warm_up=False), "ego", scene, desired_speed=25.0)
+    assert driver.scene()[0].vehicle == "suv"
+    assert adapter.ego_state(scene, "ego").vehicle == "sedan"
+
+
 def test_vehicle_classes_become_participant_kinds():
     assert [adapter.kind_of(c) for c in ("passenger", "truck", "coach", "motorcycle", "bicycle", "pedestrian")] == \
         ["car", "truck", "bus", "motorcycle", "cyclist", "pedestrian"]

@@ -66,6 +66,12 @@ hazardous = false
         (BASE.format(behaviour="").replace("hazardous = false", "hazardous = true"),
          r"bad\.toml: annotations\.t_f: a hazardous scenario needs"),
         ("name = [", r"bad\.toml: not valid TOML"),
+        # the API's bounds on a body (react_mpc/scene.py MIN_MASS, MAX_MASS), one constant for both
+        (BASE.format(behaviour="mass = 0.5"), r"bad\.toml: participants\[0\]\.mass: must be >= 1\.0, got 0\.5"),
+        (BASE.format(behaviour="mass = 1e308"), r"bad\.toml: participants\[0\]\.mass: must be <= 1e\+06"),
+        # issue 28: a lane of 0.01 m was loaded; the floor is the API's (scene.MIN_LANE_WIDTH)
+        (BASE.format(behaviour="").replace("lanes = 2", "lanes = 2\nlane_width = 0.01"),
+         r"bad\.toml: road\.lane_width: must be >= 1\.0, got 0\.01"),
     ],
 )
 def test_malformed_files_name_the_file_and_the_key(tmp_path, text, match):

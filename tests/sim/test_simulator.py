@@ -207,3 +207,19 @@ def test_inching_up_to_a_stopped_car_is_creep_pulling_out_round_it_is_not():
     ending[10:] = 0.5  # still going at the run's end: creep, unless steering away
     assert creep(0.0, ending) > 1.0
     assert creep(0.0, ending, steering=0.3) == 0.0
+
+
+@pytest.mark.parametrize("dt", [1.0, 0.05, 0.15])
+def test_a_scenario_dt_the_planner_cannot_serve_is_refused_before_the_first_step(dt):
+    """issue 28: dt = 1 s held the planner's 0.1 s control for a second, without a word."""
+    controller = ReactController(warm_up=False)
+    scenario = dataclasses.replace(load_scenario("cut_in"), dt=dt)
+    with pytest.raises(ValueError, match=rf"scenario\.dt = {dt:g} s but the controller 'react' must be stepped "
+                                         r"every 0\.1 s .*ControllerParameters\.dt"):
+        simulate(scenario, controller)
+    assert controller.planner._previous is None  # never stepped
+
+
+def test_a_controller_without_a_period_runs_at_any_dt():
+    scenario = dataclasses.replace(load_scenario("cut_in"), dt=0.5, duration=2.0)
+    assert len(simulate(scenario, CruiseController()).log.time) == 4

@@ -7,9 +7,7 @@ import math
 
 import numpy as np
 
-from ...params import vehicle_parameters
 from ...planner import Plan, Planner
-from ...resources import load_toml
 from ...scene import EgoState
 from .obstacles import ObstacleTracks
 from .reading import REVERSE_TOLERANCE, _field, _position, _require
@@ -19,14 +17,6 @@ from .road import LOOKAHEAD, road_from_lanelets, route_of
 SENSOR_RANGE = 200.0
 #: The solution's CommonRoad vehicle type by default: the one nearest the sedan.
 VEHICLE_TYPE = "BMW_320i"
-
-
-def _vehicle_name(planner: Planner) -> str:
-    """The ``models/vehicles.toml`` set of the planner's vehicle ("sedan" for one of its own)."""
-    for name in load_toml("models", "vehicles.toml"):
-        if vehicle_parameters(name) == planner.vehicle:
-            return name
-    return "sedan"
 
 
 def _vehicle_type(name: str):
@@ -64,7 +54,7 @@ def initial_ego(planning_problem, planner: Planner, vehicle_type=VEHICLE_TYPE) -
     acceleration = float(np.clip(_field(state, "acceleration", where) or 0.0, -v.max_brake, v.max_accel))
     try:
         return EgoState(x=float(position[0]), y=float(position[1]), heading=orientation, speed=max(speed, 0.0),
-                        acceleration=acceleration, steering=0.0, vehicle=_vehicle_name(planner), length=length,
+                        acceleration=acceleration, steering=0.0, vehicle=planner.vehicle_name or "sedan", length=length,
                         width=width)
     except ValueError as error:
         raise ValueError(f"{where}: {error}") from None

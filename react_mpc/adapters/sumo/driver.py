@@ -139,7 +139,8 @@ class ReactDriver:
 
     def scene(self) -> tuple[EgoState, list[Participant], Road]:
         """What the planner sees now: the ego, the participants and the road."""
-        ego = ego_state(self.sumo, self.vehicle_id, self._applied, self._heading)
+        ego = ego_state(self.sumo, self.vehicle_id, self._applied, self._heading,
+                        vehicle_set=self.planner.vehicle_name or "sedan")
         others = participants(self.sumo, self.vehicle_id, self.radius, subscribed=self.in_control)
         return ego, others, self.road()
 

@@ -16,10 +16,12 @@ MAX_RADIUS = 2000.0
 
 
 def ego_state(sumo, vehicle_id: str, applied: tuple[float, float] | None = None,
-              near: float | None = None) -> EgoState:
+              near: float | None = None, *, vehicle_set: str = "sedan") -> EgoState:
     """The planner's ego from SUMO's vehicle ``vehicle_id`` (frames: package docstring).
     ``applied`` is the (acceleration, steering) in force, e.g. the last command; ``near``
-    a heading [rad] the ego's is unwrapped to (the last one, so it never jumps by 2π)."""
+    a heading [rad] the ego's is unwrapped to (the last one, so it never jumps by 2π);
+    ``vehicle_set`` the ``models/vehicles.toml`` set the planner plans for
+    (:attr:`Planner.vehicle_name <react_mpc.planner.Planner.vehicle_name>`)."""
     _present(sumo, vehicle_id)
     v = sumo.vehicle
     length, width = float(v.getLength(vehicle_id)), float(v.getWidth(vehicle_id))
@@ -29,7 +31,7 @@ def ego_state(sumo, vehicle_id: str, applied: tuple[float, float] | None = None,
     x, y = centre_of(v.getPosition(vehicle_id), heading, length)
     acceleration, steering = (None, None) if applied is None else applied
     return EgoState(x=x, y=y, heading=heading, speed=_speed(v.getSpeed(vehicle_id), f"vehicle {vehicle_id!r}"),
-                    acceleration=acceleration, steering=steering, length=length, width=width)
+                    acceleration=acceleration, steering=steering, vehicle=vehicle_set, length=length, width=width)
 
 
 _VEHICLE_VARIABLES = ("VAR_POSITION", "VAR_ANGLE", "VAR_SPEED", "VAR_SPEED_LAT", "VAR_ACCELERATION", "VAR_LENGTH",
