@@ -78,7 +78,7 @@ class VehicleParameters:
     max_brake: float  # positive deceleration [m/s^2]
     max_jerk: float  # [m/s^3]
     max_speed: float  # [m/s]
-    max_lateral_accel: float  # tyre limit on v² tan δ / L [m/s^2]
+    max_lateral_accel: float  # tyre limit on the bicycle's v² sin β / l_r, β = atan(l_r/L · tan δ) [m/s^2]
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):

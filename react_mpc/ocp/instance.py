@@ -55,7 +55,7 @@ class ConstraintMode:
     level: int  # the warning level that selected it
     min_accel: float  # [m/s²], negative: the braking bound
     max_accel: float  # [m/s²]
-    max_lateral_accel: float  # [m/s²] on v² tan δ / L
+    max_lateral_accel: float  # [m/s²] on v² sin β / l_r (vehicle.bicycle.lateral_acceleration)
     target_speed: float  # v_ref [m/s]
     lane: int  # index of the lane being tracked
     lateral_band: tuple[float, float]  # road-frame band the body must stay in [m]

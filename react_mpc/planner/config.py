@@ -40,7 +40,7 @@ class ModeParameters:
     speed_factor: float  # of the "slower" target [-]
     max_accel: float  # capped by the vehicle's max_accel [m/s^2]
     max_brake: float  # positive deceleration, capped by the vehicle's max_brake [m/s^2]
-    max_lateral_accel: float  # on v² tan δ / L, capped by the vehicle's [m/s^2]
+    max_lateral_accel: float  # on the bicycle's v² sin β / l_r, capped by the vehicle's [m/s^2]
     rear_accel: float  # acceleration allowed when d* points behind (levels 1–2 only) [m/s^2]
     rear_speed_gain: float  # v_ref raised by this when d* points behind (levels 1–2 only) [m/s]
     open_lanes: bool  # lateral room beyond the current lane [true/false]
