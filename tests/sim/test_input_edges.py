@@ -115,13 +115,13 @@ def test_a_byte_order_mark_is_read_past(tmp_path):
     assert load_scenario(path) == dataclasses.replace(load_scenario("cut_in"), file=str(path))
 
 
-@pytest.mark.parametrize("width, ok", [(0.01, False), (1.99, False), (2.0, True), (3.0, True)])
-def test_lanes_no_vehicle_fits_are_refused(tmp_path, width, ok):
+@pytest.mark.parametrize("width, ok", [(0.01, False), (0.99, False), (1.0, True), (3.0, True)])
+def test_lanes_narrower_than_the_one_floor_are_refused(tmp_path, width, ok):
     path = _cut_in(tmp_path, "lanes = 2\n", f"lanes = 2\nlane_width = {width}\n")
     if ok:
         assert load_scenario(path).road.road.lanes[0].width == width
     else:
-        with pytest.raises(ScenarioError, match=rf"cut_in\.toml: road\.lane_width: must be >= 2\.0, got {width}"):
+        with pytest.raises(ScenarioError, match=rf"cut_in\.toml: road\.lane_width: must be >= 1\.0, got {width}"):
             load_scenario(path)
 
 
