@@ -82,6 +82,9 @@ class ReferencePath:
     """A road's centre line: contiguous segments (see the module docstring)."""
 
     segments: tuple[Segment, ...]
+    #: The window [m] its curvature is felt over (:meth:`mean_curvature`): 0 for exact
+    #: lines and arcs, :data:`CURVE_WINDOW` for a line fitted through sampled points.
+    smoothing: float = 0.0
     _arrays: dict = field(init=False, repr=False, compare=False, hash=False)
     _scalar: tuple = field(init=False, repr=False, compare=False, hash=False)
     _starts: list = field(init=False, repr=False, compare=False, hash=False)
@@ -103,6 +106,7 @@ class ReferencePath:
                 raise ValueError(f"ReferencePath.segments[{i + 1}] must start where segment {i} ends, "
                                  f"gap {gap!r} m")
         object.__setattr__(self, "segments", segments)
+        object.__setattr__(self, "smoothing", check.in_range("ReferencePath.smoothing", self.smoothing, 0.0, 1e3))
         columns = np.array([(s.x, s.y, s.heading, s.length, s.curvature) for s in segments], float)
         starts = np.concatenate([[0.0], np.cumsum(columns[:, 3])[:-1]])
         arrays = dict(x=columns[:, 0], y=columns[:, 1], heading=columns[:, 2], length=columns[:, 3],
@@ -125,9 +129,9 @@ class ReferencePath:
         object.__setattr__(self, "_starts", [float(v) for v in starts])
 
     def __reduce__(self):
-        # Pickled and copied as its segments: the tables above are rebuilt read-only
-        # (numpy would give the arrays back writeable).
-        return type(self), (self.segments,)
+        # Pickled and copied as its segments and smoothing: the tables above are rebuilt
+        # read-only (numpy would give the arrays back writeable).
+        return type(self), (self.segments, self.smoothing)
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -187,7 +191,7 @@ class ReferencePath:
         chords = np.diff(pts, axis=0)
         if len(pts) == 2:
             tangents = np.arctan2(chords[:, 1], chords[:, 0])
-            return cls((Segment(pts[0, 0], pts[0, 1], tangents[0], float(np.hypot(*chords[0]))),))
+            return cls((Segment(pts[0, 0], pts[0, 1], tangents[0], float(np.hypot(*chords[0]))),), CURVE_WINDOW)
         # The tangent at a point, of the circle through it and its neighbours: a chord of arc
         # length a leaves at θ + κa/2, so θ_i = φ_prev + (φ_next − φ_prev)·a_prev/(a_prev + a_next)
         # — the chords' mean only where the points are evenly spaced. The end points: the
@@ -228,7 +232,7 @@ class ReferencePath:
                 j, arc = j + 1, candidate
             segments.append(Segment(pts[i, 0], pts[i, 1], float(headings[i]), arc[1], arc[0]))
             i = j
-        return cls(tuple(segments))
+        return cls(tuple(segments), CURVE_WINDOW)  # a sampled line's short arcs are noisy
 
     # --- queries ------------------------------------------------------------------------
     @property
@@ -425,11 +429,18 @@ class ReferencePath:
         kappa = np.where(inside, a["curvature"][index], 0.0)
         return kappa if np.ndim(s) else float(kappa)
 
-    def mean_curvature(self, s, window: float = 10.0):
-        """The path's turn over ``window`` metres centred on s, per metre [1/m]: its curvature
-        as a vehicle feels it, free of the noise of short arcs through map points (a line
-        sampled every metre with 5 mm noise has arcs of |κ| up to 0.02 — a "curve" of 50 m
-        radius — but turns by 0.0005 rad over 10 m)."""
+    def mean_curvature(self, s, window: float | None = None):
+        """The path's turn over ``window`` metres centred on s, per metre [1/m] (default: its
+        own :attr:`smoothing`; 0 is the segment's curvature, :meth:`curvature_along`): its
+        curvature as a vehicle feels it, free of the noise of short arcs through map points
+        (a line sampled every metre with 5 mm noise has arcs of |κ| up to 0.02 — a "curve"
+        of 50 m radius — but turns by 0.0005 rad over 10 m), and exact on exact arcs (a
+        window rounds an arc's ends off: a lane-keeping law steering for a 15 m-radius
+        turn's 10 m mean left its lane by 0.8 m where it left it by 0.3 m with the arc's
+        own curvature)."""
+        window = self.smoothing if window is None else window
+        if window <= 0.0:
+            return self.curvature_along(s)
         s = np.asarray(s, float)
         turn = self.heading_along(s + window / 2) - self.heading_along(s - window / 2)
         kappa = np.remainder(np.asarray(turn) + math.pi, 2 * math.pi) - math.pi
@@ -534,11 +545,12 @@ def _segment_along(a, px, py):
     return np.where(arc, turned / safe, u_line)
 
 
-#: The planner's curvature for speed and steering: the path's turn over this many metres
-#: [m] (:meth:`ReferencePath.mean_curvature`; map data's short arcs are noisy) — the curve
-#: speed, the OCP's feed-forward steering, the recovery limit. (The lane-keeping law of the
-#: fallback and the simulated drivers, the prediction and REACT's preview still take the
-#: segment's own: design choice 54.)
+#: The road's curvature as every driver and model sees it: the path's turn over this many
+#: metres [m] (:meth:`react_mpc.scene.Road.mean_curvature`; map data's short arcs are
+#: noisy) — the curve speed, the OCP's feed-forward steering, the recovery limit, the
+#: lane-keeping law of the fallback and of the simulated drivers, the lane-following
+#: prediction and REACT's preview. Only the simulated world moves participants along the
+#: exact geometry (:meth:`~react_mpc.scene.Road.curvature_along`): design choice 54.
 CURVE_WINDOW = 10.0
 
 

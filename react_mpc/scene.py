@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from . import _validate as check
-from .lanes import CURVE_WINDOW, ReferencePath
+from .lanes import ReferencePath
 from .params import PARTICIPANT_KINDS, participant_type, vehicle_parameters
 
 MARKINGS = ("dashed", "solid", "road_edge")
@@ -298,13 +298,23 @@ class Road:
         return self._reference.heading_along(s)
 
     def curvature_along(self, s):
-        """The reference path's curvature [1/m] at arc lengths s (left +)."""
+        """The reference path's curvature [1/m] at arc lengths s (left +): the exact
+        geometry, which the simulated world moves along (drivers and models read
+        :meth:`mean_curvature`)."""
         return self._reference.curvature_along(s)
 
-    def mean_curvature(self, s, window: float = CURVE_WINDOW):
+    @property
+    def curvature_window(self) -> float:
+        """The window [m] :meth:`mean_curvature` averages over by default (the reference
+        path's :attr:`~ReferencePath.smoothing`)."""
+        return self._reference.smoothing
+
+    def mean_curvature(self, s, window: float | None = None):
         """The reference path's turn over ``window`` metres centred on arc lengths s, per
-        metre [1/m] (:meth:`ReferencePath.mean_curvature`): the curvature speed and
-        steering are taken from."""
+        metre [1/m] — by default over the path's own :attr:`~ReferencePath.smoothing`:
+        exact on exact lines and arcs, over :data:`react_mpc.lanes.CURVE_WINDOW` on a line
+        fitted through map points (:meth:`ReferencePath.mean_curvature`). The one
+        curvature the planner, its fallback, the drivers and REACT read (design choice 54)."""
         return self._reference.mean_curvature(s, window)
 
     def tangent_frames(self, s) -> np.ndarray:

@@ -36,3 +36,27 @@ def test_no_function_takes_a_long_list_of_parameters():
     wide = [f"{path}:{node.lineno} {node.name} ({parameters(node)})" for path, node in functions()
             if str(path) not in FIGURE_HELPERS and parameters(node) > MAX_PARAMETERS]
     assert not wide, f"functions with over {MAX_PARAMETERS} parameters: {wide}"
+
+
+#: The modules that may read the road's exact segment curvature: the road itself and the
+#: simulated world moving participants along it (design choice 54).
+EXACT_GEOMETRY = ("lanes.py", "scene.py", "sim/behaviours.py")
+
+
+def test_every_driver_and_model_reads_one_curvature():
+    """The planner, its fallback, the baseline drivers, the prediction and REACT's preview
+    read the road's curvature in one way: ``Road.mean_curvature`` at the road's own window
+    (its path's smoothing) — no segment curvature, no window of their own."""
+    readers = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        name = str(path.relative_to(PACKAGE))
+        if name in EXACT_GEOMETRY:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)):
+                continue
+            method = node.func.attr
+            if method in ("curvature_along", "curvature_at") or (
+                    method == "mean_curvature" and (len(node.args) > 1 or node.keywords)):
+                readers.append(f"{name}:{node.lineno} {method}")
+    assert not readers, f"curvature read other than Road.mean_curvature(s): {readers}"

@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 
-from react_mpc.lanes import ReferencePath, Segment, frame_lateral, half_extent
+from react_mpc.lanes import CURVE_WINDOW, ReferencePath, Segment, frame_lateral, half_extent
 from react_mpc.scene import Lane, Road
 
 S_CURVE = ReferencePath.from_pieces((5.0, -3.0), 0.4, [(30.0, 0.0), (40.0, 1 / 25), (20.0, 0.0), (60.0, -1 / 40)])
@@ -150,6 +150,24 @@ def test_a_near_duplicate_point_makes_no_kink_and_noise_is_no_curve():
     assert np.max(np.abs(noisy.mean_curvature(np.linspace(10.0, 190.0, 50)))) < 2e-3
 
 
+def test_the_curvature_window_is_the_paths_own():
+    """Exact lines and arcs are felt exactly; a line fitted through map points over
+    CURVE_WINDOW (design choice 54)."""
+    arc = ReferencePath.from_pieces((0.0, 0.0), 0.0, [(20.0, 0.0), (30.0, 1 / 15.0), (20.0, 0.0)])
+    s = np.linspace(0.0, arc.length, 71)
+    assert arc.smoothing == 0.0 and arc.mean_curvature(s) == pytest.approx(arc.curvature_along(s))
+    assert arc.mean_curvature(21.0) == pytest.approx(1 / 15.0)  # a window would round the arc's start off
+    assert arc.mean_curvature(21.0, CURVE_WINDOW) < 0.7 / 15.0
+    x = np.arange(0.0, 100.0, 1.0)
+    sampled = ReferencePath.through(np.column_stack([x, np.zeros_like(x)]))
+    assert sampled.smoothing == CURVE_WINDOW
+    noisy = ReferencePath.through(np.column_stack([x, np.random.default_rng(1).normal(0.0, 0.005, x.size)]))
+    assert noisy.mean_curvature(s[:40]) == pytest.approx(noisy.mean_curvature(s[:40], CURVE_WINDOW))
+    assert Road(Road.straight(lanes=1).lanes, path=noisy).curvature_window == CURVE_WINDOW
+    with pytest.raises(ValueError, match="ReferencePath.smoothing"):
+        ReferencePath(arc.segments, smoothing=-1.0)
+
+
 def test_joints_are_checked_in_metres_far_from_the_origin_too():
     with pytest.raises(ValueError, match="must start where segment 0 ends"):
         ReferencePath((Segment(5e6, 5e6, 0.0, 10.0), Segment(5e6 + 10.0, 5e6 + 0.01, 0.0, 10.0)))
@@ -201,7 +219,7 @@ def test_world_keyed_and_arc_length_keyed_queries_have_different_names():
     x, y = road.from_frame(s, np.zeros_like(s))
     assert road.heading_along(s) == pytest.approx(road.heading_at(x, y), abs=1e-9)  # by s, and beside (x, y)
     assert road.curvature_along(45.0) == pytest.approx(1 / 25) and road.max_curvature() == pytest.approx(1 / 25)
-    assert road.mean_curvature(s) == pytest.approx(S_CURVE.mean_curvature(s, 10.0))
+    assert road.mean_curvature(s) == pytest.approx(S_CURVE.curvature_along(s))  # exact arcs: exact curvature
     with pytest.warns(DeprecationWarning, match="heading_along"):
         assert S_CURVE.heading_at(45.0) == S_CURVE.heading_along(45.0)  # the old name, for one release
     with pytest.warns(DeprecationWarning, match="curvature_along"):

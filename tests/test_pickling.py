@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from react_mpc import EgoState, Participant, Planner, Road, assess
+from react_mpc.lanes import CURVE_WINDOW, ReferencePath
 from react_mpc.sim import ReactController, load_scenario, simulate
 
 ROAD = Road.straight(lanes=2)
@@ -126,3 +127,15 @@ def test_results_cross_a_process_pool_both_ways(planner, run):
     # only the measured times differ.
     timed = {"solve_time": 0.0, "step_time": 0.0, "timing": {}}
     assert_same(dataclasses.replace(plan, **timed), dataclasses.replace(theirs, **timed), "worker's plan")
+
+
+def test_a_sampled_road_travels_with_its_curvature_window():
+    # A map's centre line averages its curvature over CURVE_WINDOW; a copy that lost the
+    # window would steer for the raw, noisy arcs (design choice 54).
+    s = np.linspace(0.0, 60.0, 31)
+    road = Road(lanes=Road.straight(lanes=2).lanes,
+                path=ReferencePath.through(list(zip(s, 0.002 * s ** 2 + 0.01 * np.sin(3.0 * s)))))
+    assert road.curvature_window == CURVE_WINDOW
+    for copied in _round_trips(road).values():
+        assert copied.curvature_window == CURVE_WINDOW
+        np.testing.assert_array_equal(copied.mean_curvature(s), road.mean_curvature(s))

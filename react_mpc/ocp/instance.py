@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import _validate as check
-from ..lanes import CURVE_WINDOW, lane_curvature
+from ..lanes import lane_curvature
 from ..params import ParameterGroup, VehicleParameters
 from ..risk.field import N_ROW, boundary_weights, padded_boundaries
 from ..scene import EgoState, Participant, Road
@@ -147,7 +147,7 @@ def road_stages(road: Road, states: np.ndarray, heading_ref: float, lane_offset:
     headings = np.unwrap(road.heading_along(s))
     heading_refs = heading_ref + (headings[1:] - headings[0])
     against = travels_against(heading_ref, headings[0])
-    kappa = road.mean_curvature(s[1:], CURVE_WINDOW)
+    kappa = road.mean_curvature(s[1:])
     lane = lane_curvature(kappa, lane_offset)
     return RoadStages(frames, heading_refs, steer_for_curvature(-lane if against else lane, vehicle), s[1:])
 

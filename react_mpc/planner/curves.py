@@ -1,5 +1,5 @@
-"""The speed a curve allows: the profile along the ego's lane ahead (its curvature over
-:data:`react_mpc.lanes.CURVE_WINDOW`, the one window for speed and steering)."""
+"""The speed a curve allows: the profile along the ego's lane ahead (the road's
+:meth:`~react_mpc.scene.Road.mean_curvature`, the one curvature every consumer reads)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..lanes import CURVE_WINDOW, lane_curvature
+from ..lanes import lane_curvature
 from ..traffic import Traffic
 
 
@@ -39,11 +39,11 @@ def curve_profile(traffic: Traffic, lane_offset: float, reach: float, lateral_ac
     s0 = traffic.me.s
     sign = -1.0 if traffic.against else 1.0
     ahead = np.arange(0.0, reach + 1.0, 1.0)
-    kappa = road.mean_curvature(s0 + sign * ahead, CURVE_WINDOW)
+    kappa = road.mean_curvature(s0 + sign * ahead)
     lane_kappa = np.abs(lane_curvature(kappa, lane_offset))
     # The mean turn rounds a curve's start off over the window: its largest within half
     # a window either side keeps the full curvature from where the arc begins.
-    half = int(CURVE_WINDOW / 2)
+    half = int(road.curvature_window / 2)
     padded = np.pad(lane_kappa, half, mode="edge")
     lane_kappa = np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1).max(axis=1)
     with np.errstate(divide="ignore"):

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..lanes import CURVE_WINDOW, half_extent, lane_curvature
+from ..lanes import half_extent, lane_curvature
 from ..ocp.instance import ConstraintMode
 from ..params import VehicleParameters
 from ..risk.riskmap import REAR_SECTORS
@@ -124,7 +124,7 @@ def _recovering(mode: ConstraintMode, traffic: Traffic, margin: float, vehicle: 
     ego, road, me = traffic.ego, traffic.road, traffic.me
     s, lateral = me.s, me.d
     relative = math.remainder(ego.heading - me.road_heading, 2 * math.pi)
-    kappa = float(lane_curvature(road.mean_curvature(s, CURVE_WINDOW), road.lanes[mode.lane].offset)) \
+    kappa = float(lane_curvature(road.mean_curvature(s), road.lanes[mode.lane].offset)) \
         if not road.is_straight else 0.0
     half = half_extent(ego.width, ego.length, relative)
     need = margin * recovery_lateral_accel(ego.speed, relative, lateral, half, mode.lateral_band, kappa)

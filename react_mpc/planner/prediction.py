@@ -89,7 +89,7 @@ def lane_following(participant: Participant, times: np.ndarray, road: Road, body
     station = s0 + along * times
     own, settled = participant.heading, road_heading if along >= 0.0 else road_heading + math.pi
     if not road.is_straight:  # round the curve at its own lane's speed, its heading turning with the lane's
-        station = s0 + along * times / lane_length_ratio(float(road.curvature_along(s0)), l0)
+        station = s0 + along * times / lane_length_ratio(float(road.mean_curvature(s0)), l0)
         lane_headings = np.unwrap(road.heading_along(np.r_[s0, station]))
         turned = lane_headings[1:] - lane_headings[0]
         own, settled = own + turned, settled + turned

@@ -280,7 +280,7 @@ def ego_track(ego: EgoState, road: Road, times) -> tuple[np.ndarray, np.ndarray,
         return ego.x + vx * t, ego.y + vy * t, np.full(t.shape, heading)
     s0, d0 = (float(v) for v in road.to_frame(ego.x, ego.y))
     sign = -1.0 if travels_against(heading, float(road.heading_along(s0))) else 1.0
-    kappa = float(road.curvature_along(s0))
+    kappa = float(road.mean_curvature(s0))  # the felt curvature (design choice 54)
     s = s0 + sign * ego.speed * t / lane_length_ratio(kappa, d0)  # at the ego's speed along its own lane
     x, y = road.from_frame(s, np.full(t.shape, d0))
     return np.asarray(x, float), np.asarray(y, float), road.heading_along(s) + (0.0 if sign > 0 else math.pi)

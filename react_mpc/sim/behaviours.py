@@ -160,7 +160,7 @@ class LaneFollow:
         if p["target"] is not None and t >= p["at"] - 1e-9:
             speed, accel = _towards(state.speed, p["target"], p["accel"], dt)
         d = self.d0 + self.sign * self.offset
-        kappa = float(self.road.curvature_along(self.s))
+        kappa = float(self.road.curvature_along(self.s))  # the world moves along the exact geometry
         self.s += self.sign * 0.5 * (state.speed + speed) * dt / lane_length_ratio(kappa, d)
         offset = self._offset(t + dt)
         rate = (offset - self.offset) / dt

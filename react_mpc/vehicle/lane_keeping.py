@@ -47,11 +47,12 @@ def lane_keeping_steer(heading_error: float, lateral_error: float, speed: float,
 def curve_feedforward(road: Road, x: float, y: float, lane_offset: float, vehicle: VehicleParameters,
                       against: bool = False) -> float:
     """The steering [rad] of the steady circle of the lane at offset d = ``lane_offset``
-    beside (x, y): that lane's curvature κ / (1 − κ·d), mirrored for a vehicle driving
-    against the road's direction; 0 on a straight road."""
+    beside (x, y): that lane's curvature κ / (1 − κ·d) (κ the road's 10 m turn,
+    :meth:`~react_mpc.scene.Road.mean_curvature`, as the OCP's), mirrored for a vehicle
+    driving against the road's direction; 0 on a straight road."""
     if road.is_straight:
         return 0.0
-    kappa = float(road.curvature_at(x, y))
+    kappa = float(road.mean_curvature(float(road.to_frame(x, y)[0])))  # the felt curvature (design choice 54)
     if kappa == 0.0:
         return 0.0
     lane = lane_curvature(kappa, lane_offset)

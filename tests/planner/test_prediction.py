@@ -91,3 +91,18 @@ def test_lane_following_starts_from_the_current_state_even_with_no_lane_to_enter
     out = predict([drifting_out], horizon=10, dt=0.1, model="lane_following", road=road)[0]
     np.testing.assert_allclose(out[0], [0.0, 3.8, 0.1, 20.0])
     np.testing.assert_allclose(out[1:, 1], 3.8)  # it keeps its place on the road from then on
+
+
+def test_a_lane_follower_on_a_noisy_map_road_travels_at_its_speed():
+    """The lane-following prediction converts the speed along the lane to one along s with
+    the road's 10 m turn (design choice 54), not a short arc's noisy curvature (which
+    sent a car at 20 m/s in the left lane up to 1.2 m too far in 3 s)."""
+    from tests.vehicle.test_lane_keeping import noisy_straight_road
+    road = noisy_straight_road()
+    errors = []
+    for s0 in np.arange(20.0, 140.0, 1.0):
+        x, y = road.from_frame(s0, 3.5)
+        out = predict([car(float(x), float(y), 20.0, heading=float(road.heading_along(s0)))], horizon=30, dt=0.1,
+                      model="lane_following", road=road)[0]
+        errors.append(abs(float(road.to_frame(out[-1, 0], out[-1, 1])[0]) - s0 - 60.0))
+    assert max(errors) < 0.3
