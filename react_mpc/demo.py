@@ -65,6 +65,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") 
     # Checked before the simulation, which may take a minute, rather than when writing.
     if args.out.exists() and not args.out.is_dir():
         fail(parser, f"--out {args.out}: exists and is not a folder")
+    created = not args.out.exists()
     try:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -80,6 +81,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.demo") 
             with Progress(f"{scenario.name}: {name}", quiet=quiet) as progress:
                 runs[name] = simulate(scenario, controller, progress=progress)
         except ValueError as error:  # input the planner refuses (a dt it cannot serve, an ego off its road)
+            if created and not any(args.out.iterdir()):
+                args.out.rmdir()  # refused before any output: leave no trace
             fail(parser, f"{args.scenario}: {error}")
     results = {name: metrics(scenario, run.log) for name, run in runs.items()}
     logs = [run.log.save(args.out / f"{safe_stem(scenario.name)}-{name}.npz") for name, run in runs.items()]

@@ -31,7 +31,9 @@ import numpy as np
 
 from . import _validate as check
 
-#: |x|, |y| of a path above this are refused [m] (as for every position of the scene).
+#: |x|, |y| above this are refused [m], a path's as every position of the scene's
+#: (``scene.py`` takes it from here): 10⁵ km holds any map projection (UTM northings are
+#: below 10⁷ m) and keeps squared distances and the field's exponentials finite.
 MAX_COORDINATE = 1e8
 #: Joints further apart than this are refused as a broken path [m].
 JOINT_TOLERANCE = 1e-6
@@ -174,6 +176,10 @@ class ReferencePath:
             raise ValueError(f"ReferencePath.through points must be (M >= 2, 2), got shape {pts.shape}")
         if not np.all(np.isfinite(pts)):
             raise ValueError("ReferencePath.through points must be finite")
+        far = np.flatnonzero(np.abs(pts).max(axis=1) > MAX_COORDINATE)
+        if far.size:  # else an internal Segment's length or position is blamed
+            raise ValueError(f"ReferencePath.through points[{far[0]}] = {tuple(float(v) for v in pts[far[0]])} "
+                             f"lies beyond |x|, |y| <= {MAX_COORDINATE:g} m")
         tolerance = check.in_range("ReferencePath.through tolerance", tolerance, 0.0, 1.0)
         # Points closer than the tolerance to the last one kept carry no direction, only noise
         # (a duplicate 10 µm off a vertex made a 0.46 rad kink); the last point is kept.

@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from . import _validate as check
-from .lanes import ReferencePath
+from .lanes import MAX_COORDINATE, ReferencePath
 from .params import PARTICIPANT_KINDS, participant_type, vehicle_parameters
 
 MARKINGS = ("dashed", "solid", "road_edge")
@@ -23,9 +23,6 @@ MARKINGS = ("dashed", "solid", "road_edge")
 #: Speeds above this are refused as input errors (360 km/h) [m/s]; it keeps every
 #: energy term far from floating-point overflow.
 MAX_SPEED = 100.0
-#: |x|, |y| above this are refused [m]: 10⁵ km holds any map projection (UTM northings are
-#: below 10⁷ m) and keeps squared distances and the field's exponentials finite.
-MAX_COORDINATE = 1e8
 #: |acceleration| above this is refused [m/s²]: two g, beyond any tyre's grip.
 MAX_ACCELERATION = 20.0
 #: |yaw rate| above this is refused [rad/s].

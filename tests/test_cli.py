@@ -253,6 +253,23 @@ def test_the_report_never_writes_to_the_database_it_reads(tmp_path, capsys):
     assert not missing.exists()
 
 
+def test_the_report_leaves_no_side_files_beside_a_foreign_wal_database(tmp_path, capsys):
+    import hashlib
+    import sqlite3
+
+    other = tmp_path / "wal.sqlite"
+    connection = sqlite3.connect(other)
+    connection.execute("PRAGMA journal_mode=WAL")
+    connection.execute("CREATE TABLE notes (text TEXT)")
+    connection.commit()
+    connection.close()
+    before = hashlib.sha256(other.read_bytes()).hexdigest()
+    line = _usage_error(capsys, bench, ["report", "--db", str(other), "--out", str(tmp_path / "plots")])
+    assert "is not a react-mpc results database" in line
+    assert hashlib.sha256(other.read_bytes()).hexdigest() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["wal.sqlite"]  # no -wal or -shm nobody would remove
+
+
 def test_a_results_database_is_reported_unchanged(tmp_path, capsys):
     import hashlib
 

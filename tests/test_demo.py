@@ -53,3 +53,4 @@ def test_demo_names_a_dt_the_planner_cannot_serve_in_one_line(tmp_path, capsys):
         raise AssertionError("the demo ran a dt the planner cannot serve")
     error = capsys.readouterr().err.strip().splitlines()
     assert len(error) == 1 and "scenario.dt = 1 s but the controller 'react' must be stepped every 0.1 s" in error[0]
+    assert not (tmp_path / "out").exists()  # refused before any output: no empty folder left behind

@@ -247,3 +247,8 @@ def test_a_sampled_ring_closes_on_itself_as_a_circle():
     # a tight hairpin that does not fold back is kept
     hairpin = [(0.0, -10.0), (10.0, 0.0), (0.0, 10.0)]
     assert ReferencePath.through(hairpin).max_curvature() == pytest.approx(0.1, rel=1e-9)
+
+
+def test_a_sampled_line_beyond_the_coordinate_bound_is_blamed_on_its_point():
+    with pytest.raises(ValueError, match=r"through points\[1\] = \(1e\+300, 0.0\) lies beyond"):
+        ReferencePath.through([(0.0, 0.0), (1e300, 0.0), (2e300, 0.0)])

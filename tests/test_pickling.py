@@ -139,3 +139,15 @@ def test_a_sampled_road_travels_with_its_curvature_window():
     for copied in _round_trips(road).values():
         assert copied.curvature_window == CURVE_WINDOW
         np.testing.assert_array_equal(copied.mean_curvature(s), road.mean_curvature(s))
+
+
+def test_a_planner_with_built_problems_says_why_it_does_not_copy(planner):
+    import threading
+
+    fresh = Planner(warm_up=False)
+    copied = copy.deepcopy(fresh)  # nothing built yet: a copy is a fresh planner, its lock its own
+    assert copied._busy is not fresh._busy and isinstance(copied._busy, type(threading.Lock()))
+    planner.step(EgoState(x=0.0, y=0.0, heading=0.0, speed=10.0))
+    for attempt in (lambda: pickle.dumps(planner), lambda: copy.deepcopy(planner)):
+        with pytest.raises(TypeError, match="build a Planner in each process or thread"):
+            attempt()

@@ -287,13 +287,15 @@ def connect_readonly(path: Path) -> sqlite3.Connection:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no such results database {path}")
-    connection = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+    # The layout is checked on an immutable view first: even read-only, SQLite leaves -wal and
+    # -shm files beside a WAL-mode file it opens, and beside someone else's file nobody removes them.
+    probe = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro&immutable=1", uri=True)
     try:
-        _check_layout(connection, path)
-    except BaseException:
-        connection.close()
-        raise
-    return connection
+        _check_layout(probe, path)
+    finally:
+        probe.close()
+    # A results database: read it as a live one (a sweep may be writing it).
+    return sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
 
 
 def _check_layout(connection: sqlite3.Connection, path: Path) -> None:

@@ -171,6 +171,12 @@ class Planner:
         self._holder = threading.current_thread().name
 
     def __getstate__(self) -> dict:
+        if self._problems:
+            # Its compiled problems and solvers (CasADi, HPIPM, IPOPT objects) live in this
+            # process; a copy without them would plan differently from the original's warm solver.
+            raise TypeError("a Planner that has built its problems (warm_up, or a step) does not pickle or copy: "
+                            "build a Planner in each process or thread instead (the compiled problems are cached "
+                            "per process, so another of the same parameters starts in about 0.1 s)")
         state = self.__dict__.copy()
         del state["_busy"]  # a lock does not travel; a copy starts free
         return state
