@@ -81,6 +81,8 @@ def test_database_flags(tmp_path, capsys):
     (["latency", "--plan-repeats", "0"], "--plan-repeats", "0"),
     (["latency", "--repeats", "-3"], "--repeats", "-3"),
     (["latency", "--deadline", "nan"], "--deadline", "nan"),
+    (["latency", "--loop-variations", "21"], "--loop-variations", "21"),
+    (["latency", "--seed", "-1"], "--seed", "-1"),
     (["sweep", "--time-limit", "-1"], "--time-limit", "-1"),
     (["sweep", "--time-limit", "nan"], "--time-limit", "nan"),
     (["sweep", "--jobs", "0"], "--jobs", "0"),

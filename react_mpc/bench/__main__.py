@@ -12,7 +12,8 @@ from pathlib import Path
 
 from .._cli import Parser, Progress, add_verbose, add_version, configure_logging, fail, guard_pipe
 from .._files import safe_stem
-from .latency import PARTS, ROADS, assessment_latency, deadline_study, planner_latency
+from .latency import (LOOP_SEARCH, LOOP_VARIATIONS, PARTS, ROADS, assessment_latency, closed_loop_latency, deadline_study,
+                      planner_latency)
 
 
 def _add_ngsim_and_jobs(command) -> None:
@@ -69,6 +70,10 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
                          help="busy processes competing with the deadline study (default 2)")
     latency.add_argument("--road", choices=ROADS, default="straight",
                          help="the scenes' road: straight (default) or curved (three lanes round a 300 m-radius curve)")
+    latency.add_argument("--loop-variations", type=int, default=LOOP_VARIATIONS,
+                         help="the closed loop: hazardous variations of each family besides its nominal scenario "
+                              f"(default {LOOP_VARIATIONS}; -1 skips the closed loop)")
+    latency.add_argument("--seed", type=_seed, default=0, help="the closed loop's variations' seed (default 0)")
     latency.add_argument("--quiet", action="store_true", help="no progress display")
     calib = sub.add_parser("calibration", parents=[common],
                         help="REACT's free parameters against labelled hazards and real traffic")
@@ -145,6 +150,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     for flag, value in (("--repeats", args.repeats), ("--plan-repeats", args.plan_repeats)):
         if value < 1:
             fail(parser, f"{flag} must be >= 1, got {value}")
+    if not -1 <= args.loop_variations <= LOOP_SEARCH:
+        fail(parser, f"--loop-variations must lie in [-1, {LOOP_SEARCH}], got {args.loop_variations}")
     for flag, value in (("--deadline", args.deadline), ("--load", args.load)):
         if not value >= 0:  # also NaN
             fail(parser, f"{flag} must be >= 0, got {value}")
@@ -157,9 +164,15 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
         if args.deadline > 0:
             progress.note(f"deadline study: {1e3 * args.deadline:g} ms deadline, {args.load} busy process(es)")
             study = deadline_study(args.deadline, args.load)
+        loop = None
+        if args.loop_variations >= 0:
+            progress.note(f"closed loop: every family's nominal scenario and {args.loop_variations} hazardous "
+                          "variation(s), the CommonRoad scenarios")
+            loop = closed_loop_latency(args.loop_variations, args.seed, progress=progress)
     if args.json:
         machine = {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count()}
-        json.dump({"machine": machine, "results": rows + plans, "deadline_study": study}, sys.stdout, indent=2)
+        json.dump({"machine": machine, "results": rows + plans, "deadline_study": study, "closed_loop": loop},
+                  sys.stdout, indent=2)
         print()
         return 0
     print(f"{'case':<10}{'agents':>7}{'cells':>7}{'median ms':>11}{'p99 ms':>9}{'max ms':>9}{'µs/(agent·cell)':>17}")
@@ -180,7 +193,40 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
               f"busy processes on {study['cpus']} cores): {study['steps']} steps, {study['deadline_misses']} missed, "
               f"longest run of fallbacks {study['longest_fallback_run']}, step median {study['step_ms']['median_ms']:.1f}"
               f" ms, max {study['step_ms']['max_ms']:.1f} ms, collision: {'yes' if study['collision'] else 'no'}")
+    if loop is not None:
+        _print_loop(loop)
     return 0
+
+
+def _print_loop(loop: dict) -> None:
+    def shares(mapping: dict, top: int = 3) -> str:
+        return ", ".join(f"{k} {v:.0%}" for k, v in list(mapping.items())[:top])
+
+    print()
+    print("closed loop, every planner step (step wall time, the planner's own clock):")
+    print(f"{'road':<11}{'family':<24}{'steps':>6}{'median ms':>10}{'p99 ms':>8}{'max ms':>8}{'solves':>7}"
+          "   status; mode")
+    for row in loop["families"]:
+        print(f"{row['road']:<11}{row['family'][:23]:<24}{row['steps']:>6}{row['median_ms']:>10.2f}"
+              f"{row['p99_ms']:>8.2f}{row['max_ms']:>8.2f}{row['mean_solves']:>7.2f}   "
+              f"{shares(row['status'], 2)}; {shares(row['mode'])}")
+    print()
+    print(f"{'road type':<14}{'steps':>6}{'median ms':>10}{'p99 ms':>8}{'max ms':>8}   target (median/p99/max)")
+    for road, row in [*loop["roads"].items(), ("all", loop["overall"])]:
+        targets = row.get("targets_ms")
+        target = "" if targets is None else " / ".join(f"{targets[k]:g}" if k in targets else "—"
+                                                        for k in ("median_ms", "p99_ms", "max_ms"))
+        verdict = "" if targets is None else ("  met" if row["within_targets"] else "  missed")
+        print(f"{road:<14}{row['steps']:>6}{row['median_ms']:>10.2f}{row['p99_ms']:>8.2f}{row['max_ms']:>8.2f}   "
+              f"{target}{verdict}")
+    if loop.get("commonroad_skipped"):
+        print(f"CommonRoad scenarios skipped: {loop['commonroad_skipped']}")
+    print()
+    print(f"the {len(loop['slowest'])} slowest steps:")
+    for r in loop["slowest"]:
+        parts = " ".join(f"{k[:5]} {v:.1f}" for k, v in r["timing_ms"].items())
+        print(f"  {r['step_ms']:6.1f} ms  {r['family']} ({r['case']}) t={r['t']:g} s: {r['status']}, {r['mode']}, "
+              f"level {r['level']}, {r['solves']} solve(s), {r['iterations']} it.; {parts}; {r['detail'][:70]}")
 
 
 def _sweep(args, parser) -> int:

@@ -184,3 +184,133 @@ def deadline_study(deadline: float = 0.05, load: int = 2, scenario: str = "highw
             "fallbacks": sum(s != "ok" for s in statuses), "longest_fallback_run": longest,
             "collision": bool(run.log.collision >= 0),
             "step_ms": summary(np.array([p.step_time for p in run.plans if p is not None]))}
+
+
+#: The road types the closed-loop latency reports apart, each with its own targets (issue 27).
+LOOP_ROADS = ("straight", "curved", "junction", "commonroad")
+#: How many of a family's hazardous variations the closed loop drives besides its nominal scenario.
+LOOP_VARIATIONS = 2
+#: Of a family's variations, how many are looked at to find the hazardous ones.
+LOOP_SEARCH = 20
+#: How many of the slowest steps the closed loop lists, with what they did.
+SLOWEST = 10
+#: The real-time targets per road type [ms]: median, p99, max (None: no target), on one core.
+LOOP_TARGETS = {"straight": (2.0, 5.0, 10.0), "curved": (3.0, 8.0, None), "junction": (3.0, 8.0, None),
+                "commonroad": (4.0, 10.0, None)}
+
+
+def loop_cases(variations: int = LOOP_VARIATIONS, seed: int = 0, scenarios=None) -> list[tuple[str, str, object]]:
+    """(family, label, scenario) of every shipped family's nominal scenario (``scenarios``:
+    these names only) and its first ``variations`` hazardous variations under ``seed`` —
+    where the planner is needed, which a repeated calm scene never shows."""
+    from ..sim import list_scenarios, load_scenario
+    from .families import load_family, variation
+
+    cases = []
+    for name in (list_scenarios() if scenarios is None else scenarios):
+        cases.append((name, "nominal", load_scenario(name)))
+        family, found = load_family(name), 0
+        for index in range(min(family.variations, LOOP_SEARCH)):
+            if found >= variations:
+                break
+            scenario = variation(family, index, seed)
+            if scenario.annotations.hazardous:
+                cases.append((name, f"variation {index}", scenario))
+                found += 1
+    return cases
+
+
+def _road_type(spec) -> str:
+    return "junction" if spec.kind == "intersection" else ("straight" if spec.road.is_straight else "curved")
+
+
+def _step_row(family: str, label: str, road: str, t: float, plan, participants: int) -> dict:
+    return {"family": family, "case": label, "road": road, "t": round(float(t), 3),
+            "step_ms": 1e3 * plan.step_time, "status": plan.status, "mode": plan.mode, "level": int(plan.level),
+            "solves": int(plan.solves), "iterations": int(plan.iterations), "participants": participants,
+            "timing_ms": {part: 1e3 * plan.timing.get(part, 0.0) for part in PARTS}, "detail": plan.detail[:160]}
+
+
+def closed_loop_latency(variations: int = LOOP_VARIATIONS, seed: int = 0, scenarios=None, commonroad: bool = True,
+                        progress: Callable[[int, int], None] | None = None) -> dict:
+    """Every planner step of the closed loops of :func:`loop_cases` and, with ``commonroad``
+    and commonroad-io installed, of the shipped CommonRoad scenarios: per family and per
+    road type the median, p99 and max step time and the share of steps by status and mode,
+    and the :data:`SLOWEST` slowest steps with what they did (status, mode, solves,
+    iterations, where the time went, the plan's detail). One planner per vehicle set,
+    warmed up before its first run and reset between runs, as a vehicle's stack keeps it."""
+    from ..planner import Planner
+    from ..sim import ReactController, simulate
+
+    cases = loop_cases(variations, seed, scenarios)
+    files = []
+    if commonroad:
+        from ..adapters.commonroad.reading import shipped_scenarios
+        files = sorted(shipped_scenarios().items())
+    planners: dict = {}
+    rows: list[dict] = []
+    total = len(cases) + len(files)
+    for done, (family, label, scenario) in enumerate(cases, 1):
+        vehicle = scenario.ego.vehicle
+        if vehicle not in planners:
+            planners[vehicle] = Planner(vehicle=vehicle)
+        run = simulate(scenario, ReactController(planners[vehicle]))
+        road, count = _road_type(scenario.road), len(scenario.participants)
+        rows += [_step_row(family, label, road, t, plan, count)
+                 for t, plan in zip(run.log.time, run.plans) if plan is not None]
+        if progress is not None:
+            progress(done, total)
+    skipped = None
+    for done, (name, path) in enumerate(files, len(cases) + 1):
+        from ..adapters.commonroad import run_scenario
+
+        if "sedan" not in planners:
+            planners["sedan"] = Planner(vehicle="sedan")
+        planner = planners["sedan"]
+        planner.reset()
+        try:
+            run = run_scenario(path, planner)
+        except ImportError as error:  # the commonroad extra is not installed: the shipped scenes only
+            skipped = str(error)
+            break
+        dt = run.plans[0].dt if run.plans else 0.1
+        rows += [_step_row(name, "commonroad", "commonroad", k * dt, plan, -1) for k, plan in enumerate(run.plans)]
+        if progress is not None:
+            progress(done, total)
+    return {**loop_summary(rows), "commonroad_skipped": skipped}
+
+
+def _stats(rows: list[dict]) -> dict:
+    times = np.array([r["step_ms"] for r in rows])
+    statuses, modes = {}, {}
+    for r in rows:
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+        modes[r["mode"]] = modes.get(r["mode"], 0) + 1
+    return {"steps": len(rows), "median_ms": float(np.median(times)), "p99_ms": float(np.percentile(times, 99)),
+            "max_ms": float(times.max()), "mean_solves": float(np.mean([r["solves"] for r in rows])),
+            "status": {k: v / len(rows) for k, v in sorted(statuses.items(), key=lambda kv: -kv[1])},
+            "mode": {k: v / len(rows) for k, v in sorted(modes.items(), key=lambda kv: -kv[1])}}
+
+
+def loop_summary(rows: list[dict]) -> dict:
+    """The closed loop's figures from its per-step rows (see :func:`closed_loop_latency`)."""
+    if not rows:
+        raise ValueError("closed-loop latency: no planner step was run")
+    families = {}
+    for r in rows:
+        families.setdefault((r["road"], r["family"]), []).append(r)
+    roads = {}
+    for road in LOOP_ROADS:
+        group = [r for r in rows if r["road"] == road]
+        if group:
+            stats = _stats(group)
+            targets = dict(zip(("median_ms", "p99_ms", "max_ms"), LOOP_TARGETS[road]))
+            stats["targets_ms"] = {k: v for k, v in targets.items() if v is not None}
+            stats["within_targets"] = all(stats[k] <= v for k, v in stats["targets_ms"].items())
+            roads[road] = stats
+    slowest = sorted(rows, key=lambda r: -r["step_ms"])[:SLOWEST]
+    return {"overall": _stats(rows), "roads": roads,
+            "families": [{"road": road, "family": family, **_stats(group)}
+                         for (road, family), group in sorted(families.items(), key=lambda kv: (
+                             LOOP_ROADS.index(kv[0][0]), kv[0][1]))],
+            "slowest": slowest}

@@ -76,6 +76,7 @@ class _Step:
     ignored: int  # participants beyond max_participants
     solver_times: list = field(default_factory=lambda: [0.0, 0.0])  # linearisation, QP [s], over the step's solves
     late: tuple[np.ndarray, np.ndarray] | None = None  # a solution that came too late: the next warm start
+    solves: int = 0  # optimiser calls so far (what makes a step slow: bench latency's closed loop reports it)
 
 
 @dataclass(frozen=True, eq=False)
@@ -266,7 +267,7 @@ class Planner:
         timing = {"prediction": predicted_at - start, "assessment": assessed_at - predicted_at,
                   "linearisation": linearisation, "qp": qp}
         timing["other"] = max(step_time - sum(timing.values()), 0.0)
-        return dataclasses.replace(plan, step_time=step_time, timing=FrozenDict(timing))
+        return dataclasses.replace(plan, step_time=step_time, timing=FrozenDict(timing), solves=step.solves)
 
     def _resolved(self, ego, participants, road, braking, desired_speed):
         """The step's inputs checked at the boundary: (ego, others, road, braking, desired)."""
@@ -497,6 +498,7 @@ class Planner:
         iterations = self.parameters.solver.max_iterations if (self._warm and guess is None) else \
             self.parameters.solver.cold_iterations
         try:
+            step.solves += 1
             result = solver.solve(problem.assemble(guess_states, guess_controls, scene.applied), instance.p,
                                   instance.bounds, iterations, step.deadline)
             result, instance = self._relinearised(step, mode, solver, result, instance, guess_states)
@@ -545,6 +547,7 @@ class Planner:
             if moved.max() <= _FRAME_SHIFT:
                 break
             again_instance = instantiate(problem, scene, mode, planned, self.parameters.weights, self.vehicle)
+            step.solves += 1
             again = solver.solve(np.clip(result.z, again_instance.bounds[0], again_instance.bounds[1]),
                                  again_instance.p, again_instance.bounds, self.parameters.solver.cold_iterations,
                                  step.deadline)

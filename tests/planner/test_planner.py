@@ -250,3 +250,18 @@ def test_without_the_recovery_rule_the_same_drift_needs_the_fallback():
     plan = Planner(controller_parameters().replace(recovery_margin=0.0)).step(
         ego, [], Road.straight(lanes=2, lane_width=3.5), desired_speed=20.0)
     assert plan.status != "ok" or not plan.safe
+
+
+def test_a_plan_counts_the_solves_its_step_made():
+    # What makes a step slow (bench latency's closed loop): a straight nominal step solves
+    # once; on a curve a plan far from its guess is solved again about itself, and a refined
+    # or escalated plan is a second solve.
+    from react_mpc.sim import ReactController, load_scenario, simulate
+
+    first = Planner(warm_up=False).step(EgoState(x=0.0, y=0.0, heading=0.0, speed=10.0), [], Road.straight())
+    assert first.solves == 1
+    run = simulate(load_scenario("curved_cut_in"), ReactController(Planner(warm_up=False)))
+    plans = [p for p in run.plans if p is not None]
+    assert all(p.solves >= 1 for p in plans)
+    assert all(p.solves >= 2 for p in plans if p.detail.startswith(("refined", "escalated")))
+    assert any(p.solves >= 2 for p in plans)
