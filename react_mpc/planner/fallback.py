@@ -28,8 +28,8 @@ from ..ocp.verification import Tolerances, collision_free, contact_speed, verifi
 from ..scene import Road
 from ..traffic import travels_against
 from ..vehicle.bicycle import KinematicBicycle, lateral_steer_limit
-from ..vehicle.limits import braking_left, steering_left
-from ..vehicle.lane_keeping import curve_feedforward, lane_keeping_steer
+from ..vehicle.limits import braking_left, clamp, steering_left
+from ..vehicle.lane_keeping import curve_feedforward_along, lane_keeping_steer
 
 
 def shifted_controls(controls: np.ndarray) -> np.ndarray:
@@ -61,12 +61,13 @@ def lane_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, acceleratio
     controls = []
     for _ in range(horizon):
         x, y, psi, v = states[-1]
-        if not road.is_straight:
-            frame = road.frame_at(x, y)
-            heading = float(road.heading_at(x, y))
+        if not road.is_straight:  # one projection of the state: frame, heading and curvature at its s
+            s = float(road.to_frame(x, y)[0])
+            frame = tuple(float(v) for v in road.tangent_frames(s))
+            heading = float(road.heading_along(s))
             heading_reference += math.remainder(heading - road_heading, 2 * math.pi)
             road_heading = heading
-            feedforward = curve_feedforward(road, x, y, lateral_reference, vehicle, against)
+            feedforward = curve_feedforward_along(road, s, lateral_reference, vehicle, against)
         lateral = frame_lateral(frame, x, y)
         # Within the tyres: the steering of the lateral limit at this speed, and braking
         # on what the friction ellipse leaves (the fallback broke both at speed) — as far
@@ -74,9 +75,8 @@ def lane_plan(model: KinematicBicycle, x0: np.ndarray, horizon: int, acceleratio
         lock = float(lateral_steer_limit(v, vehicle.max_lateral_accel, vehicle))
         steer = lane_keeping_steer(psi - heading_reference, lateral - lateral_reference, v, lock,
                                    feedforward=feedforward)
-        steer = float(np.clip(steer, previous[1] - steer_rate, previous[1] + steer_rate))
-        accel = float(np.clip(max(acceleration, -braking_left(v, steer, vehicle)), previous[0] - jerk,
-                              previous[0] + jerk))
+        steer = clamp(steer, previous[1] - steer_rate, previous[1] + steer_rate)
+        accel = clamp(max(acceleration, -braking_left(v, steer, vehicle)), previous[0] - jerk, previous[0] + jerk)
         steer = steering_left(v, accel, steer, previous[1], vehicle, model.dt)
         accel = max(accel, -v / model.dt) if accel < 0 else min(accel, (vehicle.max_speed - v) / model.dt)
         control = np.array([accel, steer])
@@ -98,7 +98,7 @@ def braking_with_steering(model: KinematicBicycle, x0: np.ndarray, steering: np.
     states, controls = [np.asarray(x0, float)], []
     for wanted in np.asarray(steering, float):
         v = states[-1][3]
-        accel = float(np.clip(-braking_left(v, wanted, vehicle), previous[0] - jerk, previous[0] + jerk))
+        accel = clamp(-braking_left(v, wanted, vehicle), previous[0] - jerk, previous[0] + jerk)
         accel = max(accel, -v / model.dt)  # braking ends at standstill
         steer = steering_left(v, accel, wanted, previous[1], vehicle, model.dt)
         controls.append(np.array([accel, steer]))

@@ -18,6 +18,7 @@ from ..params import VehicleParameters, from_table
 from ..resources import parameter_set
 from ..scene import Road
 from .bicycle import steer_for_curvature
+from .limits import clamp
 
 
 @dataclass(frozen=True)
@@ -41,18 +42,27 @@ def lane_keeping_steer(heading_error: float, lateral_error: float, speed: float,
     steer = -g.heading_gain * heading_error - g.lateral_gain * lateral_error / max(speed, g.min_speed)
     if feedforward:
         steer = steer + feedforward
-    return float(np.clip(steer, -max_steer, max_steer))
+    return clamp(steer, -max_steer, max_steer)
 
 
 def curve_feedforward(road: Road, x: float, y: float, lane_offset: float, vehicle: VehicleParameters,
                       against: bool = False) -> float:
     """The steering [rad] of the steady circle of the lane at offset d = ``lane_offset``
-    beside (x, y): that lane's curvature κ / (1 − κ·d) (κ the road's 10 m turn,
-    :meth:`~react_mpc.scene.Road.mean_curvature`, as the OCP's), mirrored for a vehicle
-    driving against the road's direction; 0 on a straight road."""
+    beside (x, y) (:func:`curve_feedforward_along` at the point's arc length)."""
     if road.is_straight:
         return 0.0
-    kappa = float(road.mean_curvature(float(road.to_frame(x, y)[0])))  # the felt curvature (design choice 54)
+    return curve_feedforward_along(road, float(road.to_frame(x, y)[0]), lane_offset, vehicle, against)
+
+
+def curve_feedforward_along(road: Road, s: float, lane_offset: float, vehicle: VehicleParameters,
+                            against: bool = False) -> float:
+    """The steering [rad] of the steady circle of the lane at offset d = ``lane_offset`` at
+    arc length ``s``: that lane's curvature κ / (1 − κ·d) (κ the road's turn over its own
+    window, :meth:`~react_mpc.scene.Road.mean_curvature`, as the OCP's), mirrored for a
+    vehicle driving against the road's direction; 0 on a straight road."""
+    if road.is_straight:
+        return 0.0
+    kappa = float(road.mean_curvature(s))  # the felt curvature (design choice 54)
     if kappa == 0.0:
         return 0.0
     lane = lane_curvature(kappa, lane_offset)

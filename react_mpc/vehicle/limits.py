@@ -19,17 +19,24 @@ from ..params import VehicleParameters
 from .bicycle import lateral_acceleration, lateral_steer_limit
 
 
+def clamp(value: float, low: float, high: float) -> float:
+    """``value`` within [low, high] as a float: ``np.clip`` of one number (NaN stays NaN, high
+    wins if low > high), without numpy's per-call overhead — fallback plans clip every input of
+    every stage, and they are what the slowest steps roll out."""
+    return float(min(max(value, low), high))
+
+
 def limit_controls(control, applied, vehicle: VehicleParameters, dt: float) -> np.ndarray:
     """The control (a [m/s²], δ [rad]) the actuators can deliver when ``control`` is
     commanded with ``applied`` in force, to be held for ``dt`` [s]: each clipped to its
     magnitude limits, then to what the jerk and steering-rate limits reach from
     ``applied`` within ``dt``."""
-    accel = float(np.clip(control[0], -vehicle.max_brake, vehicle.max_accel))
-    steer = float(np.clip(control[1], -vehicle.max_steer, vehicle.max_steer))
+    accel = clamp(control[0], -vehicle.max_brake, vehicle.max_accel)
+    steer = clamp(control[1], -vehicle.max_steer, vehicle.max_steer)
     # the rate limits last, so the delivered input never jumps, even from an applied one
     # beyond the magnitude limits
-    accel = float(np.clip(accel, applied[0] - vehicle.max_jerk * dt, applied[0] + vehicle.max_jerk * dt))
-    steer = float(np.clip(steer, applied[1] - vehicle.max_steer_rate * dt, applied[1] + vehicle.max_steer_rate * dt))
+    accel = clamp(accel, applied[0] - vehicle.max_jerk * dt, applied[0] + vehicle.max_jerk * dt)
+    steer = clamp(steer, applied[1] - vehicle.max_steer_rate * dt, applied[1] + vehicle.max_steer_rate * dt)
     return np.array([accel, steer])
 
 
@@ -58,7 +65,7 @@ def steering_left(speed: float, accel: float, steer: float, previous: float, veh
     room = vehicle.max_lateral_accel * math.sqrt(max(1.0 - (accel / vehicle.max_brake) ** 2, 0.0))
     lock = float(lateral_steer_limit(speed + max(accel, 0.0) * dt, room, vehicle))
     rate = vehicle.max_steer_rate * dt
-    return float(np.clip(np.clip(steer, -lock, lock), previous - rate, previous + rate))
+    return clamp(clamp(steer, -lock, lock), previous - rate, previous + rate)
 
 
 def rate_exceeded(states, controls, applied, vehicle: VehicleParameters, dt: float,
