@@ -79,6 +79,7 @@ class SolverParameters(ParameterGroup):
     qp_solver: str  # rti: "hpipm" or "osqp" [-]
     max_iterations: int  # rti: SQP iterations per step from the shifted solution [iterations]
     cold_iterations: int  # rti: SQP iterations on a cold start [iterations]
+    extra_iterations: int  # rti: SQP iterations of a step after its first solve, every further solve's [iterations]
     tolerance: float  # rti: stop iterating when max |Δz| falls below this [units of z: m, rad, m/s, m/s^2]
     qp_max_iterations: int  # rti + hpipm: interior-point iterations per QP [iterations]
     deadline: float  # wall-clock deadline per step, 0 = none [s]
@@ -90,7 +91,7 @@ class SolverParameters(ParameterGroup):
     def __post_init__(self) -> None:
         name = "SolverParameters"
         check.one_of(f"{name}.qp_solver", self.qp_solver, QP_SOLVERS)
-        for field in ("max_iterations", "cold_iterations", "qp_max_iterations", "osqp_max_iter",
+        for field in ("max_iterations", "cold_iterations", "extra_iterations", "qp_max_iterations", "osqp_max_iter",
                       "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))
         for field in ("tolerance", "osqp_eps", "ipopt_tolerance"):

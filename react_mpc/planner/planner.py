@@ -77,6 +77,18 @@ class _Step:
     solver_times: list = field(default_factory=lambda: [0.0, 0.0])  # linearisation, QP [s], over the step's solves
     late: tuple[np.ndarray, np.ndarray] | None = None  # a solution that came too late: the next warm start
     solves: int = 0  # optimiser calls so far (what makes a step slow: bench latency's closed loop reports it)
+    iterations_left: int | None = None  # SQP iterations the step's further solves may still spend (None: no budget)
+
+    def allowance(self, wanted: int) -> int:
+        """The SQP iterations the next solve may take of the ``wanted``: all of them for the
+        step's first solve, else at most what is left (0: the budget is spent)."""
+        return wanted if self.iterations_left is None or self.solves == 0 else min(wanted, self.iterations_left)
+
+    def spend(self, iterations: int) -> None:
+        """Count a solve's iterations: the first solve's are its own, every later one's
+        (at least one: its linearisation) come off the budget."""
+        if self.iterations_left is not None and self.solves > 1:
+            self.iterations_left = max(self.iterations_left - max(iterations, 1), 0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -267,13 +279,14 @@ class Planner:
         mode = self._mode(decision, traffic, curve)
         step = self._context(traffic, predicted, curve, assessment, decision, start)
         plan = self._planned(step, mode, desired)
-        self._remember(plan, step)
         step_time = time.perf_counter() - start
         linearisation, qp = step.solver_times
         timing = {"prediction": predicted_at - start, "assessment": assessed_at - predicted_at,
                   "linearisation": linearisation, "qp": qp}
         timing["other"] = max(step_time - sum(timing.values()), 0.0)
-        return dataclasses.replace(plan, step_time=step_time, timing=FrozenDict(timing), solves=step.solves)
+        plan = dataclasses.replace(plan, step_time=step_time, timing=FrozenDict(timing), solves=step.solves)
+        self._remember(plan, step)  # the plan returned, its timing and solves with it
+        return plan
 
     def _resolved(self, ego, participants, road, braking, desired_speed):
         """The step's inputs checked at the boundary: (ego, others, road, braking, desired)."""
@@ -316,8 +329,11 @@ class Planner:
                           x0=np.array([ego.x, ego.y, ego.heading, ego.speed]),
                           heading_ref=road.direction_at(ego.x, ego.y, ego.heading), applied=self._applied(ego),
                           curve=curve, risk_scale=risk_scale)
+        # The real-time iteration's work per step is bounded by a count, not the clock: after
+        # the first solve, re-linearisations, escalation and refinement share one budget.
+        budget = self.parameters.solver.extra_iterations if self.backend == "rti" else None
         return _Step(scene, traffic, assessment, decision, start, None if self.deadline is None else start + self.deadline,
-                     max(len(traffic.others) - self.parameters.size.max_participants, 0))
+                     max(len(traffic.others) - self.parameters.size.max_participants, 0), iterations_left=budget)
 
     def _planned(self, step: _Step, mode: ConstraintMode, desired: float) -> Plan:
         """Solve → escalate → refine → verify → mitigate; any internal failure becomes a
@@ -327,8 +343,8 @@ class Planner:
             decision = step.decision
             plan = attempt.plan
             slack = self.parameters.verification.escalation_slack
-            if self._needs_escalation(plan) or (not decision.open_lanes and not plan.fallback
-                                                and plan.max_collision_slack > slack):
+            if step.allowance(1) and (self._needs_escalation(plan) or (
+                    not decision.open_lanes and not plan.fallback and plan.max_collision_slack > slack)):
                 # The mode REACT's level chose cannot keep the plan collision-free (the
                 # collision slacks are in use): plan again with the emergency the
                 # supervisor names, from this solution, in the same step (an emergency
@@ -340,7 +356,7 @@ class Planner:
                     attempt = _Attempt(dataclasses.replace(
                         escalated.plan, detail=f"escalated from {mode.name}: {escalated.plan.detail}"),
                         escalated.instance)
-            if attempt.plan.status == "ok" and not attempt.plan.safe:
+            if attempt.plan.status == "ok" and not attempt.plan.safe and step.allowance(1):
                 # One real-time iteration meets the nonlinear constraints only to first
                 # order: continue from this plan under the same bounds (the cold-start
                 # iterations, deterministic), and only then judge it.
@@ -501,12 +517,13 @@ class Planner:
                 instance = instantiate(problem, scene, mode, guess_states, self.parameters.weights, self.vehicle)
         # A cold start, and an escalation (the same step under far wider bounds), get the
         # cold iterations; a warm step continues from the shifted solution.
-        iterations = self.parameters.solver.max_iterations if (self._warm and guess is None) else \
-            self.parameters.solver.cold_iterations
+        iterations = step.allowance(self.parameters.solver.max_iterations if (self._warm and guess is None) else
+                                    self.parameters.solver.cold_iterations)
         try:
             step.solves += 1
             result = solver.solve(problem.assemble(guess_states, guess_controls, scene.applied), instance.p,
                                   instance.bounds, iterations, step.deadline)
+            step.spend(result.iterations)
             result, instance = self._relinearised(step, mode, solver, result, instance, guess_states)
         except Exception as error:  # a crashing solver: fall back with the problem at hand
             result = SolverResult(np.zeros(problem.nz), "error", f"{type(error).__name__}: {error}", 0, 0.0)
@@ -545,7 +562,7 @@ class Planner:
         lanes. A failed re-solve keeps the plan in hand, about its own frames."""
         scene, problem = step.scene, instance.problem
         for _ in range(_RELINEARISATIONS if not scene.road.is_straight else 0):
-            if not (result.ok and np.all(np.isfinite(result.z))):
+            if not (result.ok and np.all(np.isfinite(result.z))) or not step.allowance(1):
                 break
             planned = problem.states(np.clip(result.z, instance.bounds[0], instance.bounds[1]))
             moved = np.abs(scene.road.to_frame(planned[1:, 0], planned[1:, 1])[0]
@@ -555,8 +572,9 @@ class Planner:
             again_instance = instantiate(problem, scene, mode, planned, self.parameters.weights, self.vehicle)
             step.solves += 1
             again = solver.solve(np.clip(result.z, again_instance.bounds[0], again_instance.bounds[1]),
-                                 again_instance.p, again_instance.bounds, self.parameters.solver.cold_iterations,
-                                 step.deadline)
+                                 again_instance.p, again_instance.bounds,
+                                 step.allowance(self.parameters.solver.cold_iterations), step.deadline)
+            step.spend(again.iterations)
             if not again.ok:
                 break
             guess_states, instance, result = planned, again_instance, again

@@ -265,3 +265,43 @@ def test_a_plan_counts_the_solves_its_step_made():
     assert all(p.solves >= 1 for p in plans)
     assert all(p.solves >= 2 for p in plans if p.detail.startswith(("refined", "escalated")))
     assert any(p.solves >= 2 for p in plans)
+
+
+def test_a_step_spends_at_most_its_iteration_budget_after_its_first_solve():
+    # The emergency path (re-linearisation on a curve, escalation, refinement) drew up to 15
+    # SQP iterations after a step's first solve in the curved cut-in; the budget is a count,
+    # so the plan does not depend on the machine.
+    from react_mpc.ocp import solvers
+    from react_mpc.sim import ReactController, load_scenario, simulate
+
+    solves, per_step = [], []
+    original = solvers.RTISolver.solve
+
+    def counted(self, *args, **kwargs):
+        result = original(self, *args, **kwargs)
+        solves.append(result.iterations)
+        return result
+
+    class Counting(ReactController):
+        def act(self, *args, **kwargs):
+            solves.clear()
+            control = super().act(*args, **kwargs)
+            per_step.append((list(solves), self.planner._previous))
+            return control
+
+    extra = 2
+    parameters = controller_parameters().replace(extra_iterations=extra)
+    solvers.RTISolver.solve = counted
+    try:
+        simulate(load_scenario("curved_cut_in"), Counting(Planner(parameters, warm_up=False)))
+    finally:
+        solvers.RTISolver.solve = original
+    assert all(sum(later) <= extra for _, *later in (s for s, _ in per_step))
+    assert any(sum(s[1:]) == extra and plan.solves >= 2 for s, plan in per_step)  # the budget was reached
+    assert all(len(s) == plan.solves for s, plan in per_step)
+    assert all(np.all(np.isfinite(plan.controls)) for _, plan in per_step)
+
+
+def test_the_iteration_budget_is_at_least_one_iteration():
+    with pytest.raises(ValueError, match=r"SolverParameters\.extra_iterations must be a positive integer, got 0"):
+        controller_parameters().replace(extra_iterations=0)
