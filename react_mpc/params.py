@@ -164,11 +164,12 @@ class FieldParameters(ParameterGroup):
     lambda_edge: float  # λ_lane of the road edge (not in the paper) [-]
     y_max: float  # y_max of eq. 6–7, the lane half-width of the normalisation [m]
     distance_eps: float  # regularisation of |r| in cos θ [m^2]
+    energy_smoothing: float  # half-width of the band over which eq. 4's clamp of the energy at 0 is rounded [m^2/s^2]
 
     def __post_init__(self) -> None:
         name = "FieldParameters"
         check.non_negative(f"{name}.beta", self.beta)
-        for field in ("epsilon", "k_long", "lateral_scale", "y_max", "distance_eps"):
+        for field in ("epsilon", "k_long", "lateral_scale", "y_max", "distance_eps", "energy_smoothing"):
             check.positive(f"{name}.{field}", getattr(self, field))
         for field in ("k_lane", "lambda_dashed", "lambda_solid", "lambda_edge"):
             check.non_negative(f"{name}.{field}", getattr(self, field))

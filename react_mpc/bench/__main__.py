@@ -75,6 +75,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
                               f"(default {LOOP_VARIATIONS}; -1 skips the closed loop)")
     latency.add_argument("--seed", type=_seed, default=0, help="the closed loop's variations' seed (default 0)")
     latency.add_argument("--quiet", action="store_true", help="no progress display")
+    latency.add_argument("--peers", action="store_true",
+                         help="instead: the reference OCP of issue 27 solved by CasADi+IPOPT, a plain RTI (OSQP) and "
+                              "do-mpc (the 'peers' extra) beside the project's planner, their closed loops interleaved")
     calib = sub.add_parser("calibration", parents=[common],
                         help="REACT's free parameters against labelled hazards and real traffic")
     _add_ngsim_and_jobs(calib)
@@ -156,6 +159,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
         if not value >= 0:  # also NaN
             fail(parser, f"{flag} must be >= 0, got {value}")
 
+    if args.peers:
+        return _peers(args)
     with Progress("latency", unit="cases", quiet=args.quiet) as progress:
         progress.note("assessment")
         rows = assessment_latency(repeats=args.repeats, road=args.road)
@@ -195,6 +200,22 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
               f" ms, max {study['step_ms']['max_ms']:.1f} ms, collision: {'yes' if study['collision'] else 'no'}")
     if loop is not None:
         _print_loop(loop)
+    return 0
+
+
+def _peers(args) -> int:
+    """``latency --peers``: the side-by-side comparison of :mod:`react_mpc.bench.peers`."""
+    from .peers import peers_latency, print_peers
+
+    with Progress("peers", unit="steps", quiet=args.quiet or args.json) as progress:
+        progress.note("building the controllers (the project's planners, CasADi+IPOPT, the plain RTI, do-mpc)")
+        result = peers_latency(progress=progress)
+    if args.json:
+        machine = {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count()}
+        json.dump({"machine": machine, "peers": result}, sys.stdout, indent=2)
+        print()
+        return 0
+    print_peers(result)
     return 0
 
 

@@ -107,8 +107,18 @@ def participant_field(px, py, ego_velocity, ego_size, row, params: FieldParamete
     directional = params.beta * cos_theta * rel_speed_sq
     if not params.stationary_fix:  # eq. 5 literally: U_j · β cosθ |v_ij|² / (|v_j|² + ε)
         directional = directional * speed_sq / (speed_sq + params.epsilon)
-    energy = ops.fmax(speed_sq + directional, 0.0)  # eq. 4–5, clamped: see module docstring
+    energy = positive_part(speed_sq + directional, params.energy_smoothing, ops)  # eq. 4–5, clamped: see module docstring
     return 0.5 * severity * mass * energy * ops.exp(-r_tilde_sq)
+
+
+def positive_part(value, width: float, ops: Ops):
+    """max(value, 0), its corner rounded over |value| < ``width`` by the parabola
+    (value + width)² / (4·width): equal to max(value, 0) outside the band, continuously
+    differentiable everywhere. An exact max gave the planner's objective a kink where a
+    receding participant's energy crosses zero; IPOPT, which assumes a twice
+    differentiable objective, cycled there (docs/design-choices.md)."""
+    inside = -ops.fmax(-ops.fmax(value + width, 0.0), -2.0 * width)  # clip(value + width, 0, 2·width)
+    return inside**2 / (4.0 * width) + ops.fmax(value - width, 0.0)
 
 
 def boundary_weights(markings: tuple[str, ...], params: FieldParameters) -> tuple[float, ...]:
