@@ -256,7 +256,7 @@ def test_no_nan_or_inf_in_degenerate_scenes(case):
         assert math.isfinite(u) and np.isfinite(force).all()
 
 
-RELATIVE = DEFAULT.replace(axis_speed="relative", energy="relative", k_long=2.0)
+RELATIVE = DEFAULT.replace(axis_speed="relative", energy="relative", k_long=2.0, energy_smoothing=0.01)  # as models/risk.toml [relative]
 
 
 def test_relative_energy_leaves_a_car_moving_with_the_ego_nearly_harmless_at_any_speed():

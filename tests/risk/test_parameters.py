@@ -27,7 +27,7 @@ def test_the_groups_hold_every_parameter_once_and_their_fields_by_who_uses_them(
     assert isinstance(params.field, FieldParameters) and isinstance(params.grid, GridParameters)
     assert isinstance(params.normalisation, NormalisationParameters) and isinstance(params.warning, WarningParameters)
     names = [f.name for cls in RISK_GROUPS.values() for f in dataclasses.fields(cls)]
-    assert len(names) == len(set(names)) == 29 == len(params.flat())
+    assert len(names) == len(set(names)) == 30 == len(params.flat())
     assert {f.name for f in dataclasses.fields(WarningParameters)} == {"T1", "T2", "dv_scale"}
     assert {f.name for f in dataclasses.fields(NormalisationParameters)} == {"speed_floor", "reference_fraction"}
     assert {"preview_time", "preview_step", "n_long", "half_width"} <= {f.name for f in dataclasses.fields(GridParameters)}
