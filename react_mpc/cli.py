@@ -1,6 +1,6 @@
-"""``react-mpc``: the console script, ``react-mpc demo ...`` and ``react-mpc bench ...``.
+"""``react-mpc``: the console script, ``react-mpc demo ...``, ``react-mpc bench ...`` and ``react-mpc build ...``.
 
-The same commands as ``python -m react_mpc.demo`` and ``python -m react_mpc.bench``.
+The same commands as ``python -m react_mpc.demo``, ``python -m react_mpc.bench`` and ``python -m react_mpc.build``.
 """
 
 from __future__ import annotations
@@ -8,7 +8,8 @@ from __future__ import annotations
 from ._cli import Parser, add_version, guard_pipe
 
 COMMANDS = {"demo": "REACT and its planner in closed loop on a scenario (figures, logs, metrics)",
-            "bench": "latency, calibration, controller sweeps, fuzzing and reports"}
+            "bench": "latency, calibration, controller sweeps, fuzzing and reports",
+            "build": "compile the planner's problems into generated C code, cached for later runs"}
 
 
 @guard_pipe
@@ -25,6 +26,10 @@ def main(argv: list[str] | None = None) -> int:
         from .demo import main as demo
 
         return demo(rest, prog="react-mpc demo")
+    if known.command == "build":
+        from .build import main as build
+
+        return build(rest, prog="react-mpc build")
     from .bench.__main__ import main as bench
 
     return bench(rest, prog="react-mpc bench")

@@ -50,6 +50,7 @@ import casadi as ca
 import numpy as np
 
 from .._casadi import NumpyFunction
+from . import codegen
 from ..lanes import frame_lateral
 from ..params import FieldParameters
 from ..risk.baselines import DRFParameters, drf_height
@@ -59,6 +60,13 @@ from ..vehicle.limits import grip_usage  # defined with the vehicle's other limi
 
 #: Order of the weight block of the parameter vector.
 WEIGHTS = ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer_rate", "risk", "terminal")
+
+#: The numeric functions a planner step evaluates, which :mod:`react_mpc.ocp.codegen` can
+#: replace by generated code: the QP's data at an iterate (every SQP iteration), the
+#: constraint values and the last stage's rows (a plan's verification) and the dynamics
+#: rollout (its defect). The cost breakdown (``cost_terms``) is evaluated only when a plan's
+#: cost is read, and stays in the virtual machine.
+GENERATED = ("linearisation", "constraints", "stage_rows", "rollout")
 
 #: Cost groups reported in a plan's breakdown.
 COST_GROUPS = ("tracking", "comfort", "risk", "slack")
@@ -255,12 +263,13 @@ class AvoidanceProblem:
         self._rollout = vehicle.discrete.map(N)
         self._stage_rows = stage_rows
         self.nlp_solvers: dict = {}  # IPOPT solvers of this problem (solvers.py), shared by its owned copies
+        self._generated: dict = {}  # name -> generated function or None (the VM), shared by the owned copies
+        self.codegen = "off"  # how this copy evaluates (see owned)
         terms = {"tracking": 0.5 * ca.sumsqr(groups["tracking"]), "comfort": 0.5 * ca.sumsqr(groups["comfort"]),
                  "risk": ca.sum1(risk_stages), "slack": 0.5 * ca.sumsqr(groups["slack"]) + ca.dot(linear, z)}
         self.cost_terms = ca.Function("cost_terms", [z, p], [terms[name] for name in COST_GROUPS],
                                       ["z", "p"], list(COST_GROUPS))
         self.constraints = ca.Function("constraints", [z, p], [g], ["z", "p"], ["g"])
-        self._buffers()
         jac_r = ca.jacobian(residual, z)
         hessian = ca.triu(ca.mtimes(jac_r.T, jac_r))  # Gauss–Newton part, upper triangle
         gradient = ca.mtimes(jac_r.T, residual) + linear
@@ -276,15 +285,51 @@ class AvoidanceProblem:
             [hessian, gradient, ca.densify(ca.horzcat(*risk_gradient)), ca.horzcat(*risk_hessian),
              ca.densify(risk_stages), g, ca.jacobian(g, z), objective],
             ["z", "p"], ["H", "q", "risk_gradient", "risk_hessian", "risk", "g", "J", "f"])
+        self._buffers()
+
+    def _function(self, name: str) -> ca.Function:
+        """The CasADi function of ``name`` (one of :data:`GENERATED`)."""
+        return {"linearisation": self.linearisation, "constraints": self.constraints,
+                "stage_rows": self._stage_rows, "rollout": self._rollout}[name]
+
+    def evaluator(self, name: str) -> ca.Function:
+        """What this copy evaluates ``name`` (one of :data:`GENERATED`) with: its generated
+        code if this copy was made with code generation and the code is there, else the
+        CasADi function itself (the virtual machine). Both give the same numbers."""
+        if self.codegen != "off":
+            generated = self._generated.get(name)
+            if generated is not None:
+                return generated
+        return self._function(name)
+
+    def generated_functions(self) -> tuple[str, ...]:
+        """The functions of :data:`GENERATED` this copy evaluates through generated code."""
+        return tuple(name for name in GENERATED if self.evaluator(name) is not self._function(name))
+
+    def generate(self, mode: str) -> dict[str, bool]:
+        """Load (mode "load") or compile and load (mode "build") the generated code of
+        every function in :data:`GENERATED` (:func:`react_mpc.ocp.codegen.generated`), once
+        per problem and process; which ones have it. A function whose code was found missing
+        in "load" mode is looked for again by a later "build"."""
+        size = self.size
+        where = (f"{size.slots} slot(s), {size.boundaries} boundaries, N = {size.horizon}, {size.discs} discs, "
+                 f"{size.risk_model}")
+        with _building:  # problems are shared across threads: load each library once
+            for name in GENERATED:
+                if self._generated.get(name) is None and (name not in self._generated or mode == "build"):
+                    self._generated[name] = codegen.generated(self._function(name), mode, f"{name} ({where})")
+            return {name: self._generated[name] is not None for name in GENERATED}
 
     def _buffers(self) -> None:
         """The numpy buffers the numeric helpers below evaluate through (see :meth:`owned`)."""
-        self._rollout_map = NumpyFunction(self._rollout)
-        self._constraints_numpy = NumpyFunction(self.constraints)
-        self._stage_rows_numpy = NumpyFunction(self._stage_rows)
+        self._rollout_map = NumpyFunction(self.evaluator("rollout"))
+        self._constraints_numpy = NumpyFunction(self.evaluator("constraints"))
+        self._stage_rows_numpy = NumpyFunction(self.evaluator("stage_rows"))
 
-    def owned(self) -> AvoidanceProblem:
-        """This problem with numeric buffers of its own.
+    def owned(self, codegen: str = "off") -> AvoidanceProblem:
+        """This problem with numeric buffers of its own, evaluated through generated code
+        where ``codegen`` (:data:`react_mpc.ocp.codegen.MODES`) is not "off" and the code is
+        there (:meth:`generate` loads or builds it), else through the virtual machine.
 
         The symbols, the CasADi functions and the index layout are shared: nothing changes
         them after construction, and CasADi evaluates one function from several threads at
@@ -293,7 +338,10 @@ class AvoidanceProblem:
         copy of the problem, and planners stepped from different threads never evaluate
         into the same buffer (shared, two planners built in one thread and stepped from
         two gave plans that differed from run to run)."""
+        if codegen != "off":
+            self.generate(codegen)
         twin = copy.copy(self)
+        twin.codegen = codegen
         twin._buffers()
         return twin
 

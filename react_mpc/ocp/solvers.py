@@ -130,7 +130,7 @@ class RTISolver:
         self._diagonal_at = _positions(pattern, diagonal, diagonal)
         self._block_upper = (i, j)
         self._stage_poses = blocks
-        self._linearise = NumpyFunction(self._lin)
+        self._linearise = NumpyFunction(problem.evaluator("linearisation"))  # generated code, or the VM
         if qp_solver == "osqp":
             self._qp = _OSQP(pattern, J, dict(eps_abs=eps, eps_rel=eps, max_iter=max_qp_iterations))
         elif qp_solver == "hpipm":

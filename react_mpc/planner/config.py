@@ -27,6 +27,7 @@ MODES = ("nominal", "decelerate", "emergency")  # selected by warning level 0, 1
 BACKENDS = ("rti", "ipopt")
 RISK_MODELS = ("react", "drf")  # what the soft cost and the warning levels come from
 QP_SOLVERS = ("hpipm", "osqp")
+CODEGEN_MODES = ("off", "load", "build")  # react_mpc.ocp.codegen.MODES
 PREDICTIONS = ("constant_velocity", "constant_acceleration", "constant_turn_rate", "lane_following")
 
 
@@ -86,10 +87,12 @@ class SolverParameters(ParameterGroup):
     osqp_max_iter: int  # OSQP's ADMM iterations per QP [iterations]
     ipopt_max_iterations: int  # ipopt: iterations per step [iterations]
     ipopt_tolerance: float  # ipopt: its convergence tolerance [-]
+    codegen: str = "off"  # the problems' evaluation: "off" (CasADi's VM), "load" or "build" generated code (react_mpc.ocp.codegen) [-]
 
     def __post_init__(self) -> None:
         name = "SolverParameters"
         check.one_of(f"{name}.qp_solver", self.qp_solver, QP_SOLVERS)
+        check.one_of(f"{name}.codegen", self.codegen, CODEGEN_MODES)
         for field in ("max_iterations", "cold_iterations", "qp_max_iterations", "osqp_max_iter",
                       "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))

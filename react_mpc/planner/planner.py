@@ -42,7 +42,7 @@ from ..scene import EgoState, Participant, Road
 from ..traffic import Traffic
 from ..vehicle.bicycle import KinematicBicycle
 from . import fallback
-from .config import ControllerParameters, controller_parameters
+from .config import CODEGEN_MODES, ControllerParameters, controller_parameters
 from .curves import CurveProfile, curve_profile, curve_speed
 from .fallback import lane_plan, shifted_controls
 from .inputs import check_on_road, check_speed, check_vehicle, vehicle_sets
@@ -110,6 +110,14 @@ class Planner:
     built inside ``step``. A scene with more participants than ``max_participants`` plans
     against the nearest ones (``plan.ignored`` counts the rest).
 
+    ``codegen`` overrides the set's ``solver.codegen``: "off" evaluates the problems in
+    CasADi's virtual machine; "load" through generated C code where the user's cache holds
+    it (``react-mpc build`` compiles it); "build" compiles what the cache lacks first — at
+    construction or :meth:`warm_up`, never in ``step`` (minutes once per machine and
+    parameter set; later constructions load it in milliseconds). Without a compiler, or
+    where compiling fails, one logged line says so and the virtual machine takes over: the
+    plans are the same either way (:mod:`react_mpc.ocp.codegen`).
+
     Threads: a planner owns everything a step changes (its warm start, supervisor, solvers
     and evaluation buffers; the compiled problems it shares are never changed), so planners
     built in one thread and stepped from several plan exactly as they would one after the
@@ -120,7 +128,7 @@ class Planner:
 
     def __init__(self, parameters: ControllerParameters | str = "default", *, backend: str | None = None,
                  vehicle: VehicleParameters | str = "sedan", risk: RiskParameters | str = "default",
-                 deadline: float | None = None, warm_up: bool = True):
+                 deadline: float | None = None, warm_up: bool = True, codegen: str | None = None):
         self.parameters = controller_parameters(parameters) if isinstance(parameters, str) else parameters
         if not isinstance(self.parameters, ControllerParameters):
             raise ValueError(f"parameters must be ControllerParameters or a set name, got {parameters!r}")
@@ -139,6 +147,7 @@ class Planner:
         seconds = self.parameters.solver.deadline if deadline is None else \
             check.non_negative("Planner.deadline", deadline)
         self.deadline: float | None = seconds if seconds > 0.0 else None
+        self.codegen = check.one_of("Planner.codegen", codegen or self.parameters.solver.codegen, CODEGEN_MODES)
         self._problems: dict[tuple[int, int], tuple[AvoidanceProblem, object]] = {}
         self._busy = threading.Lock()  # held by the thread inside step, reset or warm_up (see _enter)
         self._holder = ""
@@ -155,9 +164,14 @@ class Planner:
                 boundaries.add(2)  # eq. 7's one-lane road cannot be padded (risk/field.py)
             for slots in slot_counts(self.parameters.size.max_participants):
                 for count in sorted(boundaries):
-                    self._problem(slots, count)
+                    self._problem(slots, count, self.codegen)
         finally:
             self._busy.release()
+
+    def generated_code(self) -> dict[tuple[int, int], tuple[str, ...]]:
+        """Per built problem (participant slots, road boundaries), the functions it
+        evaluates through generated code (none: the virtual machine evaluates them all)."""
+        return {key: problem.generated_functions() for key, (problem, _) in sorted(self._problems.items())}
 
     def _enter(self, method: str) -> None:
         """Take the planner for this thread, or refuse: two threads in one planner would
@@ -420,13 +434,16 @@ class Planner:
             return 2
         return self.parameters.size.max_lanes + 1
 
-    def _problem(self, slots: int, boundaries: int):
+    def _problem(self, slots: int, boundaries: int, codegen: str = "off"):
+        """The problem and solver of this size. Generated code enters only here from
+        :meth:`warm_up` (``codegen``): a problem ``step`` has to build itself is evaluated by
+        the virtual machine, so a step never compiles, loads or hashes a library."""
         key = (slots, boundaries)
         if key not in self._problems:
             size = ProblemSize(self.horizon, slots, boundaries, self.parameters.size.ego_discs,
                                self.parameters.risk_model)
             # The compiled problem is shared; the buffers it is evaluated through are this planner's.
-            problem = cached_problem(self.model, self.risk.field, size, self.baselines.drf).owned()
+            problem = cached_problem(self.model, self.risk.field, size, self.baselines.drf).owned(codegen)
             p = self.parameters.solver
             if self.backend == "rti":
                 solver = BACKENDS["rti"](problem, qp_solver=p.qp_solver, tolerance=p.tolerance, eps=p.osqp_eps,
