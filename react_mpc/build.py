@@ -29,8 +29,19 @@ def main(argv: list[str] | None = None, prog: str = "react-mpc build") -> int:
                                                       "$XDG_CACHE_HOME/react-mpc or ~/.cache/react-mpc)")
     args = parser.parse_args(argv)
     configure_logging(max(args.verbose, 1))  # the compiler's progress is info: shown by default
+    before = os.environ.get("REACT_MPC_CACHE")
     if args.cache is not None:
         os.environ["REACT_MPC_CACHE"] = args.cache
+    try:
+        return _build(parser, args)
+    finally:  # called in-process (tests, scripts), the folder is this command's only
+        if before is None:
+            os.environ.pop("REACT_MPC_CACHE", None)
+        else:
+            os.environ["REACT_MPC_CACHE"] = before
+
+
+def _build(parser, args) -> int:
     from .ocp import codegen
     from .ocp.problem import GENERATED
     from .planner import Planner

@@ -120,7 +120,7 @@ def test_console_script_dispatches_to_demo_and_bench(capsys):
 
 
 def test_help_texts_carry_no_rest_markup(capsys):
-    helps = [(demo, ["--help"]), (bench, ["--help"]), (react_mpc, ["--help"])]
+    helps = [(demo, ["--help"]), (bench, ["--help"]), (react_mpc, ["--help"]), (react_mpc, ["build", "--help"])]
     helps += [(bench, [name, "--help"]) for name in ("latency", "calibration", "sweep", "fuzz", "report")]
     for command, argv in helps:
         with pytest.raises(SystemExit):
@@ -300,3 +300,21 @@ def test_the_demo_names_its_files_after_the_scenario_inside_out(tmp_path, capsys
     assert sorted(p.name for p in out.iterdir()) == ["cut in, v2-heatmap.png", "cut in, v2-profiles.png",
                                                      "cut in, v2-react.npz", "cut in, v2-trajectories.png"]
     assert "cut in, v2-react.npz" in capsys.readouterr().out
+
+
+def test_the_build_command_without_a_compiler_is_one_line(capsys, monkeypatch, tmp_path):
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    line = _usage_error(capsys, react_mpc, ["build", "--cache", str(tmp_path / "cache")])
+    assert line.startswith("react-mpc build: error:") and "no C compiler" in line
+    line = _usage_error(capsys, bench, ["latency", "--codegen"])
+    assert "--codegen" in line and "no C compiler" in line
+    assert not (tmp_path / "cache").exists()
+
+
+def test_the_build_command_refuses_an_unknown_set_by_name(capsys, tmp_path):
+    from react_mpc.ocp import codegen
+
+    if codegen.compiler() is None:
+        pytest.skip("no C compiler")
+    line = _usage_error(capsys, react_mpc, ["build", "--parameters", "fastest", "--cache", str(tmp_path)])
+    assert "fastest" in line

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .._cli import Parser, Progress, add_verbose, add_version, configure_logging, fail, guard_pipe
 from .._files import safe_stem
-from .latency import PARTS, ROADS, assessment_latency, deadline_study, planner_latency
+from .latency import PARTS, ROADS, assessment_latency, codegen_latency, deadline_study, planner_latency
 
 
 def _add_ngsim_and_jobs(command) -> None:
@@ -69,6 +69,10 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
                          help="busy processes competing with the deadline study (default 2)")
     latency.add_argument("--road", choices=ROADS, default="straight",
                          help="the scenes' road: straight (default) or curved (three lanes round a 300 m-radius curve)")
+    latency.add_argument("--codegen", action="store_true",
+                         help="instead: the planner step on CasADi's virtual machine against generated C code, "
+                              "interleaved, on both roads, and the construction times (builds what the cache lacks "
+                              "first: minutes with an empty cache)")
     latency.add_argument("--quiet", action="store_true", help="no progress display")
     calib = sub.add_parser("calibration", parents=[common],
                         help="REACT's free parameters against labelled hazards and real traffic")
@@ -149,6 +153,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
         if not value >= 0:  # also NaN
             fail(parser, f"{flag} must be >= 0, got {value}")
 
+    if args.codegen:
+        return _codegen(args, parser)
     with Progress("latency", unit="cases", quiet=args.quiet) as progress:
         progress.note("assessment")
         rows = assessment_latency(repeats=args.repeats, road=args.road)
@@ -180,6 +186,36 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
               f"busy processes on {study['cpus']} cores): {study['steps']} steps, {study['deadline_misses']} missed, "
               f"longest run of fallbacks {study['longest_fallback_run']}, step median {study['step_ms']['median_ms']:.1f}"
               f" ms, max {study['step_ms']['max_ms']:.1f} ms, collision: {'yes' if study['collision'] else 'no'}")
+    return 0
+
+
+def _codegen(args, parser) -> int:
+    from ..ocp import codegen
+
+    if codegen.compiler() is None:
+        fail(parser, "--codegen: no C compiler found (gcc or cc on the PATH, or $CC)")
+    with Progress("latency --codegen", unit="cases", quiet=args.quiet) as progress:
+        progress.note(f"constructions (cache {codegen.cache_dir()})")
+        result = codegen_latency(repeats=args.plan_repeats, progress=progress)
+    if args.json:
+        machine = {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count()}
+        json.dump({"machine": machine, **result}, sys.stdout, indent=2)
+        print()
+        return 0
+    print(f"cache {codegen.cache_dir()}, flags {' '.join(codegen.FLAGS)}, load average "
+          f"{' / '.join(f'{x:.2f}' for x in result['load_average'])} on {os.cpu_count()} cores")
+    for c in result["constructions"]:
+        print(f"construction codegen={c['mode']:<6} {c['construct_s']:8.2f} s (import {c['import_s']:.2f} s): "
+              f"{c['compiled']} libraries compiled, {c['loaded']} loaded, {c['generated']} of {c['problems']} "
+              f"problems on generated code")
+    print()
+    print(f"{'road':<9}{'agents':>7}{'VM median':>10}{'p99':>8}{'gen median':>11}{'p99':>8}{'ratio':>7}"
+          f"{'p99 ratio':>10}{'lin VM':>8}{'lin gen':>8}{'ratio':>7}{'identical':>10}")
+    for r in result["rows"]:
+        vm, gen = r["vm"], r["generated"]
+        print(f"{r['road']:<9}{r['participants']:>7}{vm['median_ms']:>10.2f}{vm['p99_ms']:>8.2f}{gen['median_ms']:>11.2f}"
+              f"{gen['p99_ms']:>8.2f}{r['median_ratio']:>7.2f}{r['p99_ratio']:>10.2f}{vm['linearisation_ms']:>8.2f}"
+              f"{gen['linearisation_ms']:>8.2f}{r['linearisation_ratio']:>7.2f}{'yes' if r['identical'] else 'NO':>10}")
     return 0
 
 

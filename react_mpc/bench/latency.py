@@ -184,3 +184,73 @@ def deadline_study(deadline: float = 0.05, load: int = 2, scenario: str = "highw
             "fallbacks": sum(s != "ok" for s in statuses), "longest_fallback_run": longest,
             "collision": bool(run.log.collision >= 0),
             "step_ms": summary(np.array([p.step_time for p in run.plans if p is not None]))}
+
+
+_CONSTRUCT = """
+import json, sys, time
+started = time.perf_counter()
+from react_mpc import Planner
+from react_mpc.ocp import codegen
+imported = time.perf_counter()
+planner = Planner(codegen=sys.argv[1])
+done = time.perf_counter()
+print(json.dumps({"import_s": imported - started, "construct_s": done - imported, **codegen.counts(),
+                  "generated": sum(bool(n) for n in planner.generated_code().values()),
+                  "problems": len(planner.generated_code())}))
+"""
+
+
+def construction_time(mode: str) -> dict:
+    """A default Planner's construction in a fresh process (nothing built before it) with
+    ``codegen=mode``: seconds, and the libraries it compiled and loaded."""
+    import json
+
+    run = subprocess.run([sys.executable, "-c", _CONSTRUCT, mode], capture_output=True, text=True, check=True)
+    return {"mode": mode, **json.loads(run.stdout.strip().splitlines()[-1])}
+
+
+def codegen_latency(counts=(1, 8, 32), repeats: int = 200, seed: int = 0, roads=ROADS,
+                    progress: Callable[[int, int], None] | None = None) -> dict:
+    """The planner step on CasADi's virtual machine against generated code, interleaved.
+
+    First three constructions of the default planner, each in a fresh process: with
+    ``codegen="build"`` (it compiles what the cache lacks — with an empty cache, the
+    first construction on a machine), then with "load" (a warm cache) and "off". Then two
+    planners in this process, one per path, are stepped alternately on the same scenes
+    (the order swapped every step), so both see the same machine state; each row gives
+    both paths' median / p99 / max step time, their linearisation medians, the ratios,
+    and whether every plan of the two was identical."""
+    from ..planner import Planner
+
+    constructions = [construction_time(mode) for mode in ("build", "load", "off")]
+    planners = {"vm": Planner(codegen="off"), "generated": Planner(codegen="load")}
+    rows, total = [], len(counts) * len(roads)
+    for road in roads:
+        for n in counts:
+            ego, others, lanes = traffic_scene(n, np.random.default_rng(seed + n), road)
+            samples = {name: [] for name in planners}
+            plans = {name: [] for name in planners}
+            for planner in planners.values():
+                planner.reset()
+            for i in range(repeats + 20):  # the first 20 of each: warm caches, not timed
+                for name in (("vm", "generated") if i % 2 == 0 else ("generated", "vm")):
+                    started = time.perf_counter()
+                    plan = planners[name].step(ego, others, lanes, desired_speed=15.0)
+                    if i >= 20:
+                        samples[name].append(time.perf_counter() - started)
+                        plans[name].append(plan)
+            row = {"road": road, "participants": n,
+                   "identical": all(np.array_equal(a.controls, b.controls) and np.array_equal(a.states, b.states)
+                                    for a, b in zip(plans["vm"], plans["generated"]))}
+            for name in planners:
+                row[name] = summary(np.array(samples[name]))
+                row[name]["linearisation_ms"] = float(np.median([p.timing["linearisation"] for p in plans[name]]) * 1e3)
+            row["median_ratio"] = row["vm"]["median_ms"] / row["generated"]["median_ms"]
+            row["p99_ratio"] = row["vm"]["p99_ms"] / row["generated"]["p99_ms"]
+            row["linearisation_ratio"] = row["vm"]["linearisation_ms"] / row["generated"]["linearisation_ms"]
+            rows.append(row)
+            if progress is not None:
+                progress(len(rows), total)
+    generated = planners["generated"].generated_code()
+    return {"constructions": constructions, "rows": rows, "load_average": list(os.getloadavg()),
+            "generated_problems": sum(bool(names) for names in generated.values()), "problems": len(generated)}

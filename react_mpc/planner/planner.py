@@ -439,7 +439,8 @@ class Planner:
         :meth:`warm_up` (``codegen``): a problem ``step`` has to build itself is evaluated by
         the virtual machine, so a step never compiles, loads or hashes a library."""
         key = (slots, boundaries)
-        if key not in self._problems:
+        # A problem step built on the virtual machine gets its generated code at the next warm_up.
+        if key not in self._problems or (codegen != "off" and self._problems[key][0].codegen == "off"):
             size = ProblemSize(self.horizon, slots, boundaries, self.parameters.size.ego_discs,
                                self.parameters.risk_model)
             # The compiled problem is shared; the buffers it is evaluated through are this planner's.

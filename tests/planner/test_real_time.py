@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from react_mpc import Planner, Road, controller_parameters
+from react_mpc.ocp import codegen
 from react_mpc.ocp import problem as problem_module
 from react_mpc.ocp import solvers
 from react_mpc.planner import planner as planner_module
@@ -24,7 +25,7 @@ def test_the_default_planner_has_no_wall_clock_deadline():
 
 def test_no_problem_is_built_inside_step_for_any_participant_count_or_road():
     planner = Planner()
-    built, compiled = problem_module.build_count(), dict(planner._problems)
+    built, compiled, generated = problem_module.build_count(), dict(planner._problems), codegen.counts()
     rng = np.random.default_rng(3)
     for lanes in range(1, planner.parameters.size.max_lanes + 1):
         road = Road.straight(lanes=lanes)
@@ -35,6 +36,7 @@ def test_no_problem_is_built_inside_step_for_any_participant_count_or_road():
             assert np.all(np.isfinite(plan.controls))
             assert plan.ignored == max(n - planner.parameters.size.max_participants, 0)
     assert problem_module.build_count() == built
+    assert codegen.counts() == generated  # no library compiled or loaded either (tests/planner/test_codegen.py)
     assert planner._problems.keys() == compiled.keys()
     assert all(planner._problems[k][1] is compiled[k][1] for k in compiled)  # no solver rebuilt either
 
