@@ -59,11 +59,13 @@ def compiled(tmp_path_factory):
 
 def closed_loop(planner: Planner, steps: int = 25) -> list:
     """A slow car ahead in the ego's lane, closed through the planner's own model: the
-    warning rises and the plan brakes, so the modes change along the loop."""
+    warning rises from level 1 to 2 (decelerate, then emergency); from step 10 a second car
+    follows behind, so the loop plans in both problems (one and two participant slots)."""
     state, plans = np.array([0.0, 0.0, 0.0, 15.0]), []
     for k in range(steps):
         ego = ego_at(float(state[3]), x=float(state[0]), y=float(state[1]), heading=float(state[2]))
-        plan = planner.step(ego, [car(35.0 + 5.0 * 0.1 * k, 0.0, 5.0)], ROAD, desired_speed=15.0)
+        others = [car(47.0 + 5.0 * 0.1 * k, 0.0, 5.0)] + ([car(-30.0 + 1.5 * (k - 10), 0.0, 15.0)] if k >= 10 else [])
+        plan = planner.step(ego, others, ROAD, desired_speed=15.0)
         plans.append(plan)
         state = planner.model.step(state, plan.controls[0])
     return plans
@@ -200,7 +202,7 @@ def test_compiled_plans_are_the_virtual_machines_over_a_closed_loop(compiled):
     assert all(names == () for names in machine.generated_code().values())
     planner.reset()
     ours, theirs = closed_loop(planner), closed_loop(machine)
-    assert {p.mode for p in ours} != {"nominal"}  # the loop leaves the nominal mode
+    assert {p.mode for p in ours} == {"decelerate", "emergency"}
     for a, b in zip(ours, theirs):
         assert (a.status, a.mode, a.level, a.iterations) == (b.status, b.mode, b.level, b.iterations)
         np.testing.assert_array_equal(a.states, b.states)  # exactly: the same arithmetic in the same order
