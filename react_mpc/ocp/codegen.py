@@ -21,6 +21,14 @@ the same arithmetic in the same order (compiled without ``-ffast-math`` and with
 ``-ffp-contract=off``, so no fused multiply-add reorders a rounding), and the plans of the
 two paths are identical (``tests/ocp/test_codegen.py``).
 
+Hashing a serialisation costs about a second for the largest problem, so a library is
+also found by its recipe (:func:`recipe_key`): what the function was built from — the
+caller's description of it (the problem's parameters and size) and every source file of
+the package — under which the cache keeps the full key in a small index file. A later run
+with the same sources and parameters finds its libraries without serialising anything; a
+change of either misses the index and falls back to the full key, so the index can be
+stale only in the name of a library that still exists under its full key.
+
 Writes to the cache are atomic: the compiler writes a temporary file in the cache folder,
 which :func:`os.replace` renames to its key's name, so a reader sees a whole library or
 none; two processes building the same key at once serialise on a lock file (POSIX), and
@@ -115,6 +123,54 @@ def key(function: ca.Function, compiler_id: tuple[str, str]) -> str:
     return digest.hexdigest()[:32]
 
 
+@lru_cache(maxsize=1)
+def _sources_digest() -> str:
+    """A hash of every Python source of the package (the code that builds the functions)."""
+    package = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(str(path.relative_to(package)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def recipe_key(function: ca.Function, recipe: str, compiler_id: tuple[str, str]) -> str:
+    """The index key of ``function`` built from ``recipe`` (a full description of its
+    inputs, e.g. the problem's parameters and size) by this package's sources."""
+    digest = hashlib.sha256()
+    for part in (ca.__version__, platform.machine(), *compiler_id, *FLAGS, _sources_digest(), function.name(), recipe):
+        digest.update(part.encode() + b"\0")
+    return digest.hexdigest()[:32]
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(handle, "w") as out:
+            out.write(text)
+        os.replace(temporary, path)
+    finally:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+
+
+def _library(function: ca.Function, found: tuple[str, str], folder: Path, recipe: str | None) -> Path:
+    """The library's path: through the recipe's index entry if it names one that exists,
+    else from the full key (the index entry written for next time)."""
+    index = None if recipe is None else folder / "index" / recipe_key(function, recipe, found)
+    if index is not None and index.is_file():
+        named = folder / index.read_text().strip()
+        if named.parent == folder and named.is_file():
+            return named
+    target = folder / f"{function.name()}-{key(function, found)}.so"
+    if index is not None and target.exists():
+        try:  # best effort: a read-only cache still serves its libraries by their full keys
+            index.parent.mkdir(parents=True, exist_ok=True)
+            _write_atomically(index, target.name)
+        except OSError:
+            pass
+    return target
+
+
 def notice(message: str) -> None:
     """Log ``message`` once per process (a missing compiler is said once, not per problem)."""
     if message not in _noticed:
@@ -166,11 +222,13 @@ def _matches(loaded: ca.Function, function: ca.Function) -> bool:
             and all(loaded.sparsity_out(i) == function.sparsity_out(i) for i in range(function.n_out())))
 
 
-def generated(function: ca.Function, mode: str, label: str = "") -> ca.Function | None:
+def generated(function: ca.Function, mode: str, label: str = "", recipe: str | None = None) -> ca.Function | None:
     """``function`` as generated code: loaded from the cache, compiled into it first when
     ``mode`` is "build"; None where the virtual machine is to evaluate it instead (mode
     "off", no compiler, the cache lacks it in mode "load", or compiling or loading failed —
-    each said once in the log). ``label`` names the function in those lines."""
+    each said once in the log). ``label`` names the function in those lines; ``recipe``,
+    a full description of what it was built from, lets a later run find it without
+    hashing its serialisation (see the module's notes)."""
     if mode not in MODES:
         raise ValueError(f"codegen must be one of {', '.join(MODES)}, got {mode!r}")
     if mode == "off":
@@ -182,9 +240,9 @@ def generated(function: ca.Function, mode: str, label: str = "") -> ca.Function 
         return None
     label = label or function.name()
     folder = cache_dir()
-    target = folder / f"{function.name()}-{key(function, found)}.so"
     with _lock:
         try:
+            target = _library(function, found, folder, recipe)
             if not target.exists():
                 if mode == "load":
                     notice(f"generated code for {label} is not in {folder}: the virtual machine evaluates it "
@@ -195,6 +253,7 @@ def generated(function: ca.Function, mode: str, label: str = "") -> ca.Function 
                     if not target.exists():  # another process may have built it while this one waited
                         _log.info("compiling %s into %s", label, target)
                         _compile(function, target, found[0])
+                _library(function, found, folder, recipe)  # its index entry
             loaded = ca.external(function.name(), str(target))
         except subprocess.CalledProcessError as error:
             last = (error.stderr or "").strip().splitlines()[-1:] or ["no message"]

@@ -154,7 +154,7 @@ class AvoidanceProblem:
                  drf: DRFParameters | None = None):
         if not isinstance(risk, FieldParameters):  # the field is all of REACT that is compiled in
             raise ValueError(f"risk must be FieldParameters (RiskParameters.field), got {type(risk).__name__}")
-        self.vehicle, self.risk, self.size = vehicle, risk, size
+        self.vehicle, self.risk, self.size, self._drf = vehicle, risk, size, drf
         if size.risk_model == "drf" and drf is None:
             raise ValueError("a DRF problem needs the DRF parameters")
         N, S, B, D = size.horizon, size.slots, size.boundaries, size.discs
@@ -314,10 +314,14 @@ class AvoidanceProblem:
         size = self.size
         where = (f"{size.slots} slot(s), {size.boundaries} boundaries, N = {size.horizon}, {size.discs} discs, "
                  f"{size.risk_model}")
+        # Everything the functions are built from (with the package's sources, codegen's index key).
+        recipe = repr((self.vehicle.parameters, self.vehicle.dt, self.risk, size,
+                       self._drf if size.risk_model == "drf" else None))
         with _building:  # problems are shared across threads: load each library once
             for name in GENERATED:
                 if self._generated.get(name) is None and (name not in self._generated or mode == "build"):
-                    self._generated[name] = codegen.generated(self._function(name), mode, f"{name} ({where})")
+                    self._generated[name] = codegen.generated(self._function(name), mode, f"{name} ({where})",
+                                                              f"{recipe} {name}")
             return {name: self._generated[name] is not None for name in GENERATED}
 
     def _buffers(self) -> None:

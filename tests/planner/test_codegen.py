@@ -230,3 +230,20 @@ def test_a_problem_built_inside_step_stays_in_the_virtual_machine(compiled, monk
     planner.warm_up()  # the place generated code enters: loaded from the cache, nothing compiled
     assert codegen.counts()["compiled"] == before["compiled"]
     assert all(set(names) == ALL for names in planner.generated_code().values())
+
+
+@needs_compiler
+def test_a_library_is_found_by_its_recipe_without_hashing_the_function(cache, monkeypatch):
+    function = KinematicBicycle("sedan", 0.04).discrete
+    assert codegen.generated(function, "build", recipe="sedan at 0.04 s") is not None
+
+    def no_hashing(*_):
+        raise AssertionError("serialised and hashed")
+
+    monkeypatch.setattr(codegen, "key", no_hashing)
+    assert codegen.generated(function, "load", recipe="sedan at 0.04 s") is not None
+    with pytest.raises(AssertionError, match="serialised"):  # another recipe: the full key decides
+        codegen.generated(function, "load", recipe="sedan at 0.04 s, changed")
+    monkeypatch.setattr(codegen, "_sources_digest", lambda: "other sources")
+    with pytest.raises(AssertionError, match="serialised"):  # other sources: the same
+        codegen.generated(function, "load", recipe="sedan at 0.04 s")
