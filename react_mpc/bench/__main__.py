@@ -205,7 +205,8 @@ def _codegen(args, parser) -> int:
     print(f"cache {codegen.cache_dir()}, flags {' '.join(codegen.FLAGS)}, load average "
           f"{' / '.join(f'{x:.2f}' for x in result['load_average'])} on {os.cpu_count()} cores")
     for c in result["constructions"]:
-        print(f"construction codegen={c['mode']:<6} {c['construct_s']:8.2f} s (import {c['import_s']:.2f} s): "
+        print(f"construction codegen={c['mode']:<6} {c['construct_s']:8.2f} s (of which generated code "
+              f"{c['codegen_s']:.3f} s; import {c['import_s']:.2f} s): "
               f"{c['compiled']} libraries compiled, {c['loaded']} loaded, {c['generated']} of {c['problems']} "
               f"problems on generated code")
     print()

@@ -192,9 +192,19 @@ started = time.perf_counter()
 from react_mpc import Planner
 from react_mpc.ocp import codegen
 imported = time.perf_counter()
+spent = [0.0]
+generated = codegen.generated
+def timed(*args, **kwargs):  # the time spent finding, compiling and loading libraries
+    began = time.perf_counter()
+    try:
+        return generated(*args, **kwargs)
+    finally:
+        spent[0] += time.perf_counter() - began
+codegen.generated = timed
 planner = Planner(codegen=sys.argv[1])
 done = time.perf_counter()
-print(json.dumps({"import_s": imported - started, "construct_s": done - imported, **codegen.counts(),
+print(json.dumps({"import_s": imported - started, "construct_s": done - imported, "codegen_s": spent[0],
+                  **codegen.counts(),
                   "generated": sum(bool(n) for n in planner.generated_code().values()),
                   "problems": len(planner.generated_code())}))
 """
@@ -202,7 +212,8 @@ print(json.dumps({"import_s": imported - started, "construct_s": done - imported
 
 def construction_time(mode: str) -> dict:
     """A default Planner's construction in a fresh process (nothing built before it) with
-    ``codegen=mode``: seconds, and the libraries it compiled and loaded."""
+    ``codegen=mode``: seconds, of which in finding, compiling and loading libraries, and
+    how many it compiled and loaded."""
     import json
 
     run = subprocess.run([sys.executable, "-c", _CONSTRUCT, mode], capture_output=True, text=True, check=True)
