@@ -65,7 +65,8 @@ WEIGHTS = ("lateral", "heading", "speed", "accel", "steer", "accel_rate", "steer
 #: replace by generated code: the QP's data at an iterate (every SQP iteration), the
 #: constraint values and the last stage's rows (a plan's verification) and the dynamics
 #: rollout (its defect). The cost breakdown (``cost_terms``) is evaluated only when a plan's
-#: cost is read, and stays in the virtual machine.
+#: cost is read, and stays in the virtual machine, as does the bicycle's single step
+#: (``KinematicBicycle.step``: 11 µs a call compiled or not, all of it the call's overhead).
 GENERATED = ("linearisation", "constraints", "stage_rows", "rollout")
 
 #: Cost groups reported in a plan's breakdown.
