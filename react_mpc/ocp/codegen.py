@@ -171,10 +171,13 @@ def _library(function: ca.Function, found: tuple[str, str], folder: Path, recipe
     return target
 
 
-def notice(message: str) -> None:
-    """Log ``message`` once per process (a missing compiler is said once, not per problem)."""
-    if message not in _noticed:
-        _noticed.add(message)
+def notice(message: str, once: str | None = None) -> None:
+    """Log ``message`` once per process for its kind ``once`` (default: the message itself):
+    a missing compiler, a cache without the code, a compiler that fails are said in one
+    line each, not once per function."""
+    kind = message if once is None else once
+    if kind not in _noticed:
+        _noticed.add(kind)
         _log.warning(message)
 
 
@@ -245,8 +248,8 @@ def generated(function: ca.Function, mode: str, label: str = "", recipe: str | N
             target = _library(function, found, folder, recipe)
             if not target.exists():
                 if mode == "load":
-                    notice(f"generated code for {label} is not in {folder}: the virtual machine evaluates it "
-                           "(run 'react-mpc build' to compile it once)")
+                    notice(f"generated code for {label} (and perhaps more) is not in {folder}: the virtual machine "
+                           "evaluates what is missing (run 'react-mpc build' to compile it once)", f"missing {folder}")
                     return None
                 folder.mkdir(parents=True, exist_ok=True)
                 with _file_lock(folder / f".{target.stem}.lock"):
@@ -255,16 +258,17 @@ def generated(function: ca.Function, mode: str, label: str = "", recipe: str | N
                         _compile(function, target, found[0])
                 _library(function, found, folder, recipe)  # its index entry
             loaded = ca.external(function.name(), str(target))
+            if not _matches(loaded, function):
+                notice(f"the library {target} does not match {label}: the virtual machine evaluates it")
+                return None
+            _counts["loaded"] += 1
+            return loaded
         except subprocess.CalledProcessError as error:
             last = (error.stderr or "").strip().splitlines()[-1:] or ["no message"]
-            notice(f"compiling {label} failed ({found[0]}: {last[0]}): the virtual machine evaluates it")
+            notice(f"compiling {label} failed ({found[0]}: {last[0]}): the virtual machine evaluates what does "
+                   "not compile", f"failed {found[0]}")
             return None
         except (OSError, RuntimeError, subprocess.SubprocessError) as error:
             notice(f"generated code for {label} unavailable ({type(error).__name__}: "
                    f"{' '.join(str(error).split())[:200]}): the virtual machine evaluates it")
             return None
-    if not _matches(loaded, function):
-        notice(f"the library {target} does not match {label}: the virtual machine evaluates it")
-        return None
-    _counts["loaded"] += 1
-    return loaded

@@ -168,7 +168,7 @@ def test_a_failing_compiler_leaves_the_virtual_machine_and_the_cache_clean(cache
     with caplog.at_level(logging.WARNING, logger="react_mpc"):
         planner = Planner(small(horizon=9), codegen="build")
     notices = [r.getMessage() for r in caplog.records if r.name == codegen.__name__]
-    assert notices and all("failed" in n and "out of luck" in n for n in notices)
+    assert len(notices) == 1 and "failed" in notices[0] and "out of luck" in notices[0]  # one line, not one per function
     assert all(names == () for names in planner.generated_code().values())
     assert not [p for p in cache.iterdir() if p.suffix in (".so", ".tmp")]
     assert np.all(np.isfinite(planner.step(ego_at(12.0), [car(30.0, 0.0, 5.0)], ROAD).controls))
@@ -180,7 +180,8 @@ def test_load_mode_never_compiles(cache, caplog):
         planner = Planner(small(horizon=7), codegen="load")
     assert codegen.counts()["compiled"] == before["compiled"]
     assert all(names == () for names in planner.generated_code().values())
-    assert any("react-mpc build" in r.getMessage() for r in caplog.records)
+    notices = [r.getMessage() for r in caplog.records if r.name == codegen.__name__]
+    assert len(notices) == 1 and "react-mpc build" in notices[0]
 
 
 @needs_compiler
