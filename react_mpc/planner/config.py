@@ -80,6 +80,7 @@ class SolverParameters(ParameterGroup):
     qp_solver: str  # rti: "hpipm" or "osqp" [-]
     max_iterations: int  # rti: SQP iterations per step from the shifted solution [iterations]
     cold_iterations: int  # rti: SQP iterations on a cold start [iterations]
+    extra_iterations: int  # rti: SQP iterations of a step after its first solve, every further solve's [iterations]
     tolerance: float  # rti: stop iterating when max |Δz| falls below this [units of z: m, rad, m/s, m/s^2]
     qp_max_iterations: int  # rti + hpipm: interior-point iterations per QP [iterations]
     deadline: float  # wall-clock deadline per step, 0 = none [s]
@@ -93,7 +94,7 @@ class SolverParameters(ParameterGroup):
         name = "SolverParameters"
         check.one_of(f"{name}.qp_solver", self.qp_solver, QP_SOLVERS)
         check.one_of(f"{name}.codegen", self.codegen, CODEGEN_MODES)
-        for field in ("max_iterations", "cold_iterations", "qp_max_iterations", "osqp_max_iter",
+        for field in ("max_iterations", "cold_iterations", "extra_iterations", "qp_max_iterations", "osqp_max_iter",
                       "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))
         for field in ("tolerance", "osqp_eps", "ipopt_tolerance"):
