@@ -244,6 +244,12 @@ def _fuzz(args, parser) -> int:
               f"limit violations of ok plans {sum(t['ok_violations'].values())} {t['ok_violations'] or ''}, "
               f"of other plans {sum(t['fallback_violations'].values())} {t['fallback_violations'] or ''}, "
               f"ok plans overlapping a prediction {t['ok_overlaps']}")
+        for road, r in t.get("roads", {}).items():
+            print(f"  {road:<8} {r['steps']} steps: exceptions {sum(r['exceptions'].values())}, non-finite "
+                  f"{r['non_finite']}, limit violations {sum(r['ok_violations'].values())} (ok) "
+                  f"{sum(r['fallback_violations'].values())} (other), ok overlaps {r['ok_overlaps']}; solver_failed "
+                  f"{100 * r['solver_failure_rate']:.1f} %; statuses "
+                  + ", ".join(f"{k} {v}" for k, v in sorted(r["statuses"].items())))
         for fault, f in result["faults"].items():
             print(f"fault {fault:<8} {f['steps']} steps: statuses " + ", ".join(
                 f"{k} {v}" for k, v in sorted(f["statuses"].items())) + f"; defects {f['defects']}")

@@ -21,6 +21,7 @@ faults, and mutated scenario files through the loader.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -34,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _validate as check
+from ..lanes import ReferencePath
 from ..ocp.solvers import SolverResult
 from ..params import PARTICIPANT_KINDS
 from ..planner import Planner, controller_parameters
@@ -41,6 +44,7 @@ from ..planner.prediction import predict
 from ..resources import data_dir
 from ..scene import EgoState, Participant, Road
 from ..sim.geometry import corners, overlap
+from ..sim.scenario import RoadSpec
 from ..vehicle.bicycle import lateral_acceleration
 from ..vehicle.limits import grip_usage, rate_exceeded
 
@@ -50,7 +54,8 @@ _TOL = 1e-6
 
 @dataclass
 class Tally:
-    """Counts of one campaign; ``merge`` adds another's."""
+    """Counts of one campaign; ``merge`` adds another's. The planner campaign's also holds
+    one per road type (``by_road``), whose sum it is."""
 
     steps: int = 0
     statuses: Counter = field(default_factory=Counter)
@@ -59,7 +64,8 @@ class Tally:
     ok_violations: Counter = field(default_factory=Counter)  # limit -> ok plans breaking it
     fallback_violations: Counter = field(default_factory=Counter)
     ok_overlaps: int = 0
-    examples: list = field(default_factory=list)  # a few reproducers (seed, scene index, what)
+    examples: list = field(default_factory=list)  # a few reproducers (seed, scene index, road type, what)
+    by_road: dict = field(default_factory=dict)  # road type -> its Tally
 
     def merge(self, other: "Tally") -> "Tally":
         self.steps += other.steps
@@ -68,6 +74,8 @@ class Tally:
         self.non_finite += other.non_finite
         self.ok_overlaps += other.ok_overlaps
         self.examples += other.examples[: max(0, 10 - len(self.examples))]
+        for road, tally in other.by_road.items():
+            self.by_road.setdefault(road, Tally()).merge(tally)
         return self
 
     @property
@@ -77,32 +85,186 @@ class Tally:
         return (sum(self.exceptions.values()) + self.non_finite + sum(self.ok_violations.values())
                 + self.ok_overlaps + sum(self.fallback_violations.values()))
 
+    @property
+    def solver_failure_rate(self) -> float:
+        """The share of steps whose solve failed (status ``solver_failed``)."""
+        return self.statuses["solver_failed"] / self.steps if self.steps else 0.0
+
     def as_dict(self) -> dict:
-        return {"steps": self.steps, "statuses": dict(self.statuses), "exceptions": dict(self.exceptions),
-                "non_finite": self.non_finite, "ok_violations": dict(self.ok_violations),
-                "fallback_violations": dict(self.fallback_violations), "ok_overlaps": self.ok_overlaps,
-                "defects": self.defects, "examples": self.examples}
+        out = {"steps": self.steps, "statuses": dict(self.statuses), "exceptions": dict(self.exceptions),
+               "non_finite": self.non_finite, "ok_violations": dict(self.ok_violations),
+               "fallback_violations": dict(self.fallback_violations), "ok_overlaps": self.ok_overlaps,
+               "defects": self.defects, "solver_failure_rate": self.solver_failure_rate, "examples": self.examples}
+        if self.by_road:
+            out["roads"] = {road: self.by_road[road].as_dict() for road in ROAD_TYPES if road in self.by_road}
+        return out
 
 
 # --- random valid scenes ----------------------------------------------------------------
-def random_scene(rng: np.random.Generator, vehicle) -> tuple[EgoState, list[Participant], Road, float, float]:
-    """(ego, participants, road, braking, desired speed): valid, and as hostile as valid
-    input gets."""
+#: The road types a campaign draws, in turn (scene i: ROAD_TYPES[i % 4]): every kind of
+#: road the planner takes — a straight road; a curved one of straight and circular pieces
+#: as a scenario file gives it; a sampled centre line with map noise through
+#: ``ReferencePath.through`` (what the SUMO, CommonRoad and highway-env adapters build); the
+#: route of a turn at a junction as the scenario loader builds it.
+ROAD_TYPES = ("straight", "curved", "sampled", "junction")
+#: Lane widths drawn [m]: a 10 cm grid, so the tightest radius of a lane layout is found once.
+_WIDTHS = tuple(np.round(np.arange(2.8, 4.0001, 0.1), 1))
+#: The widest radius drawn for a curved road's arc, and for a junction's turn [m].
+_WIDEST_ARC, _WIDEST_TURN = 2000.0, 40.0
+
+
+@dataclass(frozen=True)
+class FuzzScene:
+    """One random valid scene and the road type it was drawn for."""
+
+    road_type: str  # one of ROAD_TYPES
+    ego: EgoState
+    participants: tuple[Participant, ...]
+    road: Road  # the ego's road (a junction's: the ego's route through it)
+    braking: float  # the brake pedal S_brake
+    desired: float  # the desired speed [m/s]
+    crossing: Road | None = None  # a junction's crossing road (the cross traffic's)
+
+
+def _loaded_road(table: dict) -> RoadSpec:
+    """The road of a [road] table as the scenario loader builds it (its checks, its
+    junction routes): raises ScenarioError where a file would be refused."""
+    from ..sim.scenario import scenario_from_data
+
+    data = {"name": "fuzz", "duration": 0.1, "road": table, "ego": {"x": 0.0, "y": 0.0, "speed_kmh": 0.0},
+            "annotations": {"hazardous": False}}
+    return scenario_from_data(data, Path("fuzz.toml")).road
+
+
+def _accepted(table: dict) -> bool:
+    from ..sim.scenario import ScenarioError
+
+    try:
+        _loaded_road(table)
+        return True
+    except ScenarioError:
+        return False
+
+
+@functools.lru_cache(maxsize=None)
+def tightest_radius(lanes: int, width: float, side: str) -> float:
+    """The smallest radius [m] the scenario loader accepts for a curved road's arc
+    (``side`` "left" or "right", the turn's direction) or, with ``side`` "turn_left" /
+    "turn_right", for a junction's ``turn_radius`` — found by bisection on the loader itself,
+    so the campaign follows whatever it refuses."""
+    def table(radius: float) -> dict:
+        base = {"lanes": lanes, "lane_width": width}
+        if side.startswith("turn_"):
+            return {**base, "type": "intersection", "route": side[5:], "turn_radius": radius}
+        return {**base, "type": "curved", "pieces": [{"length": 1.0, "radius": radius if side == "left" else -radius}]}
+
+    low, high = 1e-3, 100.0  # a turn_radius is at most 100 m
+    if not _accepted(table(high)):
+        raise ValueError(f"no radius up to {high:g} m is accepted for {lanes} lanes of {width} m ({side})")
+    for _ in range(20):  # to 1e-5 of the radius: the loader's own bound
+        middle = math.sqrt(low * high)
+        low, high = (low, middle) if _accepted(table(middle)) else (middle, high)
+    return high
+
+
+def _radius(rng: np.random.Generator, tightest: float, widest: float) -> float:
+    """A radius in [tightest, widest]: a third of them within 1.5× the tightest, the rest log-uniform."""
+    if rng.random() < 1 / 3:
+        return tightest * float(rng.uniform(1.0, 1.5))
+    return float(math.exp(rng.uniform(math.log(tightest), math.log(max(widest, tightest)))))
+
+
+def _pieces(rng: np.random.Generator, lanes: int, width: float) -> list[dict]:
+    """1–4 pieces of a curved road: straights and arcs of either hand down to the tightest
+    radius the loader accepts for these lanes."""
+    pieces = []
+    for _ in range(int(rng.integers(1, 5))):
+        length = float(rng.uniform(10.0, 250.0))
+        if rng.random() < 0.25:
+            pieces.append({"length": length})
+            continue
+        side = "left" if rng.random() < 0.5 else "right"
+        radius = _radius(rng, tightest_radius(lanes, width, side), _WIDEST_ARC)
+        # no arc beyond a full turn: a road does not loop over itself
+        pieces.append({"length": min(length, 1.5 * math.pi * radius), "radius": radius if side == "left" else -radius})
+    return pieces
+
+
+def _sampled_line(rng: np.random.Generator, lanes: int, width: float, origin, heading: float) -> Road:
+    """A centre line as a map gives it: points every 0.5–5 m along a curve whose curvature
+    varies linearly between random knots (clothoids, as roads are built), with 0–5 cm of
+    noise, through :meth:`ReferencePath.through`. Curvatures stay inside what the lanes take."""
+    reach = max((lanes - 0.5) * width, width / 2)
+    limit = 0.9 / reach  # |κ|·reach < 0.9 on the drawn curve; the fitted arcs add noise
+    knots = int(rng.integers(2, 6))
+    spacing = float(rng.uniform(0.5, 5.0))
+    length = float(rng.uniform(100.0, 500.0))
+    s = np.arange(0.0, length + spacing, spacing)
+    curvature = np.interp(s, np.linspace(0.0, length, knots),
+                          rng.choice([-1.0, 1.0], knots) * limit * rng.random(knots) ** 2)
+    theta = heading + np.concatenate([[0.0], np.cumsum(0.5 * (curvature[1:] + curvature[:-1]) * np.diff(s))])
+    step = np.diff(s)
+    mid = 0.5 * (theta[1:] + theta[:-1])
+    x = origin[0] + np.concatenate([[0.0], np.cumsum(step * np.cos(mid))])
+    y = origin[1] + np.concatenate([[0.0], np.cumsum(step * np.sin(mid))])
+    noise = float(rng.choice([0.0, 0.005, 0.02, 0.05]))
+    points = np.column_stack([x, y]) + rng.normal(0.0, noise, (len(s), 2))
+    return Road(lanes=Road.straight(lanes=lanes, lane_width=width).lanes, path=ReferencePath.through(points))
+
+
+def random_road(rng: np.random.Generator, road_type: str) -> tuple[Road, Road | None, tuple[float, float]]:
+    """(the ego's road, a junction's crossing road or None, the stretch of s the ego is
+    placed on) of ``road_type``."""
     lanes = int(rng.integers(1, 5))
-    width = float(rng.uniform(2.8, 4.0))
+    width = float(rng.choice(_WIDTHS))
     heading = float(rng.uniform(-math.pi, math.pi))
     origin = (float(rng.uniform(-1e4, 1e4)), float(rng.uniform(-1e4, 1e4)))
-    road = Road.straight(lanes=lanes, lane_width=width, origin=origin, heading=heading)
-    def world(station: float, lateral: float) -> tuple[float, float]:
-        x, y = road.from_frame(station, lateral)
-        return float(x), float(y)
+    if road_type == "straight":
+        return Road.straight(lanes=lanes, lane_width=width, origin=origin, heading=heading), None, (0.0, 0.0)
+    if road_type == "curved":
+        road = _loaded_road({"type": "curved", "lanes": lanes, "lane_width": width, "start": list(origin),
+                             "heading_deg": math.degrees(heading), "pieces": _pieces(rng, lanes, width)}).road
+        return road, None, (0.0, road.reference.length)
+    if road_type == "sampled":
+        for attempt in range(20):  # noise can fold a fitted arc inside the lanes: the Road refuses it, draw again
+            try:
+                road = _sampled_line(rng, lanes, width, origin, heading)
+                return road, None, (0.0, road.reference.length)
+            except ValueError:
+                if attempt == 19:
+                    raise
+    if road_type == "junction":
+        route = str(rng.choice(["left", "left", "right", "right", "straight"]))
+        table = {"type": "intersection", "lanes": lanes, "lane_width": width, "crossing_lanes": int(rng.integers(1, 5)),
+                 "route": route}
+        if route != "straight":
+            table["turn_radius"] = _radius(rng, tightest_radius(lanes, width, f"turn_{route}"), _WIDEST_TURN)
+        spec = _loaded_road(table)
+        if route == "straight":  # across the junction at x = 0
+            return spec.road, spec.crossing, (-60.0, 20.0)
+        # from 60 m before the turn to 20 m after it (the route's first piece is its approach)
+        approach, arc = (segment.length for segment in spec.road.reference.segments[:2])
+        return spec.road, spec.crossing, (approach - 60.0, approach + arc + 20.0)
+    raise ValueError(f"road_type must be one of {', '.join(ROAD_TYPES)}, got {road_type!r}")
 
+
+def _on(road: Road, station: float, lateral: float) -> tuple[float, float, float]:
+    """(x, y, road heading) of a road-frame point."""
+    x, y = road.from_frame(station, lateral)
+    return float(x), float(y), float(road.heading_along(station))
+
+
+def random_scene(rng: np.random.Generator, vehicle, road_type: str = "straight") -> FuzzScene:
+    """A scene on a road of ``road_type``: valid, and as hostile as valid input gets."""
+    road, crossing, stretch = random_road(rng, road_type)
+    lanes, width = len(road.lanes), road.lanes[0].width
     low, high = -width / 2, (lanes - 0.5) * width
+    s0 = float(rng.uniform(*stretch)) if stretch[1] > stretch[0] else stretch[0]
     off_road = rng.random() < 0.1
     lateral = float(rng.uniform(low - 3.0, high + 3.0) if off_road else rng.uniform(low + 0.9, high - 0.9))
-    ex, ey = world(0.0, lateral)
+    ex, ey, road_heading = _on(road, s0, lateral)
     reversed_ego = rng.random() < 0.05
-    ego_heading = heading + (math.pi if reversed_ego else 0.0) + float(rng.normal(0.0, 0.05))
+    ego_heading = road_heading + (math.pi if reversed_ego else 0.0) + float(rng.normal(0.0, 0.05))
     speed = 0.0 if rng.random() < 0.1 else float(rng.uniform(0.0, vehicle.max_speed))
     acceleration = None if rng.random() < 0.3 else float(rng.uniform(-vehicle.max_brake, vehicle.max_accel))
     steering = None if rng.random() < 0.3 else float(rng.uniform(-1.0, 1.0) * vehicle.max_steer * rng.random())
@@ -110,24 +272,44 @@ def random_scene(rng: np.random.Generator, vehicle) -> tuple[EgoState, list[Part
     participants = []
     for i in range(int(rng.integers(0, 33))):
         kind = str(rng.choice(PARTICIPANT_KINDS))
+        roll = rng.random()
+        if roll < 0.15:  # a pedestrian or cyclist crossing the road ahead, from beyond either edge
+            kind = "pedestrian" if rng.random() < 0.6 else "cyclist"
+            station = s0 + float(rng.uniform(3.0, 80.0))
+            side = 1.0 if rng.random() < 0.5 else -1.0
+            across = (high if side > 0 else low) + side * float(rng.uniform(-1.0, 3.0))
+            px, py, h = _on(road, station, across)
+            top = 2.5 if kind == "pedestrian" else 8.0
+            participants.append(Participant(kind=kind, x=px, y=py, heading=h - side * math.pi / 2
+                                            + float(rng.normal(0.0, 0.2)), speed=float(rng.uniform(0.0, top)),
+                                            acceleration=float(rng.uniform(-1.0, 1.0)), id=i))
+            continue
+        on = crossing if (crossing is not None and roll < 0.4) else road
         if rng.random() < 0.05:  # overlapping the ego
-            station, across = float(rng.uniform(-2.0, 2.0)), lateral + float(rng.uniform(-1.0, 1.0))
+            px, py = ex + float(rng.uniform(-2.0, 2.0)), ey + float(rng.uniform(-1.0, 1.0))
+            h = road_heading
         else:
-            station, across = float(rng.uniform(-60.0, 120.0)), float(rng.uniform(low - 2.0, high + 2.0))
-        px, py = world(station, across)
+            if on is crossing:  # cross traffic, either way, within 60 m of the junction
+                c_lanes, c_width = len(crossing.lanes), crossing.lanes[0].width
+                station = float(rng.uniform(-60.0, 60.0))
+                across = float(rng.uniform(-c_width / 2 - 2.0, (c_lanes - 0.5) * c_width + 2.0))
+            else:
+                station = s0 + float(rng.uniform(-60.0, 120.0))
+                across = float(rng.uniform(low - 2.0, high + 2.0))
+            px, py, h = _on(on, station, across)
         roll = rng.random()
         if roll < 0.1:
-            p_heading = heading + math.pi  # oncoming, or reversing down the road
+            p_heading = h + math.pi  # oncoming, or reversing down the road
         elif roll < 0.2:
-            p_heading = float(rng.uniform(-math.pi, math.pi))  # crossing
+            p_heading = float(rng.uniform(-math.pi, math.pi))  # any direction
         else:
-            p_heading = heading + float(rng.normal(0.0, 0.1))
+            p_heading = h + float(rng.normal(0.0, 0.1))
         p_speed = 0.0 if (kind == "static_obstacle" or rng.random() < 0.2) else float(rng.uniform(0.0, 60.0))
         participants.append(Participant(kind=kind, x=px, y=py, heading=p_heading, speed=p_speed,
                                         acceleration=float(rng.uniform(-8.0, 3.0)), id=i))
     braking = float(rng.choice([0.0, 0.0, float(rng.random()), 1.0]))
     desired = float(rng.uniform(0.0, vehicle.max_speed))
-    return ego, participants, road, braking, desired
+    return FuzzScene(road_type, ego, tuple(participants), road, braking, desired, crossing)
 
 
 def violations(plan, planner: Planner, applied: np.ndarray) -> list[str]:
@@ -201,22 +383,29 @@ def _check(plan, ego, participants, planner, applied, tally: Tally, where) -> No
 
 
 def fuzz_planner(scenes: int, seed: int = 0, backend: str = "rti", loop_steps: int = 5, qp_solver: str = "hpipm",
-                 progress=None) -> Tally:
+                 progress=None, roads: tuple[str, ...] = ROAD_TYPES, first: int = 0) -> Tally:
     """``scenes`` random scenes, each an isolated step and a closed loop of
     ``loop_steps`` steps (the ego follows its first control; participants at constant
-    velocity)."""
+    velocity); scene i on a road of type ``roads[(first + i) % len(roads)]`` (``first``: the
+    chunk's first scene in a campaign, so every road type is drawn in turn across chunks)."""
+    for road_type in roads:
+        check.one_of("fuzz_planner roads", road_type, ROAD_TYPES)
     parameters = controller_parameters().replace(qp_solver=qp_solver)
     planner = Planner(parameters, backend=backend)
-    tally = Tally()
+    tallies = {road_type: Tally() for road_type in roads}
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0xF022]))
     for index in range(scenes):
-        ego, participants, road, braking, desired = random_scene(rng, planner.vehicle)
-        planner.reset()
-        try:
+        road_type = roads[(first + index) % len(roads)]
+        tally = tallies[road_type]
+        try:  # drawing the scene too: a road the library refuses to build from valid points is a defect
+            scene = random_scene(rng, planner.vehicle, road_type)
+            ego, participants, road, braking, desired = (scene.ego, scene.participants, scene.road, scene.braking,
+                                                         scene.desired)
+            planner.reset()
             for step in range(1 + loop_steps):
                 applied = planner._applied(ego)
                 plan = planner.step(ego, participants, road, braking=braking, desired_speed=desired)
-                _check(plan, ego, participants, planner, applied, tally, (seed, index, step))
+                _check(plan, ego, participants, planner, applied, tally, (seed, index, road_type, step))
                 if not np.all(np.isfinite(plan.controls)):
                     break
                 x, y, heading, speed = planner.model.step(np.array([ego.x, ego.y, ego.heading, ego.speed]),
@@ -230,10 +419,14 @@ def fuzz_planner(scenes: int, seed: int = 0, backend: str = "rti", loop_steps: i
         except Exception as error:  # the defect this campaign exists to find
             tally.steps += 1
             tally.exceptions[f"{type(error).__name__}: {str(error)[:80]}"] += 1
-            tally.examples.append((seed, index, "exception", f"{type(error).__name__}: {error}"[:200]))
+            tally.examples.append((seed, index, road_type, "exception", f"{type(error).__name__}: {error}"[:200]))
         if progress is not None:
             progress(1)
-    return tally
+    total = Tally()
+    for road_type in roads:
+        total.merge(tallies[road_type])
+    total.by_road = tallies
+    return total
 
 
 def _advance(p: Participant, dt: float) -> Participant:
@@ -284,7 +477,9 @@ def fuzz_faults(scenes: int, seed: int = 0, faults=FAULTS, deadline: float = 0.0
         tally.statuses["recovered"] = 0
         tally.statuses["recoverable"] = 0
         for index in range(scenes):
-            ego, participants, road, braking, desired = random_scene(rng, planner.vehicle)
+            scene = random_scene(rng, planner.vehicle, ROAD_TYPES[index % len(ROAD_TYPES)])
+            ego, participants, road, braking, desired = (scene.ego, scene.participants, scene.road, scene.braking,
+                                                         scene.desired)
             planner.reset()
             reference.reset()
             try:
@@ -412,8 +607,8 @@ def fuzz_scenarios(mutations: int, seed: int = 0, progress=None) -> Counter:
 
 # --- the command ------------------------------------------------------------------------
 def _planner_chunk(args) -> Tally:
-    scenes, seed, backend, loop_steps, qp_solver = args
-    return fuzz_planner(scenes, seed, backend, loop_steps, qp_solver)
+    scenes, seed, backend, loop_steps, qp_solver, first = args
+    return fuzz_planner(scenes, seed, backend, loop_steps, qp_solver, first=first)
 
 
 def _scenario_chunk(args) -> Counter:
@@ -437,7 +632,7 @@ def campaign(steps: int, mutations: int, fault_scenes: int, seed: int = 0, solve
     backend, qp_solver = solver
     scenes = max(1, math.ceil(steps / (1 + loop_steps)))
     jobs = max(1, jobs)
-    chunks = [(len(part), seed * 1000 + i, backend, loop_steps, qp_solver)
+    chunks = [(len(part), seed * 1000 + i, backend, loop_steps, qp_solver, int(part[0]))
               for i, part in enumerate(np.array_split(np.arange(scenes), jobs * 4)) if len(part)]
     started = time.perf_counter()
     planner_tally = Tally()

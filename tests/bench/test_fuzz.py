@@ -2,20 +2,77 @@
 runs here and must find nothing; the 10⁵-step figures of docs/robustness.md come from the command."""
 
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from react_mpc.bench.__main__ import main
-from react_mpc.bench.fuzz import FAULTS, fuzz_faults, fuzz_planner, fuzz_scenarios, mutate, violations
+from react_mpc.bench.fuzz import (FAULTS, ROAD_TYPES, fuzz_faults, fuzz_planner, fuzz_scenarios, mutate, random_scene,
+                                   tightest_radius, violations)
+from react_mpc.params import vehicle_parameters
 from react_mpc.planner import Planner
+from react_mpc.sim import ScenarioError
+from react_mpc.sim.scenario import scenario_from_data
 
 
-def test_a_seeded_slice_of_random_scenes_finds_no_defect():
+def test_a_seeded_slice_of_random_scenes_finds_no_defect_on_any_road_type():
     tally = fuzz_planner(24, seed=0, loop_steps=4)
     assert tally.steps == 24 * 5
     assert tally.defects == 0, tally.as_dict()
     assert tally.statuses["ok"] > 0 and sum(tally.statuses.values()) > tally.statuses["ok"]  # both kinds seen
+    assert set(tally.by_road) == set(ROAD_TYPES)
+    for road_type, part in tally.by_road.items():  # every road type drawn in turn, each clean
+        assert part.steps == 6 * 5 and part.defects == 0, (road_type, part.as_dict())
+    assert sum(part.steps for part in tally.by_road.values()) == tally.steps
+
+
+def _road_table(lanes, width, radius, side):
+    if side.startswith("turn_"):
+        return {"type": "intersection", "lanes": lanes, "lane_width": width, "route": side[5:], "turn_radius": radius}
+    return {"type": "curved", "lanes": lanes, "lane_width": width,
+            "pieces": [{"length": 1.0, "radius": radius if side == "left" else -radius}]}
+
+
+def _loads(table) -> bool:
+    data = {"name": "t", "duration": 0.1, "road": table, "ego": {"x": 0.0, "y": 0.0, "speed_kmh": 0.0},
+            "annotations": {"hazardous": False}}
+    try:
+        scenario_from_data(data, Path("t.toml"))
+        return True
+    except ScenarioError:
+        return False
+
+
+@pytest.mark.parametrize("side", ["left", "right", "turn_left", "turn_right"])
+def test_the_tightest_radius_is_the_loaders_own_bound(side):
+    radius = tightest_radius(3, 3.5, side)
+    assert _loads(_road_table(3, 3.5, radius * 1.001, side))
+    assert not _loads(_road_table(3, 3.5, radius * 0.999, side))
+
+
+def test_random_scenes_cover_each_road_type_and_are_seeded():
+    vehicle = vehicle_parameters("sedan")
+    rng = np.random.default_rng(5)
+    scenes = {road_type: [random_scene(rng, vehicle, road_type) for _ in range(24)] for road_type in ROAD_TYPES}
+    assert all(scene.road.is_straight for scene in scenes["straight"])
+    curved = [scene.road for scene in scenes["curved"]]
+    # arcs down to the tightest radius these lanes take, and straight pieces between them
+    tightest = [1 / road.max_curvature() / tightest_radius(len(road.lanes), road.lanes[0].width,
+                                                            "left" if max(s.curvature for s in road.reference.segments)
+                                                            == road.max_curvature() else "right")
+                for road in curved if road.max_curvature() > 0]
+    assert min(tightest) < 1.5 and any(seg.curvature == 0.0 for road in curved for seg in road.reference.segments)
+    assert all(len(scene.road.reference.segments) > 1 for scene in scenes["sampled"][:10] if not scene.road.is_straight)
+    junctions = scenes["junction"]
+    assert all(scene.crossing is not None for scene in junctions)
+    turns = [scene.road.reference.segments[1].curvature for scene in junctions if not scene.road.is_straight]
+    assert min(turns) < 0 < max(turns) and len(turns) < len(junctions)  # left, right and straight across
+    crossing = [p for scene in junctions + scenes["curved"] for p in scene.participants
+                if p.kind in ("pedestrian", "cyclist") and p.speed < 8.0]
+    assert len(crossing) > 20
+    again = random_scene(np.random.default_rng(9), vehicle, "sampled")
+    assert again == random_scene(np.random.default_rng(9), vehicle, "sampled")
 
 
 @pytest.mark.parametrize("fault", FAULTS)
@@ -58,6 +115,7 @@ def test_the_command_reports_zero_defects_and_exits_0(capsys):
                  "--jobs", "1", "--quiet"])
     out = capsys.readouterr().out
     assert code == 0 and "defects: 0" in out and "planner: 12 steps" in out
+    assert all(f"  {road_type}" in out for road_type in ROAD_TYPES) and "solver_failed" in out
     with pytest.raises(SystemExit) as exit_:
         main(["fuzz", "--steps", "0"])
     assert exit_.value.code == 2
