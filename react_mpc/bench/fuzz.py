@@ -345,12 +345,15 @@ def violations(plan, planner: Planner, applied: np.ndarray) -> list[str]:
     return out
 
 
-def overlaps_prediction(plan, ego: EgoState, participants, planner: Planner) -> bool:
-    """Does the planned ego footprint overlap a participant's predicted one at a stage?"""
+def overlaps_prediction(plan, ego: EgoState, participants, planner: Planner, road: Road | None = None) -> bool:
+    """Does the planned ego footprint overlap a participant's predicted one at a stage?
+    Predicted as the planner predicts them on ``road`` — on a curved road its
+    constant-velocity model follows the lanes; straight lines there (the check's own
+    prediction before) flagged ok plans on curves for overlapping paths nobody planned with."""
     if not participants:
         return False
     predicted = predict(participants, planner.horizon, planner.parameters.dt, planner.parameters.prediction, None,
-                        None)
+                        road)
     for k in range(1, len(plan.states)):
         x, y, heading, _ = plan.states[k]
         body = corners(x, y, heading, ego.length, ego.width)
@@ -361,7 +364,7 @@ def overlaps_prediction(plan, ego: EgoState, participants, planner: Planner) -> 
     return False
 
 
-def _check(plan, ego, participants, planner, applied, tally: Tally, where) -> None:
+def _check(plan, ego, participants, planner, applied, tally: Tally, where, road: Road | None = None) -> None:
     tally.steps += 1
     tally.statuses[plan.status] += 1
     if not (np.all(np.isfinite(plan.states)) and np.all(np.isfinite(plan.controls))):
@@ -377,7 +380,7 @@ def _check(plan, ego, participants, planner, applied, tally: Tally, where) -> No
     if plan.status == "ok":
         starting = [p for p in participants if not overlap(
             corners(ego.x, ego.y, ego.heading, ego.length, ego.width), corners(p.x, p.y, p.heading, p.length, p.width))]
-        if len(starting) == len(participants) and overlaps_prediction(plan, ego, participants, planner):
+        if len(starting) == len(participants) and overlaps_prediction(plan, ego, participants, planner, road):
             tally.ok_overlaps += 1
             tally.examples.append((*where, "ok plan overlaps a prediction"))
 
@@ -405,7 +408,7 @@ def fuzz_planner(scenes: int, seed: int = 0, backend: str = "rti", loop_steps: i
             for step in range(1 + loop_steps):
                 applied = planner._applied(ego)
                 plan = planner.step(ego, participants, road, braking=braking, desired_speed=desired)
-                _check(plan, ego, participants, planner, applied, tally, (seed, index, road_type, step))
+                _check(plan, ego, participants, planner, applied, tally, (seed, index, road_type, step), road)
                 if not np.all(np.isfinite(plan.controls)):
                     break
                 x, y, heading, speed = planner.model.step(np.array([ego.x, ego.y, ego.heading, ego.speed]),
@@ -486,7 +489,7 @@ def fuzz_faults(scenes: int, seed: int = 0, faults=FAULTS, deadline: float = 0.0
                 planner._problems = faulty
                 applied = planner._applied(ego)
                 plan = planner.step(ego, participants, road, braking=braking, desired_speed=desired)
-                _check(plan, ego, participants, planner, applied, tally, (seed, index, fault))
+                _check(plan, ego, participants, planner, applied, tally, (seed, index, fault), road)
                 if plan.status == "ok":  # a fault may never pass for a sound solve
                     tally.exceptions["fault reported ok"] += 1
                 planner._problems = originals

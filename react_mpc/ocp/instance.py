@@ -221,31 +221,51 @@ def _bounds(problem: AvoidanceProblem, scene: StepScene, mode: ConstraintMode, a
     lowest, highest = applied - reach, applied + reach
     speed_bounds = speed_envelope(x0[3], applied[0], v, dt, N)
     speed_limit = speed_bounds[1]  # v_max, or above it while the jerk limit keeps accelerating
-    if caps is not None:
-        # The curve speed as a bound, not only a reference: no stage faster than its lane's
-        # curvature allows — or than braking gently from now reaches, so the bound never
-        # asks for more braking than the mode's half (the QP stays feasible).
-        # (faster than the curve allows already, e.g. handed over mid-curve: the mode's full braking)
-        gentle = mode.min_accel if x0[3] > caps[0] else 0.5 * mode.min_accel
-        ramp = np.maximum(applied[0] - v.max_jerk * dt * np.arange(1, N + 1), gentle)
-        floor = x0[3] + dt * np.cumsum(ramp)
-        speed_bounds = (speed_bounds[0], np.minimum(speed_bounds[1], np.maximum(caps, floor)))
     lower = np.minimum(np.maximum(lower, lowest[:, 0]), highest[:, 0])
     upper = np.maximum(np.minimum(upper, highest[:, 0]), lowest[:, 0])
+    nearest = np.sign(applied) * np.maximum(np.abs(applied) - reach, 0.0)  # inputs closest to 0 at stage k
+    if caps is not None:
+        speed_bounds = (speed_bounds[0], np.minimum(speed_bounds[1], np.maximum(caps, _curve_floor(
+            x0[3], applied[0], mode.min_accel, x0[3] > caps[0], speed_ceiling(x0[3], upper, speed_limit, dt),
+            nearest[:, 1], v, dt))))
     ceiling = speed_ceiling(x0[3], upper, speed_bounds[1], dt)
     steer = lateral_steer_limit(ceiling, mode.max_lateral_accel, v)
     lower = np.column_stack([lower, np.minimum(np.maximum(-steer, lowest[:, 1]), highest[:, 1])])
     upper = np.column_stack([upper, np.maximum(np.minimum(steer, highest[:, 1]), lowest[:, 1])])
     # The friction circle, where the rate limits cannot reach inside it yet (braking
     # hard in a curve now): no worse than the least grip use the rates allow.
-    nearest = np.sign(applied) * np.maximum(np.abs(applied) - reach, 0.0)  # inputs closest to 0 at stage k
-    grip_limit = np.maximum(1.0, 1.001 * grip_usage(ceiling, nearest[:, 0], nearest[:, 1], v))
+    least = grip_usage(ceiling, nearest[:, 0], nearest[:, 1], v)
+    grip_limit = np.maximum(1.0, 1.001 * least)
     # Planned with a margin: one real-time iteration meets the row only to first order
     # (cold starts overshot it by up to 6 %), and the plan is verified against the limit.
+    # The margin is taken off the vehicle's circle, never off the least use the rates
+    # allow: 0.9 × that bound was below what any plan could reach (HPIPM's "minimum
+    # step" on a QP with no feasible point; design choice 55).
+    planned_grip = np.maximum(GRIP_MARGIN, np.minimum(grip_limit, 1.05 * least))
     limits = StageLimits(controls=(lower, upper), speeds=speed_bounds, band=mode.lateral_band,
-                         rates=(v.max_jerk, v.max_steer_rate), grip=GRIP_MARGIN * grip_limit)
+                         rates=(v.max_jerk, v.max_steer_rate), grip=planned_grip)
     bounds = problem.bounds(x0, applied, active, limits, (scene.ego.length, scene.ego.width))
     return bounds, speed_limit, grip_limit
+
+
+def _curve_floor(speed: float, acceleration: float, min_accel: float, too_fast: bool, fastest: np.ndarray,
+                 held_steer: np.ndarray, vehicle: VehicleParameters, dt: float) -> np.ndarray:
+    """The speeds [m/s] at stages 1..N below which the curve-speed bound never goes: the
+    ego braking from now at the mode's braking (``too_fast``: already faster than the
+    curve allows, e.g. handed over mid-curve), else at half of it, reached at half the
+    jerk limit — and never harder than half of what the planned friction circle leaves
+    beside the steering the rate limit still holds (``held_steer`` [rad] at ``fastest``
+    [m/s]). A bound at the jerk limit and the mode's full braking left the QP a single
+    admissible speed profile, and one the friction rows forbade (at full braking the
+    circle is used up): on curves a third of the fuzzed steps failed so (design
+    choice 55)."""
+    v = vehicle
+    braking = -min_accel if too_fast else -0.5 * min_accel
+    held = grip_usage(fastest, 0.0, held_steer, v)  # the share of the circle the held steering uses
+    room = v.max_brake * np.sqrt(np.maximum(GRIP_MARGIN - held, 0.0) / 2.0)
+    stages = np.arange(1, len(fastest) + 1)
+    ramp = np.maximum(acceleration - 0.5 * v.max_jerk * dt * stages, -np.minimum(braking, room))
+    return speed + dt * np.cumsum(ramp)
 
 
 def speed_ceiling(speed: float, max_accel: np.ndarray, speed_limit: np.ndarray, dt: float) -> np.ndarray:

@@ -151,3 +151,12 @@ def test_a_loader_that_hangs_or_crashes_is_reported_as_such(tmp_path, monkeypatc
     assert check_scenario_file(path, time_limit=0.2) == "hang"
     monkeypatch.setattr(react_mpc.sim, "load_scenario", lambda p: {}["missing"])
     assert check_scenario_file(path).startswith("crash: KeyError")
+
+
+def test_ok_plans_on_curves_are_checked_against_the_predictions_the_planner_made():
+    # The campaign's scene 258 (seed 0: chunk 2, its 9th scene), a sampled centre line: the
+    # planner predicts the participants along the lanes there; the check predicted them on
+    # straight lines and counted six ok plans as overlapping paths nobody planned with.
+    tally = fuzz_planner(9, seed=2, first=250)
+    assert tally.by_road["sampled"].steps == 3 * 6
+    assert tally.ok_overlaps == 0, tally.examples
