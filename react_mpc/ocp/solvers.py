@@ -253,6 +253,9 @@ class _OSQP:
 #: comes near it; measured, 1e8 and above stall the interior point (no convergence in
 #: 100 iterations) where 1e4–1e6 converge in about ten.
 _HPIPM_INF = 1e4
+#: HPIPM's modes: the fast one for every QP, and the one a QP it cannot solve is solved
+#: again in (more careful residuals and factorisation, the same iteration limit).
+_HPIPM_MODES = ("speed_abs", "robust")
 
 
 class _HPIPM:
@@ -274,10 +277,10 @@ class _HPIPM:
         self._a_sp = ca.Sparsity(J.shape[0], J.shape[1], J.indptr.tolist(), J.indices.tolist())
         N = problem.size.horizon
         options = {"N": N, "nx": [6] * (N + 1), "nu": [4] * N + [0], "ng": list(problem.stage_constraints),
-                   "error_on_fail": False, "print_time": False, "inf": _HPIPM_INF,
-                   "hpipm": {"iter_max": iterations, "mode": "speed_abs"}}
-        self._solver = ca.conic("react_mpc_qp", "hpipm", {"h": self._h_sp, "a": self._a_sp}, options)
-        self._call = NumpyFunction(self._solver)
+                   "error_on_fail": False, "print_time": False, "inf": _HPIPM_INF}
+        self._call, self._robust = (NumpyFunction(ca.conic(f"react_mpc_qp_{mode}", "hpipm", {"h": self._h_sp, "a": self._a_sp},
+                                                           {**options, "hpipm": {"iter_max": iterations, "mode": mode}}))
+                                    for mode in _HPIPM_MODES)
         self._h = np.zeros(self._n_full)
 
     def solve(self, Px, q, Jx, lg, ug, lz, uz, time_limit: float | None):
@@ -288,7 +291,14 @@ class _HPIPM:
         stats = self._call.stats()
         detail = f"HPIPM: {stats.get('return_status', '?')}, {stats.get('iter_count', '?')} iterations"
         if not stats.get("success", False):
-            return "solver_failed", None, detail
+            # The fast mode's iterations stall on some feasible QPs (status 1: the
+            # iteration limit; at high speed, emergency braking on curves): the robust
+            # mode, the same iteration limit, solves almost all of them (design choice 55).
+            x = self._robust(h, q, Jx, lg, ug, lz, uz)[0]
+            stats = self._robust.stats()
+            detail += f"; robust mode: {stats.get('return_status', '?')}, {stats.get('iter_count', '?')} iterations"
+            if not stats.get("success", False):
+                return "solver_failed", None, detail
         return "ok", x, detail
 
     def reset(self) -> None:

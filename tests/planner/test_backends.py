@@ -165,3 +165,26 @@ def test_the_risk_term_s_qp_curvature_is_convex_and_bends_along_its_slope():
     assert np.all(np.isfinite(vanishing))
     assert np.allclose(np.einsum("ki,kij,kj->k", gradients, vanishing - positive_part(hessians), gradients),
                        slope**2 / (2.0 * RISK_FLOOR))
+
+
+def test_a_qp_the_fast_hpipm_mode_stalls_on_is_solved_again_in_its_robust_mode(two_lane_road):
+    # HPIPM's fast mode stopped at its iteration limit on feasible QPs (emergency braking at
+    # speed on curves, a quarter of the fuzz campaign's remaining solver failures there):
+    # the same QP is solved again in the robust mode, within the same iteration limit.
+    class Stalled:  # the fast mode, reporting its iteration limit
+        def __init__(self, call):
+            self._call = call
+
+        def __call__(self, *args):
+            return self._call(*args)
+
+        def stats(self):
+            return {"success": False, "return_status": 1, "iter_count": 50}
+
+    planner = Planner()
+    for _, solver in planner._problems.values():
+        solver._qp._call = Stalled(solver._qp._call)
+    plan = planner.step(ego_at(15.0), [], two_lane_road, desired_speed=15.0)
+    assert plan.status == "ok", plan.detail
+    assert "robust mode: 0" in plan.detail
+    assert np.all(np.isfinite(plan.controls))
