@@ -61,12 +61,16 @@ def test_an_ego_within_the_bound_beside_the_road_is_planned_back_onto_it(planner
 
 def test_the_fuzz_campaign_draws_only_egos_the_planner_accepts():
     """bench fuzz draws an ego off the road one time in ten, up to 3 m beyond the edge of
-    lanes at least 2.8 m wide: inside OFF_ROAD_LANES lanes, so every scene stays valid."""
+    lanes at least 2.8 m wide: inside OFF_ROAD_LANES lanes, so every scene stays valid, on
+    every road type it draws."""
+    from react_mpc.bench.fuzz import ROAD_TYPES
+
     rng = np.random.default_rng(7)
     vehicle = vehicle_parameters("sedan")
-    for _ in range(2000):
-        ego, _, road, _, _ = random_scene(rng, vehicle)
-        check_on_road(Traffic(ego, [], road))
+    for i in range(800):
+        scene = random_scene(rng, vehicle, ROAD_TYPES[i % len(ROAD_TYPES)])
+        ego = scene.ego
+        check_on_road(Traffic(ego, [], scene.road))
         check_speed(ego, vehicle)
         check_vehicle(ego, ("sedan",))
 
