@@ -248,33 +248,33 @@ def closed_loop_latency(variations: int = LOOP_VARIATIONS, seed: int = 0, scenar
         from ..adapters.commonroad.reading import shipped_scenarios
         files = sorted(shipped_scenarios().items())
     planners: dict = {}
+
+    def planner_for(vehicle: str) -> Planner:
+        if vehicle not in planners:
+            planners[vehicle] = Planner(vehicle=vehicle)
+        return planners[vehicle]
+
     rows: list[dict] = []
     total = len(cases) + len(files)
     for done, (family, label, scenario) in enumerate(cases, 1):
-        vehicle = scenario.ego.vehicle
-        if vehicle not in planners:
-            planners[vehicle] = Planner(vehicle=vehicle)
-        run = simulate(scenario, ReactController(planners[vehicle]))
+        run = simulate(scenario, ReactController(planner_for(scenario.ego.vehicle)))
         road, count = _road_type(scenario.road), len(scenario.participants)
         rows += [_step_row(family, label, road, t, plan, count)
                  for t, plan in zip(run.log.time, run.plans) if plan is not None]
         if progress is not None:
             progress(done, total)
     skipped = None
-    for done, (name, path) in enumerate(files, len(cases) + 1):
+    if files:
         from ..adapters.commonroad import run_scenario
-
-        if "sedan" not in planners:
-            planners["sedan"] = Planner(vehicle="sedan")
-        planner = planners["sedan"]
+    for done, (name, path) in enumerate(files, len(cases) + 1):
+        planner = planner_for("sedan")
         planner.reset()
         try:
             run = run_scenario(path, planner)
         except ImportError as error:  # the commonroad extra is not installed: the shipped scenes only
             skipped = str(error)
             break
-        dt = run.plans[0].dt if run.plans else 0.1
-        rows += [_step_row(name, "commonroad", "commonroad", k * dt, plan, -1) for k, plan in enumerate(run.plans)]
+        rows += [_step_row(name, "commonroad", "commonroad", k * plan.dt, plan, -1) for k, plan in enumerate(run.plans)]
         if progress is not None:
             progress(done, total)
     return {**loop_summary(rows), "commonroad_skipped": skipped}

@@ -69,7 +69,9 @@ import osqp
 import scipy.sparse as sparse
 
 from ..params import vehicle_parameters
+from ..planner.prediction import constant_velocity
 from ..scene import EgoState, Participant, Road
+from ..vehicle.bicycle import lateral_acceleration
 from ..vehicle.plant import Plant
 
 #: The reference problem of issue 27.
@@ -98,9 +100,8 @@ def scene() -> tuple[EgoState, Participant, Road]:
 
 
 def car_prediction(car: Participant, horizon: int = HORIZON, dt: float = DT) -> np.ndarray:
-    """The car's (x, y) at stages 0..N, constant velocity: (N+1, 2)."""
-    t = dt * np.arange(horizon + 1)
-    return np.c_[car.x + car.speed * np.cos(car.heading) * t, car.y + car.speed * np.sin(car.heading) * t]
+    """The car's (x, y) at stages 0..N, constant velocity (the planner's own model): (N+1, 2)."""
+    return constant_velocity(car, dt * np.arange(horizon + 1))[:, :2]
 
 
 class ReferenceOCP:
@@ -170,8 +171,7 @@ class ReferenceOCP:
         return ca.vertcat(pose, applied)
 
     def _lateral(self, x):
-        slip = ca.atan(self.vehicle.lr / self.vehicle.wheelbase * ca.tan(x[5]))
-        return x[3] ** 2 * ca.sin(slip) / self.vehicle.lr
+        return lateral_acceleration(x[3], x[5], self.vehicle)  # the project's formula, symbolically
 
     def _tracking(self, x):
         w = self.weights

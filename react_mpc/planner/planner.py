@@ -15,6 +15,7 @@ Every problem the planner can need is built when it is constructed (or by
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import logging
@@ -162,7 +163,7 @@ class Planner:
         self.deadline: float | None = seconds if seconds > 0.0 else None
         self.codegen = check.one_of("Planner.codegen", codegen or self.parameters.solver.codegen, CODEGEN_MODES)
         self._problems: dict[tuple[int, int], tuple[AvoidanceProblem, object]] = {}
-        self._busy = threading.Lock()  # held by the thread inside step, reset or warm_up (see _enter)
+        self._busy = threading.Lock()  # held by the thread inside step, reset or warm_up (see _inside)
         self._holder = ""
         self.reset()
         if check.boolean("Planner.warm_up", warm_up):
@@ -170,32 +171,35 @@ class Planner:
 
     def warm_up(self) -> None:
         """Build every problem and solver ``step`` can need (idempotent)."""
-        self._enter("warm_up")
-        try:
+        with self._inside("warm_up"):
             boundaries = {self.parameters.size.max_lanes + 1}
             if self.risk.field.road_field == "paper":
                 boundaries.add(2)  # eq. 7's one-lane road cannot be padded (risk/field.py)
             for slots in slot_counts(self.parameters.size.max_participants):
                 for count in sorted(boundaries):
                     self._problem(slots, count, self.codegen)
-        finally:
-            self._busy.release()
 
     def generated_code(self) -> dict[tuple[int, int], tuple[str, ...]]:
         """Per built problem (participant slots, road boundaries), the functions it
         evaluates through generated code (none: the virtual machine evaluates them all)."""
         return {key: problem.generated_functions() for key, (problem, _) in sorted(self._problems.items())}
 
-    def _enter(self, method: str) -> None:
-        """Take the planner for this thread, or refuse: two threads in one planner would
-        interleave their warm starts and supervisor states (plans off by up to 8 m/s²,
-        no error). Never waits: a second caller is a bug in the caller, not a queue."""
+    @contextlib.contextmanager
+    def _inside(self, method: str):
+        """Hold the planner for this thread while ``method`` runs, or refuse: two threads in
+        one planner would interleave their warm starts and supervisor states (plans off by
+        up to 8 m/s², no error). Never waits: a second caller is a bug in the caller, not a
+        queue."""
         if not self._busy.acquire(blocking=False):
             raise RuntimeError(
                 f"Planner.{method} called from thread {threading.current_thread().name!r} while thread "
                 f"{self._holder!r} is inside this planner: a Planner serves one thread at a time (it "
                 f"holds one episode's warm start); give each thread a Planner of its own")
         self._holder = threading.current_thread().name
+        try:
+            yield
+        finally:
+            self._busy.release()
 
     def __getstate__(self) -> dict:
         if self._problems:
@@ -231,8 +235,7 @@ class Planner:
 
     def reset(self) -> None:
         """Start a new episode: forget the warm start and the previous plan."""
-        self._enter("reset")
-        try:
+        with self._inside("reset"):
             self._previous: Plan | None = None
             self.supervisor.reset()
             self._guess: tuple[np.ndarray, np.ndarray] | None = None
@@ -240,8 +243,6 @@ class Planner:
             self._commanded = np.zeros(2)  # the first control of the last plan: the actuators' state if not given
             for _, solver in self._problems.values():
                 solver.reset()
-        finally:
-            self._busy.release()
 
     def step(
         self,
@@ -269,11 +270,8 @@ class Planner:
         farther beyond the road's edge than ``OFF_ROAD_LANES`` widths of the edge's lane
         (:mod:`react_mpc.planner.inputs`).
         """
-        self._enter("step")
-        try:
+        with self._inside("step"):
             return self._step(ego, participants, road, braking, desired_speed, predictions)
-        finally:
-            self._busy.release()
 
     # --- the pipeline ---------------------------------------------------------------------
     def _step(self, ego, participants, road, braking, desired_speed, predictions) -> Plan:
