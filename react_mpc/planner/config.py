@@ -81,6 +81,7 @@ class SolverParameters(ParameterGroup):
     max_iterations: int  # rti: SQP iterations per step from the shifted solution [iterations]
     cold_iterations: int  # rti: SQP iterations on a cold start [iterations]
     extra_iterations: int  # rti: SQP iterations of a step after its first solve, every further solve's [iterations]
+    manoeuvre_iterations: int  # SQP iterations a failed plan's manoeuvre classes may add; 0: none, on either backend [iterations]
     tolerance: float  # rti: stop iterating when max |Δz| falls below this [units of z: m, rad, m/s, m/s^2]
     qp_max_iterations: int  # rti + hpipm: interior-point iterations per QP [iterations]
     deadline: float  # wall-clock deadline per step, 0 = none [s]
@@ -97,6 +98,7 @@ class SolverParameters(ParameterGroup):
         for field in ("max_iterations", "cold_iterations", "extra_iterations", "qp_max_iterations", "osqp_max_iter",
                       "ipopt_max_iterations"):
             check.positive_int(f"{name}.{field}", getattr(self, field))
+        check.non_negative_int(f"{name}.manoeuvre_iterations", self.manoeuvre_iterations)  # 0: no classes
         for field in ("tolerance", "osqp_eps", "ipopt_tolerance"):
             check.positive(f"{name}.{field}", getattr(self, field))
         check.non_negative(f"{name}.deadline", self.deadline)

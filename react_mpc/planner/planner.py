@@ -47,6 +47,7 @@ from .config import CODEGEN_MODES, ControllerParameters, controller_parameters
 from .curves import CurveProfile, curve_profile, curve_speed
 from .fallback import lane_plan, shifted_controls
 from .inputs import check_on_road, check_speed, check_vehicle, vehicle_sets
+from .manoeuvres import lane_changes
 from .modes import for_the_road, select_mode
 from .plan import LazyCost, Plan
 from .prediction import predict
@@ -378,7 +379,7 @@ class Planner:
                     attempt = _Attempt(dataclasses.replace(refined.plan, detail=f"refined: {refined.plan.detail}"),
                                        refined.instance)
             if attempt.plan.status == "ok" and not attempt.plan.safe:
-                return self._mitigated(step, attempt)
+                return self._manoeuvred(step, attempt) or self._mitigated(step, attempt)
             return attempt.plan
         except Exception as error:  # the loop must go on: any internal failure becomes a fallback
             _log.warning("planner step failed internally, fallback plan: %s: %s", type(error).__name__, error,
@@ -492,12 +493,8 @@ class Planner:
         drive through a parked car, or brake in front of a car closing from behind. So full
         braking and, where the mode allows it, full acceleration are tried too.
         """
-        problem = instance.problem
-
         def clearance(candidate):
-            g = problem.constraint_values(problem.assemble(*candidate, scene.applied), instance.p)
-            g = g[problem.collision_rows]
-            return float(g.min()) if g.size else np.inf
+            return self._clearance(instance, scene, candidate)
 
         best, best_clearance = (states, controls), clearance((states, controls))
         if best_clearance >= 1.0:
@@ -512,6 +509,41 @@ class Planner:
             if value > best_clearance:
                 best, best_clearance = candidate, value
         return best
+
+    def _clearance(self, instance: Instance, scene: StepScene, candidate) -> float:
+        """The smallest collision row of ``candidate`` (states, controls) in ``instance``
+        (inf without participants): how far the guess keeps clear of the predictions."""
+        problem = instance.problem
+        g = problem.constraint_values(problem.assemble(*candidate, scene.applied), instance.p)
+        g = g[problem.collision_rows]
+        return float(g.min()) if g.size else np.inf
+
+    def _manoeuvred(self, step: _Step, attempt: _Attempt) -> Plan | None:
+        """The optimiser's plan failed verification: solve again from each manoeuvre class
+        (:mod:`react_mpc.planner.manoeuvres`), the guess clearest of the predictions first,
+        and return the first plan that verifies (None: none does, or the classes' budget
+        ``SolverParameters.manoeuvre_iterations`` is spent)."""
+        scene, plan = step.scene, attempt.plan
+        budget = self.parameters.solver.manoeuvre_iterations
+        if budget == 0:
+            return None
+        classes = lane_changes(self.model, scene.x0, self.horizon, plan.limits, scene.road, scene.heading_ref,
+                               scene.applied)
+        if not classes or attempt.instance is None:
+            return None
+        ranked = sorted(classes, key=lambda c: -self._clearance(attempt.instance, scene, c.guess))  # stable on ties
+        if step.iterations_left is not None:
+            step.iterations_left += budget
+        for manoeuvre in ranked:
+            if not step.allowance(1):
+                break
+            tried = self._optimise(step, manoeuvre.mode, guess=manoeuvre.guess).plan
+            if tried.status == "ok" and not tried.safe and step.allowance(1):
+                again = self._optimise(step, manoeuvre.mode, guess=(tried.states, tried.controls)).plan
+                tried = again if again.status == "ok" else tried
+            if tried.status == "ok" and tried.safe:
+                return dataclasses.replace(tried, detail=f"{manoeuvre.name}: {tried.detail}")
+        return None
 
     def _physical(self, x0: np.ndarray, states: np.ndarray, controls: np.ndarray):
         """The plan as the vehicle drives it: a planned speed below zero (allowed by the

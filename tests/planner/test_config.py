@@ -41,8 +41,8 @@ def test_the_groups_hold_every_parameter_once_by_who_uses_them():
     fields = [f.name for f in dataclasses.fields(ControllerParameters)]
     assert fields == list(TOP_LEVEL) + list(CONTROLLER_GROUPS) + list(MODES)
     names = [f.name for cls in CONTROLLER_GROUPS.values() for f in dataclasses.fields(cls)]
-    assert len(names) == len(set(names)) == 55 == len(params.flat())
-    assert len(names) + len(TOP_LEVEL) == 61  # with the three modes, the 62 flat fields there were (+ extra_iterations, codegen)
+    assert len(names) == len(set(names)) == 56 == len(params.flat())
+    assert len(names) + len(TOP_LEVEL) == 62  # with the three modes, the 62 flat fields there were (+ extra_iterations, codegen, manoeuvre_iterations)
     # one definition of the OCP's weights and tolerances: the controller's groups are the ocp's types
     assert CONTROLLER_GROUPS["weights"] is CostWeights and CONTROLLER_GROUPS["verification"] is Tolerances
     assert {f.name for f in dataclasses.fields(CostWeights)} >= {"lateral", "risk", "terminal", "slack_linear"}

@@ -296,7 +296,12 @@ def test_a_step_spends_at_most_its_iteration_budget_after_its_first_solve():
         simulate(load_scenario("curved_cut_in"), Counting(Planner(parameters, warm_up=False)))
     finally:
         solvers.RTISolver.solve = original
-    assert all(sum(later) <= extra for _, *later in (s for s, _ in per_step))
+    # The manoeuvre classes add their own budget, and run only where the optimiser's plan
+    # failed verification: such a step ends in a lane change or a mitigation.
+    classes = parameters.solver.manoeuvre_iterations
+    tried = [plan.detail.startswith("lane change") or plan.status in ("constraint_violation", "unsafe")
+             for _, plan in per_step]
+    assert all(sum(s[1:]) <= extra + (classes if t else 0) for (s, _), t in zip(per_step, tried))
     assert any(sum(s[1:]) == extra and plan.solves >= 2 for s, plan in per_step)  # the budget was reached
     assert all(len(s) == plan.solves for s, plan in per_step)
     assert all(np.all(np.isfinite(plan.controls)) for _, plan in per_step)

@@ -17,6 +17,7 @@ HAZARDOUS = ("car_following_braking", "cut_in", "rear_approaching", "intersectio
 # Euro NCAP AEB car-to-car rear, UN R157 (ALKS) — their nominal cases (the families vary them)
 PROTOCOLS = ("ccr_stationary", "ccr_moving", "ccr_braking", "r157_cut_in", "r157_cut_out", "r157_deceleration")
 NORMAL = ("free_driving", "steady_following", "overtaken", "adjacent_close", "ngsim_following")
+ESCAPES = ("parked_car_free_lane",)  # only a swerve avoids the nominal case (issue 26)
 
 _RUNS: dict = {}
 
@@ -30,10 +31,27 @@ def run(name: str, controller: str = "react"):
     return _RUNS[name, controller]
 
 
-@pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS)
+@pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + ESCAPES)
 def test_react_planner_avoids_every_collision(name):
     _, m = run(name)
     assert not m["collision"], m
+
+
+def test_no_parked_car_variation_collides_and_those_braking_cannot_avoid_are_passed_in_the_free_lane():
+    from react_mpc.bench.families import load_family, variation
+    from react_mpc.bench.sweep import avoidable
+
+    family = load_family("parked_car_free_lane")
+    unavoidable_by_braking = 0
+    for index in range(family.variations):
+        scenario = variation(family, index, 0)
+        log = simulate(scenario, ReactController()).log
+        m = metrics(scenario, log)
+        assert not m["collision"], (index, m)
+        if not avoidable(scenario):  # only a swerve avoids it: the ego ends in the free lane
+            unavoidable_by_braking += 1
+            assert log.ego[-1, 1] > scenario.road.road.lanes[1].offset - 1.0, index
+    assert unavoidable_by_braking >= 3  # the family holds cases only a swerve avoids
 
 
 EARLY = list(HAZARDOUS)
@@ -86,7 +104,7 @@ def test_the_human_reacts_later_than_react_warns(name):
 # 1.2 s of braking in front of the car behind in RV. The needless-stop bound did not (the
 # earlier planner never stopped needlessly): it guards the new hold state.
 
-@pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + NORMAL)
+@pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + ESCAPES + NORMAL)
 def test_a_hazard_changes_the_level_at_most_four_times_and_normal_driving_never(name):
     # Per hazard, as the issue asks: entering, escalating, easing and leaving a warning
     # about one participant; a second participant (the van parked beside a cut-in) is a
@@ -98,7 +116,7 @@ def test_a_hazard_changes_the_level_at_most_four_times_and_normal_driving_never(
         assert m["level_changes_per_hazard"] <= 4, (m["level_changes_per_hazard"], m["level_changes"])
 
 
-@pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + NORMAL)
+@pytest.mark.parametrize("name", HAZARDOUS + PROTOCOLS + ESCAPES + NORMAL)
 def test_the_acceleration_does_not_reverse_within_a_second_more_than_once(name):
     # One quick reversal is a new threat (the cut-in car leaving, the parked van beside it
     # taking its place); a second is a controller that hunts. Normal driving: none.

@@ -7,15 +7,16 @@ HIGHWAY = ("highway_cut_in", "highway_chain_braking")
 NORMAL = ("free_driving", "steady_following", "overtaken", "adjacent_close", "ngsim_following")
 PROTOCOLS = ("ccr_stationary", "ccr_moving", "ccr_braking", "r157_cut_in", "r157_cut_out", "r157_deceleration")
 CURVES = ("curved_cut_in", "left_turn")  # curved lanes and a turn across traffic (issue 13)
+ESCAPES = ("parked_car_free_lane",)  # only a swerve avoids (issue 26)
 
 
 def test_every_shipped_scenario_loads_and_is_annotated():
     names = list_scenarios()
-    assert set(PAPER + HIGHWAY + NORMAL + PROTOCOLS + CURVES) <= set(names)
+    assert set(PAPER + HIGHWAY + NORMAL + PROTOCOLS + CURVES + ESCAPES) <= set(names)
     for name in names:
         scenario = load_scenario(name)
         assert scenario.name == name and scenario.steps > 0
-        assert scenario.annotations.hazardous == (name in PAPER + HIGHWAY + PROTOCOLS + CURVES)
+        assert scenario.annotations.hazardous == (name in PAPER + HIGHWAY + PROTOCOLS + CURVES + ESCAPES)
 
 
 def test_paper_numbers_are_kept():
