@@ -192,6 +192,7 @@ class Decision:
     lane: int | None = None  # the lane to drive in (None: the one the ego is in) ...
     via: int | None = None  # ... from this one, both in the band while the ego moves over (a pass)
     max_lateral_accel: float | None = None  # a tighter lateral-acceleration bound than the mode's [m/s²], or None
+    swerve_speed: float | None = None  # the target instead of target_speed wherever the mode opens a lane [m/s]
 
     def __post_init__(self) -> None:
         if self.state not in STATES:  # a State, or its name
@@ -378,7 +379,7 @@ class Supervisor:
             if decision.direction in REAR_SECTORS and mode.rear_accel > 0.0:
                 target = ego.speed + mode.rear_speed_gain
         return Decision(State.EMERGENCY, decision.warning, 2, decision.direction, target, lane=decision.lane,
-                        via=decision.via)
+                        via=decision.via, swerve_speed=decision.swerve_speed)
 
     # --- entry actions ------------------------------------------------------------------
     def _enter(self, state: State, level: int, ego: EgoState, desired: float) -> None:
@@ -508,7 +509,15 @@ class Supervisor:
         open_lanes = self._lanes_open or not braking_will_do
         if open_lanes and traffic.off_centre() > 0.5:
             self._lanes_open = True
-        return Decision(State.EMERGENCY, 2, 2, direction, min(target, self._latched), open_lanes=open_lanes)
+        # Where a lane opens, the swerve is the avoidance — chosen because braking will not
+        # do, or under way with the threat no longer in the lane: a target of stopping
+        # behind the car swerved round (or of its speed, beside it) had the plan brake at
+        # 5–7.6 m/s² through the lane change, to 3–5 m/s beside a parked car with the lane
+        # free (parked_car_free_lane). The collision rows still brake as far as the swerve
+        # needs; where no lane opens (select_mode), the target stands.
+        swerving = open_lanes and (not braking_will_do if ahead is not None else self._lanes_open)
+        return Decision(State.EMERGENCY, 2, 2, direction, min(target, self._latched), open_lanes=open_lanes,
+                        swerve_speed=min(ego.speed, self._latched) if swerving else None)
 
     def _pass(self, traffic: Traffic, desired: float, direction: str) -> Decision:
         """PASS: round the stopped vehicle at up to ``pass_speed``, as a planned lane change."""

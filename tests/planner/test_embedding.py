@@ -79,7 +79,9 @@ def test_embedded_as_documented_the_planner_brakes_where_full_braking_avoids_the
         pytest.skip(f"not avoidable by braking alone (min gap {min_gap:.2f} m)")
 
 
-def test_an_omitted_actuator_state_is_the_planners_own_last_command(two_lane_road):
+def test_an_omitted_actuator_state_is_the_planners_own_last_command():
+    # one lane: braking is the only avoidance (with a lane beside, the planner swerves at speed)
+    two_lane_road = Road.straight(lanes=1)
     planner = Planner()
     lead = Participant(kind="car", x=20.0, y=0.0, heading=0.0, speed=0.0)
     first = planner.step(EgoState(x=0.0, y=0.0, heading=0.0, speed=13.9), [lead], two_lane_road)

@@ -65,6 +65,19 @@ def test_level_2_never_crosses_a_solid_line_or_the_road_edge():
     assert mode(2, "R", single).lateral_band == (-1.75, 1.75)
 
 
+def test_a_swerve_holds_its_speed_only_where_a_lane_opens(two_lane_road):
+    # the supervisor's swerve_speed replaces the target of stopping behind the threat only
+    # where the mode opens a lane to swerve into; elsewhere braking is the avoidance
+    swerve = mode(2, "F", two_lane_road, target=0.0, swerve_speed=15.0)
+    assert swerve.opened == ("left",) and swerve.target_speed == 15.0
+    assert mode(2, "F", Road.straight(lanes=1), target=0.0, swerve_speed=15.0).target_speed == 0.0
+    assert mode(2, "F", Road.straight(lanes=2, inner="solid"), target=0.0, swerve_speed=15.0).target_speed == 0.0
+    assert mode(2, "F", two_lane_road, target=0.0).target_speed == 0.0
+    escalated = Supervisor(CONTROLLER).escalated(decision(2, "F", target=0.0, swerve_speed=15.0),
+                                                  EgoState(x=0.0, y=0.0, heading=0.0, speed=15.0), 15.0)
+    assert escalated.swerve_speed == 15.0  # an escalation keeps the swerve
+
+
 def test_a_threat_from_behind_allows_forward_acceleration(two_lane_road):
     rear = mode(2, "B", two_lane_road)
     assert rear.max_accel == SEDAN.max_accel

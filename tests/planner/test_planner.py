@@ -46,7 +46,9 @@ def test_stationary_car_too_close_to_stop_for_is_passed_in_the_free_lane(two_lan
     assert not any(overlaps(e, obstacle) for e in egos)
     assert egos[-1].y > 1.75 + egos[-1].width / 2  # wholly in the left lane
     assert all(not planned_overlap(p, obstacle) for p in plans if not p.fallback)
-    assert egos[10].speed < 13.9 - 2.0  # and it braked while swerving
+    # it braked while swerving (the swerve alone does not clear the car from 10.5 m), but
+    # not to a crawl: the swerve holds the speed the collision rows leave (design choice 71)
+    assert 0.7 * 13.9 < min(e.speed for e in egos) < 13.9 - 2.0
 
 
 @pytest.mark.parametrize("blocked", ["solid line", "occupied lane"])
@@ -191,13 +193,16 @@ def test_a_plan_reported_ok_never_overlaps_a_predicted_participant(lanes):
 
 
 def test_an_emergency_that_brakes_and_swerves_shares_the_tyres_grip():
-    # 72 km/h, a parked car 30 m ahead, the left lane free: braking (8 m/s²) and cornering
-    # (7 m/s²) may not both be used in full — the friction circle of the vehicle's limits.
+    # 50 km/h, a parked car 10.5 m ahead, the left lane free: the swerve alone does not clear
+    # it, so the plan brakes too; braking (8 m/s²) and cornering (7 m/s²) may not both be
+    # used in full — the friction circle of the vehicle's limits. (From 30 m at 72 km/h the
+    # swerve clears the car at speed: design choice 71.)
     from react_mpc.ocp.problem import grip_usage
     from react_mpc.vehicle.bicycle import lateral_acceleration
 
     planner = Planner()
-    plans, egos = run(planner, ego_at(20.0), [car(35.0, 0.0, 0.0)], Road.straight(lanes=2), 12, desired_speed=20.0)
+    parked = car(15.0, 0.0, 0.0)
+    plans, egos = run(planner, ego_at(13.9), [parked], Road.straight(lanes=2), 12, desired_speed=13.9)
     v = planner.vehicle
     both = False
     for plan in plans:
@@ -208,7 +213,7 @@ def test_an_emergency_that_brakes_and_swerves_shares_the_tyres_grip():
         assert np.all(grip_usage(fastest, plan.controls[:, 0], plan.controls[:, 1], v) <= 1.0 + 1e-3)
         both |= bool(np.any((plan.controls[:, 0] < -4.0) & (lateral > 3.0)))
     assert both  # it brakes and swerves at once, within the circle
-    assert not any(overlaps(e, car(35.0, 0.0, 0.0)) for e in egos)
+    assert not any(overlaps(e, parked) for e in egos)
 
 
 def test_a_plan_that_ends_inside_a_participant_is_not_ok():

@@ -47,8 +47,10 @@ def test_an_emergency_ahead_brakes_in_good_time_towards_the_threat():
     assert d.state == "emergency" and d.level == 2
     assert d.target_speed == pytest.approx(following_speed(gap, 0.0, 0.0, F.emergency_decel, F.standstill_gap))
     assert d.target_speed < 20.0
+    assert d.swerve_speed is None  # braking at evade_decel will do: no swerve
     close = decide(s, 2, "F", car(8.0, 0.0), ego(15.0))
-    assert close.target_speed == 0.0  # inside the standstill gap: stop
+    assert close.target_speed == 0.0  # inside the standstill gap: stop ...
+    assert close.swerve_speed == 15.0  # ... unless a lane opens: braking will not do, the swerve holds the speed
     faster = decide(Supervisor(P), 2, "F", car(12.0, 18.0), ego(15.0))
     assert faster.target_speed == pytest.approx(15.0)  # never above the speed at entry
 
