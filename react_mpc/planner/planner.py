@@ -157,7 +157,7 @@ class Planner:
             raise ValueError(f"risk must be RiskParameters or a set name, got {risk!r}")
         self.baselines = baseline_parameters()  # the DRF of the ablation
         self.model = KinematicBicycle(self.vehicle, self.parameters.dt)
-        self.supervisor = Supervisor(self.parameters)
+        self.supervisor = Supervisor(self.parameters, self.vehicle)
         self.horizon = self.parameters.horizon
         seconds = self.parameters.solver.deadline if deadline is None else \
             check.non_negative("Planner.deadline", deadline)

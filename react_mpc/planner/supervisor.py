@@ -109,6 +109,7 @@ from dataclasses import dataclass
 from typing import Callable, NamedTuple
 
 from ..risk.riskmap import AHEAD_SECTORS, REAR_SECTORS
+from ..params import VehicleParameters, vehicle_parameters
 from ..scene import EgoState, Participant
 from ..traffic import Lead, Traffic, along_speed, closing_speed, find_again, same
 from .config import ControllerParameters
@@ -299,8 +300,11 @@ class LevelFilter:
 class Supervisor:
     """The state machine of the module docstring; one per planner, ``reset`` per episode."""
 
-    def __init__(self, params: ControllerParameters):
+    def __init__(self, params: ControllerParameters, vehicle: VehicleParameters | None = None):
         self.params = params
+        # the emergency mode's full braking for this vehicle: what decides a swerve at speed
+        vehicle = vehicle_parameters() if vehicle is None else vehicle
+        self._full_braking = min(params.emergency.max_brake, vehicle.max_brake)
         self.filter = LevelFilter(params)
         self.reset()
 
@@ -509,13 +513,20 @@ class Supervisor:
         open_lanes = self._lanes_open or not braking_will_do
         if open_lanes and traffic.off_centre() > 0.5:
             self._lanes_open = True
-        # Where a lane opens, the swerve is the avoidance — chosen because braking will not
-        # do, or under way with the threat no longer in the lane: a target of stopping
-        # behind the car swerved round (or of its speed, beside it) had the plan brake at
-        # 5–7.6 m/s² through the lane change, to 3–5 m/s beside a parked car with the lane
-        # free (parked_car_free_lane). The collision rows still brake as far as the swerve
-        # needs; where no lane opens (select_mode), the target stands.
-        swerving = open_lanes and (not braking_will_do if ahead is not None else self._lanes_open)
+        # Where a lane opens, the swerve is the avoidance when even the emergency mode's full
+        # braking would not stop short of the threat, and once under way with the threat no
+        # longer in the lane: a target of stopping behind the car swerved round (or of its
+        # speed, beside it) had the plan brake at 5–7.6 m/s² through the lane change, to
+        # 2–6 m/s beside a parked car with the lane free (parked_car_free_lane). Where full
+        # braking would do, the target stands until the ego is out of the threat's lane (held
+        # at speed from the first need of more than evade_decel, the ego swerved past a lead
+        # braking hard at 2.4 m, TTC 0.4 s: chain braking). The collision rows still brake as
+        # far as the swerve needs; where no lane opens (select_mode), the target stands.
+        if ahead is not None:
+            swerving = open_lanes and required_deceleration(ego.speed, *ahead.motion, _CONTACT_MARGIN) > \
+                self._full_braking
+        else:
+            swerving = open_lanes and self._lanes_open
         return Decision(State.EMERGENCY, 2, 2, direction, min(target, self._latched), open_lanes=open_lanes,
                         swerve_speed=min(ego.speed, self._latched) if swerving else None)
 
