@@ -359,7 +359,7 @@ def _fuzz(args, parser) -> int:
         print(f"  exceptions {sum(t['exceptions'].values())}, non-finite {t['non_finite']}, "
               f"limit violations of ok plans {sum(t['ok_violations'].values())} {t['ok_violations'] or ''}, "
               f"of other plans {sum(t['fallback_violations'].values())} {t['fallback_violations'] or ''}, "
-              f"ok plans overlapping a prediction {t['ok_overlaps']}")
+              f"ok plans overlapping a prediction {t['ok_overlaps']}; closed loops ended off the road {t['left_road']}")
         for road, r in t.get("roads", {}).items():
             print(f"  {road:<8} {r['steps']} steps: exceptions {sum(r['exceptions'].values())}, non-finite "
                   f"{r['non_finite']}, limit violations {sum(r['ok_violations'].values())} (ok) "

@@ -40,11 +40,13 @@ from ..lanes import ReferencePath
 from ..ocp.solvers import SolverResult
 from ..params import PARTICIPANT_KINDS
 from ..planner import Planner, controller_parameters
+from ..planner.inputs import check_on_road
 from ..planner.prediction import predict
 from ..resources import data_dir
 from ..scene import EgoState, Participant, Road
 from ..sim.geometry import corners, overlap
 from ..sim.scenario import RoadSpec
+from ..traffic import Traffic
 from ..vehicle.bicycle import lateral_acceleration
 from ..vehicle.limits import grip_usage, rate_exceeded
 
@@ -64,6 +66,7 @@ class Tally:
     ok_violations: Counter = field(default_factory=Counter)  # limit -> ok plans breaking it
     fallback_violations: Counter = field(default_factory=Counter)
     ok_overlaps: int = 0
+    left_road: int = 0  # closed loops ended by the ego leaving the planner's domain (not a defect)
     examples: list = field(default_factory=list)  # a few reproducers (seed, scene index, road type, what)
     by_road: dict = field(default_factory=dict)  # road type -> its Tally
 
@@ -73,6 +76,7 @@ class Tally:
             getattr(self, name).update(getattr(other, name))
         self.non_finite += other.non_finite
         self.ok_overlaps += other.ok_overlaps
+        self.left_road += other.left_road
         self.examples += other.examples[: max(0, 10 - len(self.examples))]
         for road, tally in other.by_road.items():
             self.by_road.setdefault(road, Tally()).merge(tally)
@@ -94,7 +98,7 @@ class Tally:
         out = {"steps": self.steps, "statuses": dict(self.statuses), "exceptions": dict(self.exceptions),
                "non_finite": self.non_finite, "ok_violations": dict(self.ok_violations),
                "fallback_violations": dict(self.fallback_violations), "ok_overlaps": self.ok_overlaps,
-               "defects": self.defects, "solver_failure_rate": self.solver_failure_rate, "examples": self.examples}
+               "left_road": self.left_road, "defects": self.defects, "solver_failure_rate": self.solver_failure_rate, "examples": self.examples}
         if self.by_road:
             out["roads"] = {road: self.by_road[road].as_dict() for road in ROAD_TYPES if road in self.by_road}
         return out
@@ -408,6 +412,12 @@ def fuzz_planner(scenes: int, seed: int = 0, backend: str = "rti", loop_steps: i
                                                          scene.desired)
             planner.reset()
             for step in range(1 + loop_steps):
+                if step and not _on_the_road(ego, road):
+                    # An ego drawn beside the road at any heading (up to 60 m/s, 3 m off) can
+                    # leave the planner's domain within the loop (OFF_ROAD_LANES widths beyond
+                    # the edge), where step refuses it by contract: the loop ends, counted.
+                    tally.left_road += 1
+                    break
                 applied = planner._applied(ego)
                 plan = planner.step(ego, participants, road, braking=braking, desired_speed=desired)
                 _check(plan, ego, participants, planner, applied, tally, (seed, index, road_type, step), road)
@@ -432,6 +442,15 @@ def fuzz_planner(scenes: int, seed: int = 0, backend: str = "rti", loop_steps: i
         total.merge(tallies[road_type])
     total.by_road = tallies
     return total
+
+
+def _on_the_road(ego: EgoState, road: Road) -> bool:
+    """Is ``ego`` within the planner's domain on ``road`` (:func:`check_on_road`)?"""
+    try:
+        check_on_road(Traffic(ego, (), road))
+    except ValueError:
+        return False
+    return True
 
 
 def _advance(p: Participant, dt: float) -> Participant:

@@ -1,4 +1,5 @@
-"""More than one way out: the manoeuvre classes a step solves from when its plan fails.
+"""More than one way out: the manoeuvre classes a step solves from when its plan fails
+(design choice 70).
 
 The OCP is solved by a local method from the shifted previous plan. Once that plan
 brakes in the lane, every later solve starts in the braking basin: with a parked car
@@ -13,9 +14,9 @@ A class is only numbers, like a mode: the mode with its tracked lane moved to th
 lane (so the lane-centre cost pulls towards the lane the guess drives into, not back into
 the obstacle) and a guess that drives there at the speed in hand within the tyres' and
 actuators' limits (:func:`react_mpc.planner.fallback.lane_plan`). The classes share the
-compiled problem; their solves draw on their own iteration budget
-(``SolverParameters.manoeuvre_iterations``), so the work stays bounded by counts, never
-the clock. The class tried first is the one whose guess keeps farthest clear of the
+compiled problem; their solves draw on ``SolverParameters.manoeuvre_iterations`` more SQP
+iterations, added to what the step's budget has left, so the work stays bounded by counts,
+never the clock. The class tried first is the one whose guess keeps farthest clear of the
 predictions (the collision rows at the guess), the one most likely to verify.
 """
 

@@ -75,7 +75,7 @@ def select_mode(decision: Decision, lane: int, road: Road, controller: Controlle
             elif not road_left and here.right == "dashed" and lane > 0:
                 low = lanes[lane - 1].offset - lanes[lane - 1].width / 2
                 opened.append(side)
-    if opened and decision.swerve_speed is not None:  # the swerve is the avoidance (Supervisor._emergency)
+    if opened and decision.swerve_speed is not None:  # the swerve is the avoidance (design choice 71)
         target = min(decision.swerve_speed, vehicle.max_speed)
     tighter = math.inf if decision.max_lateral_accel is None else decision.max_lateral_accel
     return ConstraintMode(

@@ -100,7 +100,7 @@ class Plan(ReadOnlyArrays):
     # checks), assessment, linearisation (QP data), qp (the QP solver; IPOPT: its whole call), other
 
     safe: bool = False  # verified: no collision with a predicted participant, within the road band, at every stage
-    solves: int = 0  # optimiser calls of the step: the first, re-linearisations on curves, escalation, refinement
+    solves: int = 0  # optimiser calls of the step: the first, re-linearisations on curves, escalation, refinement, manoeuvre classes
 
     @property
     def fallback(self) -> bool:

@@ -349,8 +349,8 @@ class Planner:
                      max(len(traffic.others) - self.parameters.size.max_participants, 0), iterations_left=budget)
 
     def _planned(self, step: _Step, mode: ConstraintMode, desired: float) -> Plan:
-        """Solve → escalate → refine → verify → mitigate; any internal failure becomes a
-        fallback plan."""
+        """Solve → escalate → refine → verify → the manoeuvre classes (design choice 70) →
+        mitigate; any internal failure becomes a fallback plan."""
         try:
             attempt = self._optimise(step, mode)
             decision = step.decision
@@ -520,16 +520,20 @@ class Planner:
 
     def _manoeuvred(self, step: _Step, attempt: _Attempt) -> Plan | None:
         """The optimiser's plan failed verification: solve again from each manoeuvre class
-        (:mod:`react_mpc.planner.manoeuvres`), the guess clearest of the predictions first,
-        and return the first plan that verifies (None: none does, or the classes' budget
-        ``SolverParameters.manoeuvre_iterations`` is spent)."""
+        (:mod:`react_mpc.planner.manoeuvres`, design choice 70), the guess clearest of the
+        predictions first, and return the first plan that verifies (None: none does, or the
+        budget is spent). ``SolverParameters.manoeuvre_iterations`` is added to what the
+        step's budget has left (rti; on ipopt, where no count bounds a solve, 0 turns the
+        classes off and any other value solves each to IPOPT's own limit). A class is
+        solved through ``_optimise`` like any other solve: one that fails resets the solver
+        (a cold start next step with OSQP; HPIPM keeps no warm start) and is dropped."""
         scene, plan = step.scene, attempt.plan
         budget = self.parameters.solver.manoeuvre_iterations
-        if budget == 0:
+        if budget == 0 or attempt.instance is None:
             return None
         classes = lane_changes(self.model, scene.x0, self.horizon, plan.limits, scene.road, scene.heading_ref,
                                scene.applied)
-        if not classes or attempt.instance is None:
+        if not classes:
             return None
         ranked = sorted(classes, key=lambda c: -self._clearance(attempt.instance, scene, c.guess))  # stable on ties
         if step.iterations_left is not None:

@@ -193,7 +193,7 @@ class Decision:
     lane: int | None = None  # the lane to drive in (None: the one the ego is in) ...
     via: int | None = None  # ... from this one, both in the band while the ego moves over (a pass)
     max_lateral_accel: float | None = None  # a tighter lateral-acceleration bound than the mode's [m/s²], or None
-    swerve_speed: float | None = None  # the target instead of target_speed wherever the mode opens a lane [m/s]
+    swerve_speed: float | None = None  # the target instead of target_speed wherever the mode opens a lane (choice 71) [m/s]
 
     def __post_init__(self) -> None:
         if self.state not in STATES:  # a State, or its name
@@ -513,20 +513,19 @@ class Supervisor:
         open_lanes = self._lanes_open or not braking_will_do
         if open_lanes and traffic.off_centre() > 0.5:
             self._lanes_open = True
-        # Where a lane opens, the swerve is the avoidance when even the emergency mode's full
-        # braking would not stop short of the threat, and once under way with the threat no
-        # longer in the lane: a target of stopping behind the car swerved round (or of its
-        # speed, beside it) had the plan brake at 5–7.6 m/s² through the lane change, to
-        # 2–6 m/s beside a parked car with the lane free (parked_car_free_lane). Where full
-        # braking would do, the target stands until the ego is out of the threat's lane (held
-        # at speed from the first need of more than evade_decel, the ego swerved past a lead
-        # braking hard at 2.4 m, TTC 0.4 s: chain braking). The collision rows still brake as
-        # far as the swerve needs; where no lane opens (select_mode), the target stands.
+        # Design choice 71: where a lane opens, the swerve is the avoidance — when even full
+        # braking would not stop short of the threat, or once the ego is out of the threat's
+        # lane — and a target of stopping behind the car swerved round (or of its speed,
+        # beside it) only made the plan brake through the lane change. Where full braking
+        # would do, the target stands until then: held at speed from the first need of more
+        # than evade_decel, the ego swerved close past a lead braking hard (chain braking).
+        # A threat on the road (None) keeps its target. Where no lane opens (select_mode),
+        # the target stands.
         if ahead is not None:
             swerving = open_lanes and required_deceleration(ego.speed, *ahead.motion, _CONTACT_MARGIN) > \
                 self._full_braking
         else:
-            swerving = open_lanes and self._lanes_open
+            swerving = threat is not None and self._lanes_open
         return Decision(State.EMERGENCY, 2, 2, direction, min(target, self._latched), open_lanes=open_lanes,
                         swerve_speed=min(ego.speed, self._latched) if swerving else None)
 

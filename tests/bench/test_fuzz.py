@@ -160,3 +160,21 @@ def test_ok_plans_on_curves_are_checked_against_the_predictions_the_planner_made
     tally = fuzz_planner(9, seed=2, first=250)
     assert tally.by_road["sampled"].steps == 3 * 6
     assert tally.ok_overlaps == 0, tally.examples
+
+
+def test_a_closed_loop_that_drives_the_ego_out_of_the_planners_domain_ends_and_is_counted(monkeypatch):
+    # An ego drawn 3 m beside the road, heading straight away from it at 40 m/s, is beyond
+    # OFF_ROAD_LANES lane widths of the edge within the loop; step refuses such an ego by
+    # contract, which the campaign counted as an exception defect (35 in 25,000 steps).
+    from react_mpc import EgoState, Road
+    from react_mpc.bench import fuzz
+
+    road = Road.straight(lanes=1)
+    ego = EgoState(x=0.0, y=1.75 + 3.0, heading=1.5708, speed=40.0, vehicle="sedan")
+    scene = fuzz.FuzzScene("straight", ego, (), road, 0.0, 40.0)
+    monkeypatch.setattr(fuzz, "random_scene", lambda rng, vehicle, road_type: scene)
+    tally = fuzz_planner(1, seed=0, loop_steps=5, roads=("straight",))
+    assert tally.defects == 0 and not tally.exceptions
+    assert tally.left_road == 1 and 1 <= tally.steps < 6  # the loop stopped before its sixth step
+    assert fuzz._on_the_road(ego, road) and not fuzz._on_the_road(
+        EgoState(x=0.0, y=1.75 + 3 * 3.5 + 0.1, heading=0.0, speed=10.0), road)

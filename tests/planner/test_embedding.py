@@ -81,18 +81,18 @@ def test_embedded_as_documented_the_planner_brakes_where_full_braking_avoids_the
 
 def test_an_omitted_actuator_state_is_the_planners_own_last_command():
     # one lane: braking is the only avoidance (with a lane beside, the planner swerves at speed)
-    two_lane_road = Road.straight(lanes=1)
+    road = Road.straight(lanes=1)
     planner = Planner()
     lead = Participant(kind="car", x=20.0, y=0.0, heading=0.0, speed=0.0)
-    first = planner.step(EgoState(x=0.0, y=0.0, heading=0.0, speed=13.9), [lead], two_lane_road)
-    second = planner.step(EgoState(x=1.39, y=0.0, heading=0.0, speed=13.8), [lead], two_lane_road)
+    first = planner.step(EgoState(x=0.0, y=0.0, heading=0.0, speed=13.9), [lead], road)
+    second = planner.step(EgoState(x=1.39, y=0.0, heading=0.0, speed=13.8), [lead], road)
     # The jerk limit binds from the last command, not from zero.
     reach = SEDAN.max_jerk * DT
     assert second.controls[0][0] >= first.controls[0][0] - reach - 1e-6
     assert second.controls[0][0] < -reach - 0.5  # further than one jerk step from zero
     planner.reset()
-    again = planner.step(EgoState(x=0.0, y=0.0, heading=0.0, speed=13.9), [lead], two_lane_road)
+    again = planner.step(EgoState(x=0.0, y=0.0, heading=0.0, speed=13.9), [lead], road)
     np.testing.assert_array_equal(again.controls, first.controls)  # after reset, from zero again
     given = planner.step(EgoState(x=1.39, y=0.0, heading=0.0, speed=13.8, acceleration=0.0, steering=0.0),
-                         [lead], two_lane_road)
+                         [lead], road)
     assert given.controls[0][0] >= -reach - 1e-6  # a caller's actuator state is taken as given

@@ -6,7 +6,7 @@ on the sampled road (the optimiser started from its own braking plan every step)
 import numpy as np
 import pytest
 
-from react_mpc import EgoState, Participant, Planner, Road
+from react_mpc import EgoState, Participant, Planner, Road, vehicle_parameters
 from react_mpc.lanes import ReferencePath
 from react_mpc.ocp.instance import ConstraintMode
 from react_mpc.planner.config import controller_parameters
@@ -63,7 +63,7 @@ def planner():
 def test_full_braking_alone_cannot_stop_short_of_the_parked_car():
     # the scene's premise, so the swerve test below is not won by braking
     road = two_lanes("straight", 3.5)
-    model = KinematicBicycle(Planner().vehicle, 0.1)
+    model = KinematicBicycle(vehicle_parameters(), 0.1)
     states, _ = lane_plan(model, np.array([0.0, 0.0, 0.0, SPEED]), 60, -model.parameters.max_brake, road, 0.0, 0.0)
     stopped = float(states[-1, 0])
     assert states[-1, 3] == pytest.approx(0.0, abs=1e-9)
@@ -82,8 +82,20 @@ def test_a_parked_car_too_close_to_stop_for_is_passed_in_the_free_lane(planner, 
     assert all(np.all(np.isfinite(plan.controls)) for plan in plans)
 
 
+def test_on_the_sampled_road_a_lane_change_class_is_what_gets_the_ego_round_the_car(planner):
+    # the cold start falls to the wrong side there; the first step's plan is a class's
+    planner.reset()
+    road = two_lanes("sampled", 3.5)
+    collided, plans = drive(planner, road, parked_car(road), steps=3)
+    assert not collided
+    assert plans[0].detail.startswith("lane change to lane 1") and plans[0].safe
+    assert plans[0].solves >= 3  # the first solve, its refinement, a class
+
+
 def test_without_the_manoeuvre_classes_the_sampled_road_case_hits_the_car():
-    # the behaviour before: braking in the lane from the previous braking plan
+    # The behaviour before (design choice 70): braking in the lane from the previous braking
+    # plan. This records the failure the classes fix; should the optimiser alone ever get
+    # round the car here, replace the scene rather than the assertion.
     parameters = controller_parameters().replace(manoeuvre_iterations=0)
     road = two_lanes("sampled", 3.5)
     collided, plans = drive(Planner(parameters), road, parked_car(road))
@@ -101,7 +113,7 @@ def test_a_lane_change_is_offered_only_into_lanes_the_mode_opened():
     assert target_lanes(both, road) == [0, 2]
     only = ConstraintMode(**{**mode.__dict__, "lateral_band": (1.75, 5.25), "opened": ()})
     assert target_lanes(only, road) == []
-    model = KinematicBicycle(Planner().vehicle, 0.1)
+    model = KinematicBicycle(vehicle_parameters(), 0.1)
     classes = lane_changes(model, np.array([0.0, 3.5, 0.0, 20.0]), 30, both, road, 0.0, np.zeros(2))
     assert [c.mode.lane for c in classes] == [0, 2]
     # each guess drives over half the way into its lane within the horizon, within the steering rate
@@ -115,3 +127,38 @@ def test_a_lane_change_is_offered_only_into_lanes_the_mode_opened():
 def test_the_manoeuvre_budget_is_a_non_negative_count():
     with pytest.raises(ValueError, match=r"SolverParameters\.manoeuvre_iterations must be a non-negative integer"):
         controller_parameters().replace(manoeuvre_iterations=-1)
+
+
+def test_the_classes_spend_at_most_their_budget_beyond_the_steps_own():
+    # the SQP iterations after a step's first solve, counted at the solver: at most
+    # extra_iterations + manoeuvre_iterations, and a step whose plan is a class's used some of it
+    from react_mpc.ocp import solvers
+
+    parameters = controller_parameters()
+    extra, classes = parameters.solver.extra_iterations, parameters.solver.manoeuvre_iterations
+    counted, per_step = [], []
+    original = solvers.RTISolver.solve
+
+    def counting(self, *args, **kwargs):
+        result = original(self, *args, **kwargs)
+        counted.append(result.iterations)
+        return result
+
+    road = two_lanes("sampled", 3.5)
+    planner, car = Planner(parameters), parked_car(road)
+    ego = EgoState(x=0.0, y=0.0, heading=0.0, speed=SPEED)
+    solvers.RTISolver.solve = counting
+    try:
+        for _ in range(12):
+            counted.clear()
+            plan = planner.step(ego, [car], road, desired_speed=SPEED)
+            per_step.append((list(counted), plan))
+            x, y, heading, speed = plan.states[1]
+            ego = EgoState(x=float(x), y=float(y), heading=float(heading), speed=float(max(speed, 0.0)),
+                           acceleration=float(plan.controls[0, 0]), steering=float(plan.controls[0, 1]))
+    finally:
+        solvers.RTISolver.solve = original
+    assert all(sum(max(i, 1) for i in solves[1:]) <= extra + classes for solves, _ in per_step)
+    lane_changes_taken = [(solves, plan) for solves, plan in per_step if plan.detail.startswith("lane change")]
+    assert lane_changes_taken and all(sum(s[1:]) > extra // 2 for s, _ in lane_changes_taken)
+    assert all(len(solves) == plan.solves for solves, plan in per_step)

@@ -52,7 +52,7 @@ def test_no_parked_car_variation_collides_and_those_braking_cannot_avoid_are_pas
             unavoidable_by_braking += 1  # and it swerves at speed, not braking to walking pace beside the car
             assert log.ego[-1, 1] > scenario.road.road.lanes[1].offset - 1.0, index
             assert log.ego[:, 3].min() > 0.8 * scenario.ego.speed, index
-    assert unavoidable_by_braking >= 3  # the family holds cases only a swerve avoids
+    assert unavoidable_by_braking == 5  # the family holds cases only a swerve avoids (seed 0)
 
 
 EARLY = list(HAZARDOUS)
