@@ -4,6 +4,7 @@ behaviours and logs lives in react_mpc.sim.)"""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 
@@ -34,6 +35,35 @@ def run(planner: Planner, ego: EgoState, participants, road: Road, steps: int, d
         egos.append(ego)
         others = [advance(p, planner.parameters.dt) for p in others]
     return plans, egos
+
+
+@contextlib.contextmanager
+def sqp_iterations(planner: Planner):
+    """While inside: per call of ``planner.step``, the SQP iterations of each of its
+    real-time-iteration solves in call order and the plan it returned, appended to the
+    list yielded (the iteration budget's tests count at the solver, not at the plan)."""
+    from react_mpc.ocp import solvers
+
+    counted, per_step = [], []
+    solve, step = solvers.RTISolver.solve, planner.step
+
+    def counting_solve(self, *args, **kwargs):
+        result = solve(self, *args, **kwargs)
+        counted.append(result.iterations)
+        return result
+
+    def counting_step(*args, **kwargs):
+        counted.clear()
+        plan = step(*args, **kwargs)
+        per_step.append((list(counted), plan))
+        return plan
+
+    solvers.RTISolver.solve, planner.step = counting_solve, counting_step
+    try:
+        yield per_step
+    finally:
+        solvers.RTISolver.solve = solve
+        del planner.step  # the class's method again
 
 
 def overlaps(ego: EgoState, other: Participant) -> bool:

@@ -6,15 +6,16 @@ on the sampled road (the optimiser started from its own braking plan every step)
 import numpy as np
 import pytest
 
-from react_mpc import EgoState, Participant, Planner, Road, vehicle_parameters
+from react_mpc import Participant, Planner, Road, vehicle_parameters
 from react_mpc.lanes import ReferencePath
 from react_mpc.ocp.instance import ConstraintMode
 from react_mpc.planner.config import controller_parameters
 from react_mpc.planner.fallback import lane_plan
 from react_mpc.planner.manoeuvres import lane_changes, target_lanes
 from react_mpc.scene import Lane
-from react_mpc.sim.geometry import corners, overlap
 from react_mpc.vehicle.bicycle import KinematicBicycle
+from tests.helpers import ego_at
+from tests.planner_loop import overlaps, run, sqp_iterations
 
 SPEED = 20.0  # [m/s]
 GAP = 20.0  # from the ego's centre to the parked car's rear [m]
@@ -41,18 +42,10 @@ def parked_car(road: Road) -> Participant:
 
 
 def drive(planner: Planner, road: Road, car: Participant, steps: int = 30):
-    """The closed loop on the planner's own model; (collided, plans)."""
-    ego, plans = EgoState(x=0.0, y=0.0, heading=0.0, speed=SPEED), []
-    box = corners(car.x, car.y, car.heading, car.length, car.width)
-    for _ in range(steps):
-        plan = planner.step(ego, [car], road, desired_speed=SPEED)
-        plans.append(plan)
-        x, y, heading, speed = plan.states[1]
-        ego = EgoState(x=float(x), y=float(y), heading=float(heading), speed=float(max(speed, 0.0)),
-                       acceleration=float(plan.controls[0, 0]), steering=float(plan.controls[0, 1]))
-        if overlap(corners(ego.x, ego.y, ego.heading, ego.length, ego.width), box):
-            return True, plans
-    return False, plans
+    """The planner tests' closed loop (tests/planner_loop.py) from 20 m/s at the road's
+    start; (collided, plans)."""
+    plans, egos = run(planner, ego_at(SPEED), [car], road, steps, desired_speed=SPEED)
+    return any(overlaps(ego, car) for ego in egos), plans
 
 
 @pytest.fixture(scope="module")
@@ -132,32 +125,12 @@ def test_the_manoeuvre_budget_is_a_non_negative_count():
 def test_the_classes_spend_at_most_their_budget_beyond_the_steps_own():
     # the SQP iterations after a step's first solve, counted at the solver: at most
     # extra_iterations + manoeuvre_iterations, and a step whose plan is a class's used some of it
-    from react_mpc.ocp import solvers
-
     parameters = controller_parameters()
     extra, classes = parameters.solver.extra_iterations, parameters.solver.manoeuvre_iterations
-    counted, per_step = [], []
-    original = solvers.RTISolver.solve
-
-    def counting(self, *args, **kwargs):
-        result = original(self, *args, **kwargs)
-        counted.append(result.iterations)
-        return result
-
     road = two_lanes("sampled", 3.5)
-    planner, car = Planner(parameters), parked_car(road)
-    ego = EgoState(x=0.0, y=0.0, heading=0.0, speed=SPEED)
-    solvers.RTISolver.solve = counting
-    try:
-        for _ in range(12):
-            counted.clear()
-            plan = planner.step(ego, [car], road, desired_speed=SPEED)
-            per_step.append((list(counted), plan))
-            x, y, heading, speed = plan.states[1]
-            ego = EgoState(x=float(x), y=float(y), heading=float(heading), speed=float(max(speed, 0.0)),
-                           acceleration=float(plan.controls[0, 0]), steering=float(plan.controls[0, 1]))
-    finally:
-        solvers.RTISolver.solve = original
+    planner = Planner(parameters)
+    with sqp_iterations(planner) as per_step:
+        drive(planner, road, parked_car(road), steps=12)
     assert all(sum(max(i, 1) for i in solves[1:]) <= extra + classes for solves, _ in per_step)
     lane_changes_taken = [(solves, plan) for solves, plan in per_step if plan.detail.startswith("lane change")]
     assert lane_changes_taken and all(sum(s[1:]) > extra // 2 for s, _ in lane_changes_taken)

@@ -8,7 +8,7 @@ import pytest
 
 from react_mpc import EgoState, Planner, Road, controller_parameters
 from tests.helpers import car, ego_at
-from tests.planner_loop import advance, overlaps, run
+from tests.planner_loop import advance, overlaps, run, sqp_iterations
 
 DT = 0.1
 
@@ -276,31 +276,13 @@ def test_a_step_spends_at_most_its_iteration_budget_after_its_first_solve():
     # The emergency path (re-linearisation on a curve, escalation, refinement) drew up to 15
     # SQP iterations after a step's first solve in the curved cut-in; the budget is a count,
     # so the plan does not depend on the machine.
-    from react_mpc.ocp import solvers
     from react_mpc.sim import ReactController, load_scenario, simulate
-
-    solves, per_step = [], []
-    original = solvers.RTISolver.solve
-
-    def counted(self, *args, **kwargs):
-        result = original(self, *args, **kwargs)
-        solves.append(result.iterations)
-        return result
-
-    class Counting(ReactController):
-        def act(self, *args, **kwargs):
-            solves.clear()
-            control = super().act(*args, **kwargs)
-            per_step.append((list(solves), self.planner._previous))
-            return control
 
     extra = 2
     parameters = controller_parameters().replace(extra_iterations=extra)
-    solvers.RTISolver.solve = counted
-    try:
-        simulate(load_scenario("curved_cut_in"), Counting(Planner(parameters, warm_up=False)))
-    finally:
-        solvers.RTISolver.solve = original
+    planner = Planner(parameters, warm_up=False)
+    with sqp_iterations(planner) as per_step:
+        simulate(load_scenario("curved_cut_in"), ReactController(planner))
     # The manoeuvre classes add their own budget, and run only where the optimiser's plan
     # failed verification: such a step ends in a lane change or a mitigation.
     classes = parameters.solver.manoeuvre_iterations
