@@ -267,11 +267,60 @@ def test_the_ego_brakes_for_the_broken_down_car(planner):
     assert 2 in run.levels and run.states[-1, 3] < run.states[0, 3] - 5.0
 
 
-def test_a_scenario_step_must_divide_the_planners(curved, planner):
+def _resampled(pair, dt):
+    """The scenario of ``pair`` (recorded every 0.1 s) recorded every ``dt``: each obstacle's
+    states linear in time between the recorded ones, the goal's time interval in the new steps."""
+    from commonroad.common.util import Interval
+    from commonroad.planning.goal import GoalRegion
+    from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
+    from commonroad.scenario.scenario import Scenario
+
+    scenario, problems = pair
+    ratio = scenario.dt / dt
+    out = Scenario(dt, scenario.scenario_id)
+    out.add_objects(scenario.lanelet_network)
+    names = ("position", "orientation", "velocity", "acceleration")
+    for obstacle in scenario.dynamic_obstacles:
+        recorded = [obstacle.initial_state, *obstacle.prediction.trajectory.state_list]
+        table = np.array([[*s.position, s.orientation, s.velocity, s.acceleration] for s in recorded])
+        t = np.arange(len(recorded))
+        steps = int(math.floor((len(recorded) - 1) * ratio + 1e-9))
+        rows = np.column_stack([np.interp(np.arange(steps + 1) / ratio, t, column) for column in table.T])
+        state = lambda k: dict(position=rows[k, :2], orientation=rows[k, 2], velocity=rows[k, 3],  # noqa: E731
+                               acceleration=rows[k, 4])
+        initial = InitialState(time_step=0, yaw_rate=0.0, slip_angle=0.0, **state(0))
+        trajectory = Trajectory(1, [CustomState(time_step=k, **state(k)) for k in range(1, steps + 1)])
+        out.add_objects(DynamicObstacle(obstacle.obstacle_id, obstacle.obstacle_type, obstacle.obstacle_shape, initial,
+                                        TrajectoryPrediction(trajectory, obstacle.obstacle_shape)))
+    problem = _problem(pair)
+    goal = [CustomState(**{**{n: getattr(g, n) for n in g.attributes},
+                           "time_step": Interval(0, int(g.time_step.end * ratio))}) for g in problem.goal.state_list]
+    region = GoalRegion(goal, dict(problem.goal.lanelets_of_goal_position))
+    return out, PlanningProblemSet([PlanningProblem(problem.planning_problem_id, problem.initial_state, region)])
+
+
+def test_any_scenario_step_is_driven_and_planned_at_the_planners_step(curved, planner, run):
+    # 0.04 s (2.5 time steps a planner step: plans 0.08 and 0.12 s apart) and 0.25 s (the ego moved
+    # in three sub-steps, the obstacles linear in time between two of the file's)
+    # time step 10 of 0.04 s is 0.4 s: the predictions a planner step apart are the file's states 4 … 8
+    traffic = adapter.ObstacleTracks(_resampled(curved, 0.04)[0])
+    predicted = dict(zip([p.id for p in traffic.participants(10)], traffic.predictions(10, horizon=4, stride=2.5)))
+    car = next(o for o in curved[0].dynamic_obstacles if o.obstacle_id == 1001)
+    recorded = [car.state_at_time(k) for k in range(4, 9)]
+    assert predicted[1001][:, :2] == pytest.approx(np.array([s.position for s in recorded]), abs=5e-3)
+    assert predicted[1001][:, 3] == pytest.approx([s.velocity for s in recorded])
+    for dt, common in ((0.04, 5), (0.25, 2)):  # 0.2 s and 0.5 s: instants both runs have
+        pair = _resampled(curved, dt)
+        assert adapter.CommonRoadDriver(planner, pair[0], _problem(pair)).stride == pytest.approx(0.1 / dt)
+        resampled = adapter.run_scenario(pair, planner, max_steps=round(6.0 / dt))  # through the cut-in
+        assert resampled.collision is None and resampled.dt == dt and resampled.min_gap > 5.0
+        assert len(resampled.plans) == pytest.approx(resampled.steps * dt / 0.1, abs=2)  # a plan every 0.1 s
+        n = min(len(resampled.states) // common, len(run.states) // round(common * dt / 0.1))
+        mine = resampled.states[::common][:n]
+        reference = run.states[::round(common * dt / 0.1)][:n]
+        assert np.max(np.hypot(*(mine[:, :2] - reference[:, :2]).T)) < 1.0
+        assert np.max(np.abs(mine[:, 3] - reference[:, 3])) < 0.5
     scenario, problems = adapter.load(adapter.shipped_scenarios()[CURVED])
-    scenario.dt = 0.04
-    with pytest.raises(ValueError, match="scenario.dt 0.04 s must divide the planner's step 0.1 s"):
-        adapter.CommonRoadDriver(planner, scenario, _problem((scenario, problems)))
     scenario.dt = 0.05
     assert adapter.CommonRoadDriver(planner, scenario, _problem((scenario, problems))).stride == 2
     with pytest.raises(ValueError, match="planning_problem_id 9: not in the file"):
@@ -280,6 +329,50 @@ def test_a_scenario_step_must_divide_the_planners(curved, planner):
         adapter.run_scenario(curved, planner, max_steps=0)
     with pytest.raises(ValueError, match="desired_speed must be a finite speed >= 0"):
         adapter.run_scenario(curved, planner, desired_speed=-3.0)
+
+
+def _with(pair, *, goal=True, recording=None):
+    """``pair`` with its planning problem's goal states dropped (``goal=False``) and/or a car
+    added whose first state is ``recording`` (x, y, heading, speed), driving straight on."""
+    from commonroad.planning.goal import GoalRegion
+    from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
+
+    scenario, problems = pair
+    problem = _problem(pair)
+    if recording is not None:
+        x, y, heading, speed = recording
+        states = [dict(position=np.array([x, y]) + speed * 0.1 * k * np.array([math.cos(heading), math.sin(heading)]),
+                       orientation=heading, velocity=speed) for k in range(80)]
+        obstacle = _obstacle(RectObstacleShape(length=4.5, width=1.8), states)
+        scenario.add_objects(obstacle)
+    region = problem.goal if goal else GoalRegion([])
+    return scenario, PlanningProblemSet([PlanningProblem(problem.planning_problem_id, problem.initial_state, region)])
+
+
+def test_a_planning_problem_without_a_goal_state_drives_the_route(planner, capsys):
+    pair = _with(adapter.load(adapter.shipped_scenarios()[STOPPED]), goal=False)
+    run = adapter.run_scenario(pair, planner, max_steps=15)
+    assert not run.has_goal and not run.goal_reached and run.collision is None and run.steps == 15
+    assert run.end_time_step == 260  # while the obstacles are recorded (the car passing: to time step 260)
+    assert "no goal state (drove the route)" in repr(run)
+    assert run.route == (101, 102, 103) and run.states[-1, 0] > run.states[0, 0] + 25.0  # on along the lane
+
+
+def test_the_ego_s_own_recording_is_left_out_and_any_other_car_on_it_is_a_collision(planner, caplog):
+    # criticality data sets keep the ego among the obstacles: a car on the ego's start at its speed
+    pair = _with(adapter.load(adapter.shipped_scenarios()[STOPPED]), recording=(10.0, 0.0, 0.0, 20.0))
+    with caplog.at_level("WARNING"):
+        run = adapter.run_scenario(pair, planner, max_steps=10)
+    assert run.left_out == (7,) and run.collision is None and run.steps == 10
+    assert "obstacle 7 left out: the ego's own recording" in caplog.text
+    assert 7 not in [p.id for p in adapter.CommonRoadDriver(planner, *pair[:1], _problem(pair)).traffic.participants(5)]
+    # a car 3 m ahead covers a third of the ego: a car, not the ego — a collision at the start
+    pair = _with(adapter.load(adapter.shipped_scenarios()[STOPPED]), recording=(13.0, 0.0, 0.0, 20.0))
+    run = adapter.run_scenario(pair, planner, max_steps=10)
+    assert run.left_out == () and run.collision == 7 and run.collision_time_step == 0
+    # nor is a car on the ego's start facing the other way
+    pair = _with(adapter.load(adapter.shipped_scenarios()[STOPPED]), recording=(10.0, 0.0, math.pi, 0.0))
+    assert adapter.CommonRoadDriver(planner, pair[0], _problem(pair)).left_out == ()
 
 
 # --- the runner -------------------------------------------------------------------------------
@@ -296,6 +389,21 @@ def test_the_runner_prints_the_outcome_and_writes_the_solution(tmp_path, capsys)
     assert lines[7] == f"solution file written: {out} (KS2:WX1:{STOPPED}:2020a)" and out.is_file()
     assert adapter.main(["--list"]) == 0
     assert capsys.readouterr().out.split()[::2] == sorted([CURVED, STOPPED])
+
+
+def test_the_runner_says_when_there_is_no_goal_and_what_it_left_out(tmp_path, capsys):
+    from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
+    from commonroad.common.util import FileFormat
+
+    scenario, problems = _with(adapter.load(adapter.shipped_scenarios()[STOPPED]), goal=False,
+                               recording=(10.0, 0.0, 0.0, 20.0))
+    path = tmp_path / "no_goal.xml"
+    CommonRoadFileWriter(scenario, problems, "tests", "react-mpc", "tests", set(), file_format=FileFormat.XML).write_to_file(
+        str(path), OverwriteExistingFile.ALWAYS)
+    assert adapter.main([str(path), "--max-steps", "3", "--no-solution", "--quiet"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "goal reached: — (no goal state: drove the route to time step 3)" in lines
+    assert "left out: obstacle 7 (the ego's own recording: it covers the ego at the start)" in lines
 
 
 def test_the_runner_names_its_default_solution_file_safely(tmp_path, monkeypatch, capsys):

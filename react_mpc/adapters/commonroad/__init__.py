@@ -73,12 +73,26 @@ a file has none, dashed between the lanes, solid where a lane of the opposite di
 lies beyond, else road edge. Lanes of the opposite direction are not part of the road (the
 ego does not plan into them; their traffic is among the participants).
 
-**Time.** The planner steps at ``planner.parameters.dt`` (0.1 s); a scenario's time step
-must divide it (0.1 s, 0.05 s, …: the plan's first control is held for the steps between
-two plans) and other steps are refused. The loop runs from the planning problem's initial
-time step until the goal is reached, a collision, or the end of the goal's time interval.
-The desired speed is the initial speed if it lies in the middle half of a goal velocity
-interval, else the middle of the first such interval, else the initial speed.
+**Time.** The planner steps at ``planner.parameters.dt`` (0.1 s); a scenario may have any
+time step. The ego moves in sub-steps no longer than the planner's step (one per time step
+of 0.1 s or less, three per time step of 0.25 s) and is planned for at the first sub-step at
+or after each of the planner's instants — every time step at 0.1 s, every second one at
+0.05 s, 0.08 and 0.12 s apart at 0.04 s — holding the plan's first control until the next
+plan; between two of the file's time steps the obstacles are linear in time, and the
+predictions are sampled a planner step apart. States, collisions and the goal are checked
+at the file's time steps. The loop runs from the planning problem's initial time step until
+the goal is reached, a collision, or the end of the goal's time interval; a planning problem
+without a goal state drives the route until the last recorded obstacle state, at least
+:data:`NO_GOAL_DURATION`. The desired speed is the initial speed if it lies in the middle
+half of a goal velocity interval, else the middle of the first such interval, else the
+initial speed.
+
+**The ego's own recording.** Files of criticality data sets keep the ego among the
+obstacles. An obstacle whose occupancy at the initial time step covers more than
+:data:`OWN_RECORDING_SHARE` of the ego's body, heading within :data:`OWN_RECORDING_HEADING`
+of the ego, is the ego itself (no other road user can be there short of a collision before
+the start): it is left out of the scene and of the collision check, with a warning, and
+named in ``run.left_out`` and by the runner.
 
 **Solution.** :func:`solution_of` turns a run into a ``commonroad.common.solution.Solution``
 with one KS trajectory (``position`` the centre of gravity, ``steering_angle`` the angle in
@@ -95,7 +109,8 @@ every public name is imported from the package itself.
 """
 
 from .cli import DEFAULT_SCENARIO, main
-from .driver import SENSOR_RANGE, VEHICLE_TYPE, CommonRoadDriver, desired_speed_of, initial_ego
+from .driver import (NO_GOAL_DURATION, OWN_RECORDING_HEADING, OWN_RECORDING_SHARE, SENSOR_RANGE, VEHICLE_TYPE,
+                     CommonRoadDriver, desired_speed_of, initial_ego, own_recordings)
 from .obstacles import OBSTACLE_KINDS, TRACK, ObstacleTracks, Track, track_of
 from .reading import REVERSE_TOLERANCE, load, shipped_scenarios
 from .road import (LINE_MARKINGS, LOOKAHEAD, MAX_ROUTE, MAX_ROUTE_LENGTH, MIN_VERTEX_GAP, OFFSET_TOLERANCE, PATH_SPACINGS,
@@ -104,7 +119,8 @@ from .run import CommonRoadRun, run_scenario
 from .solution import COST_FUNCTION, solution_of, write_solution
 
 __all__ = ["COST_FUNCTION", "CommonRoadDriver", "CommonRoadRun", "DEFAULT_SCENARIO", "LINE_MARKINGS", "LOOKAHEAD",
-           "MAX_ROUTE", "MAX_ROUTE_LENGTH", "MIN_VERTEX_GAP", "OBSTACLE_KINDS", "OFFSET_TOLERANCE", "ObstacleTracks",
+           "MAX_ROUTE", "MAX_ROUTE_LENGTH", "MIN_VERTEX_GAP", "NO_GOAL_DURATION", "OBSTACLE_KINDS", "OFFSET_TOLERANCE",
+           "OWN_RECORDING_HEADING", "OWN_RECORDING_SHARE", "ObstacleTracks",
            "PATH_SPACINGS", "PATH_TOLERANCE", "REVERSE_TOLERANCE", "SENSOR_RANGE", "TRACK", "Track", "VEHICLE_TYPE",
            "WIDTH_TOLERANCE", "desired_speed_of", "initial_ego", "load", "main", "reference_path", "road_from_lanelets",
-           "route_of", "run_scenario", "shipped_scenarios", "solution_of", "track_of", "write_solution"]
+           "own_recordings", "route_of", "run_scenario", "shipped_scenarios", "solution_of", "track_of", "write_solution"]

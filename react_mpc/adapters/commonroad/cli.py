@@ -29,6 +29,8 @@ def _report(run: CommonRoadRun, path: Path | None, benchmark_id: str | None) -> 
     first = int(run.time_steps[0])
     if run.goal_reached:
         goal = f"yes, at time step {run.goal_time_step} ({(run.goal_time_step - first) * run.dt:.1f} s)"
+    elif not run.has_goal:
+        goal = f"— (no goal state: drove the route to time step {int(run.time_steps[-1])})"
     else:
         goal = f"no (by time step {int(run.time_steps[-1])}; the goal's time interval ends at {run.end_time_step})"
     lines = [
@@ -44,6 +46,9 @@ def _report(run: CommonRoadRun, path: Path | None, benchmark_id: str | None) -> 
         f"REACT levels seen: {', '.join(map(str, sorted(set(run.levels)))) or 'none'} "
         f"({_level_changes(run.levels)})",
     ]
+    if run.left_out:
+        lines.append(f"left out: obstacle{'s' if len(run.left_out) > 1 else ''} "
+                     f"{', '.join(map(str, run.left_out))} (the ego's own recording: it covers the ego at the start)")
     if path is not None:
         lines.append(f"solution file written: {path} ({benchmark_id})")
     return lines

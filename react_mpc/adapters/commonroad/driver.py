@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -13,8 +14,17 @@ from .obstacles import ObstacleTracks
 from .reading import REVERSE_TOLERANCE, _field, _position, _require
 from .road import LOOKAHEAD, road_from_lanelets, route_of
 
+_log = logging.getLogger(__name__)
+
 #: Obstacles further than this from the ego [m] are left out of the planner's scene.
 SENSOR_RANGE = 200.0
+#: An obstacle whose occupancy at the start covers more than this share of the ego's body, facing
+#: within :data:`OWN_RECORDING_HEADING` of the ego's heading, is the ego's own recording (files of
+#: criticality data sets keep it among the obstacles) and is left out.
+OWN_RECORDING_SHARE = 0.5
+OWN_RECORDING_HEADING = math.radians(30.0)
+#: Without a goal state the ego drives the route at least this long [s] (or while obstacles are recorded).
+NO_GOAL_DURATION = 20.0
 #: The solution's CommonRoad vehicle type by default: the one nearest the sedan.
 VEHICLE_TYPE = "BMW_320i"
 
@@ -73,18 +83,46 @@ def desired_speed_of(planning_problem) -> float:
     return max((intervals[0][0] + intervals[0][1]) / 2, 0.0) if intervals else initial
 
 
-def _goal_end(planning_problem) -> int:
-    ends = [s.time_step.end if hasattr(s.time_step, "end") else s.time_step for s in planning_problem.goal.state_list]
-    return int(max(ends))
+def own_recordings(traffic: ObstacleTracks, ego: EgoState, time_step: int) -> tuple[int, ...]:
+    """The obstacles that are the ego itself at ``time_step``: present then, covering more than
+    :data:`OWN_RECORDING_SHARE` of its body and heading its way (no other road user can, short
+    of a collision before the start)."""
+    import shapely
+
+    from ...sim.geometry import corners
+
+    body = shapely.Polygon(corners(ego.x, ego.y, ego.heading, ego.length, ego.width))
+    found = []
+    for track in traffic.present(time_step):
+        heading = track.row(time_step)[2]
+        shape = track.shapes[track.index(time_step)]
+        if abs(math.remainder(heading - ego.heading, 2 * math.pi)) <= OWN_RECORDING_HEADING and \
+                body.intersection(shape).area > OWN_RECORDING_SHARE * body.area:
+            found.append(track.obstacle_id)
+    return tuple(found)
 
 
-def _stride(planner: Planner, dt: float) -> int:
+def _goal_end(planning_problem, traffic: ObstacleTracks) -> int:
+    """The last time step a run may reach: the end of the goal's time interval; without a goal
+    state (drive the route), the last recorded obstacle state or :data:`NO_GOAL_DURATION`
+    after the start, whichever is later."""
+    ends = [s.time_step.end if hasattr(s.time_step, "end") else s.time_step for s in planning_problem.goal.state_list
+            if getattr(s, "time_step", None) is not None]
+    if ends:
+        return int(max(ends))
+    first = int(planning_problem.initial_state.time_step)
+    recorded = [track.first + len(track.rows) - 1 for track in traffic.tracks if not track.static]
+    return max([first + math.ceil(NO_GOAL_DURATION / traffic.dt - 1e-9), *recorded])
+
+
+def _stride(planner: Planner, dt: float) -> float:
+    """The planner's step in the scenario's time steps: whole (0.1 s over 0.1 s, 0.05 s) or
+    not (0.04 s: 2.5; 0.25 s: 0.4) — the loop plans at the first time it reaches at or after
+    each of the planner's instants, and the predictions are sampled at the planner's step
+    (package docstring, **Time**)."""
     ratio = planner.parameters.dt / dt
-    stride = round(ratio)
-    if stride < 1 or abs(ratio - stride) > 1e-6:
-        raise ValueError(f"scenario.dt {dt:g} s must divide the planner's step {planner.parameters.dt:g} s "
-                         "(resample the scenario, or plan with a step that is a whole number of its steps)")
-    return stride
+    whole = round(ratio)
+    return float(whole) if whole >= 1 and abs(ratio - whole) <= 1e-6 else float(ratio)
 
 
 class CommonRoadDriver:
@@ -103,14 +141,20 @@ class CommonRoadDriver:
         if not isinstance(planner, Planner):
             raise ValueError(f"planner must be a Planner, got {planner!r}")
         self.planner = planner
-        self.traffic = ObstacleTracks(scenario)
+        traffic = ObstacleTracks(scenario)
+        start = int(planning_problem.initial_state.time_step)
+        self.left_out = own_recordings(traffic, initial_ego(planning_problem, planner), start)
+        if self.left_out:
+            _log.warning("obstacle%s %s left out: the ego's own recording (covers the ego at time step %d)",
+                         "s" if len(self.left_out) > 1 else "", ", ".join(map(str, self.left_out)), start)
+        self.traffic = traffic.without(self.left_out)
         self.stride = _stride(planner, self.traffic.dt)
         state = planning_problem.initial_state
         where = f"planning problem {planning_problem.planning_problem_id}: initial state"
         heading = _field(state, "orientation", where)
         speed = max(_field(state, "velocity", where) or 0.0, 0.0)
         reach = LOOKAHEAD + max(speed, planner.vehicle.max_speed / 2) * self.traffic.dt * max(
-            _goal_end(planning_problem) - int(state.time_step), 0)  # how far the ego can get without a goal lanelet
+            _goal_end(planning_problem, self.traffic) - int(state.time_step), 0)  # how far the ego can get without a goal lanelet
         self.route = route_of(scenario.lanelet_network, _position(state, where), heading or 0.0, planning_problem.goal,
                               length=reach)
         self.road = road_from_lanelets(scenario.lanelet_network, self.route)
@@ -128,8 +172,9 @@ class CommonRoadDriver:
         self.planner.reset()
         self.last_plan = None
 
-    def act(self, ego: EgoState, time_step: int) -> tuple[float, float]:
-        """The plan's first control (acceleration [m/s²], steering angle [rad]) at a time step."""
+    def act(self, ego: EgoState, time_step: float) -> tuple[float, float]:
+        """The plan's first control (acceleration [m/s²], steering angle [rad]) at a time step
+        (fractional between two of the scenario's: the obstacles linear in time between them)."""
         near = (ego.x, ego.y)
         others = self.traffic.participants(time_step, near, self.sensor_range)
         predictions = self.traffic.predictions(time_step, self.planner.horizon, self.stride, near, self.sensor_range)

@@ -43,23 +43,45 @@ class Track:
         k = time_step - self.first
         return k if 0 <= k < len(self.rows) else None
 
-    def participant(self, time_step: int) -> Participant:
-        x, y, heading, speed, acceleration, yaw_rate, length, width = self.rows[self.index(time_step)]
+    def exists(self, time_step: float) -> bool:
+        """Whether the obstacle exists at a (possibly fractional) time step: between its first
+        and its last recorded one."""
+        return self.static or 0.0 <= time_step - self.first <= len(self.rows) - 1 + 1e-9
+
+    def row(self, time_step: float) -> np.ndarray:
+        """The track's row at a (possibly fractional) time step the obstacle exists at: the
+        recorded one, or linear in time between the two recorded around it (heading unwrapped)."""
+        if self.static:
+            return self.rows[0]
+        k = min(max(time_step - self.first, 0.0), len(self.rows) - 1.0)
+        low = int(math.floor(k + 1e-9))
+        if k - low <= 1e-9 or low >= len(self.rows) - 1:
+            return self.rows[min(low, len(self.rows) - 1)]
+        w = k - low
+        return (1.0 - w) * self.rows[low] + w * self.rows[low + 1]
+
+    def participant(self, time_step: float) -> Participant:
+        x, y, heading, speed, acceleration, yaw_rate, length, width = self.row(time_step)
         try:
             return Participant(kind=self.kind, x=x, y=y, heading=heading, speed=speed, acceleration=acceleration,
                                yaw_rate=yaw_rate, length=length, width=width, id=self.obstacle_id)
         except ValueError as error:
-            raise ValueError(f"obstacle {self.obstacle_id} at time step {time_step}: {error}") from None
+            raise ValueError(f"obstacle {self.obstacle_id} at time step {time_step:g}: {error}") from None
 
-    def prediction(self, time_step: int, horizon: int, stride: int, dt: float) -> np.ndarray:
-        """(horizon + 1, 4) x, y, heading, speed every ``stride`` time steps from ``time_step``:
-        the recorded states, then constant velocity from the last one."""
-        wanted = self.index(time_step) + stride * np.arange(horizon + 1)
+    def prediction(self, time_step: float, horizon: int, stride: float, dt: float) -> np.ndarray:
+        """(horizon + 1, 4) x, y, heading, speed every ``stride`` time steps (a whole or a
+        fractional number: the planner's step over the scenario's) from ``time_step``: the
+        recorded states (linear in time between two), then constant velocity from the last one."""
         if self.static:
             return np.repeat(self.rows[:1, :4], horizon + 1, axis=0)
+        wanted = time_step - self.first + stride * np.arange(horizon + 1)
         last = len(self.rows) - 1
-        out = self.rows[np.minimum(wanted, last), :4].copy()
-        beyond = np.maximum(wanted - last, 0) * dt
+        inside = np.clip(wanted, 0.0, last)
+        low = np.minimum(np.floor(inside + 1e-9).astype(int), last)
+        high = np.minimum(low + 1, last)
+        w = np.clip(inside - low, 0.0, 1.0)[:, None]
+        out = (1.0 - w) * self.rows[low, :4] + w * self.rows[high, :4]
+        beyond = np.maximum(wanted - last, 0.0) * dt
         out[:, 0] += out[:, 3] * np.cos(out[:, 2]) * beyond
         out[:, 1] += out[:, 3] * np.sin(out[:, 2]) * beyond
         return out
@@ -172,25 +194,34 @@ class ObstacleTracks:
         self.dt = dt
         self.tracks = tuple(track_of(o, dt) for o in [*scenario.static_obstacles, *scenario.dynamic_obstacles])
 
-    def present(self, time_step: int, near: tuple[float, float] | None = None,
+    def without(self, obstacle_ids) -> "ObstacleTracks":
+        """These tracks less the obstacles of ``obstacle_ids``."""
+        out = object.__new__(ObstacleTracks)
+        out.dt, out.tracks = self.dt, tuple(t for t in self.tracks if t.obstacle_id not in set(obstacle_ids))
+        return out
+
+    def present(self, time_step: float, near: tuple[float, float] | None = None,
                 within: float = math.inf) -> list[Track]:
-        """The tracks existing at a time step (their centre within ``within`` of ``near``)."""
+        """The tracks existing at a (possibly fractional) time step (their centre within
+        ``within`` of ``near``)."""
         out = []
         for track in self.tracks:
-            i = track.index(time_step)
-            if i is None:
+            if not track.exists(time_step):
                 continue
-            if near is not None and math.hypot(track.rows[i, 0] - near[0], track.rows[i, 1] - near[1]) > within:
-                continue
+            if near is not None:
+                row = track.row(time_step)
+                if math.hypot(row[0] - near[0], row[1] - near[1]) > within:
+                    continue
             out.append(track)
         return out
 
-    def participants(self, time_step: int, near: tuple[float, float] | None = None,
+    def participants(self, time_step: float, near: tuple[float, float] | None = None,
                      within: float = math.inf) -> list[Participant]:
-        """The obstacles at a time step as participants (id: the obstacle id)."""
+        """The obstacles at a time step as participants (id: the obstacle id); between two
+        recorded time steps, linear in time."""
         return [track.participant(time_step) for track in self.present(time_step, near, within)]
 
-    def predictions(self, time_step: int, horizon: int, stride: int = 1, near: tuple[float, float] | None = None,
+    def predictions(self, time_step: float, horizon: int, stride: float = 1, near: tuple[float, float] | None = None,
                     within: float = math.inf) -> list[np.ndarray]:
         """Per participant of :meth:`participants` (same arguments, same order), its recorded
         motion as the planner's prediction: (horizon + 1, 4) every ``stride`` time steps."""

@@ -49,6 +49,8 @@ class CommonRoadRun:
     wheelbase: float
     lr: float
     computation_time: float  # the planner's time over the run [s]
+    has_goal: bool = True  # False: the planning problem has no goal state (the ego drove the route)
+    left_out: tuple[int, ...] = ()  # obstacles left out as the ego's own recording
 
     @property
     def steps(self) -> int:
@@ -65,7 +67,8 @@ class CommonRoadRun:
 
     @_summary
     def __repr__(self) -> str:
-        goal = f"goal reached at time step {self.goal_time_step}" if self.goal_reached else "goal not reached"
+        goal = f"goal reached at time step {self.goal_time_step}" if self.goal_reached else \
+            "goal not reached" if self.has_goal else "no goal state (drove the route)"
         hit = "no collision" if self.collision is None else \
             f"collision with obstacle {self.collision} at time step {self.collision_time_step}"
         return (f"CommonRoadRun({self.scenario_id!r}, planning problem {self.planning_problem_id}, "
@@ -130,7 +133,7 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
                                   or max_steps < 1):
         raise ValueError(f"max_steps must be a whole number >= 1, got {max_steps!r}")
     first = int(problem.initial_state.time_step)
-    end = _goal_end(problem)
+    end = _goal_end(problem, traffic)
     last = end if max_steps is None else min(end, first + int(max_steps))
     total = max(last - first, 0)
 
@@ -149,27 +152,33 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
 
     state = np.array([ego.x, ego.y, ego.heading, ego.speed])
     applied = np.array([ego.acceleration, 0.0])
-    plant = Plant(vehicle, dt, applied)
+    # the ego moves in sub-steps no longer than the planner's step, and is planned for at the
+    # first sub-step at or after each of the planner's instants (package docstring, **Time**)
+    substeps = max(1, math.ceil(dt / planner.parameters.dt - 1e-9))
+    plant = Plant(vehicle, dt / substeps, applied)
     times, states, steering, controls, plans = [first], [state], [0.0], [], []
     hit, min_gap = check(first, state)
     reached = bool(problem.goal.is_reached(ks_state(first, state, 0.0)))
     goal_step = first if reached else None
     hit_step = first if hit is not None else None
     computing = 0.0
-    k = first
+    k, instant = first, 0
     while k < last and hit is None and not reached:
-        if (k - first) % stride == 0:
-            now = dataclasses.replace(ego, x=float(state[0]), y=float(state[1]), heading=float(state[2]),
-                                      speed=float(state[3]), acceleration=float(applied[0]),
-                                      steering=float(applied[1]))
-            started = time.perf_counter()
-            wanted = driver.act(now, k)
-            computing += time.perf_counter() - started
-            plans.append(driver.last_plan)
-            # held until the next plan: the rate limits reach over the planner's step
-            plant.command(wanted, hold=planner.parameters.dt)
-        applied = plant.applied
-        state = plant.step(state)
+        for j in range(substeps):
+            elapsed = (k - first) + j / substeps  # in the scenario's time steps
+            if elapsed >= instant * stride - 1e-9:
+                instant = math.floor(elapsed / stride + 1e-9) + 1
+                now = dataclasses.replace(ego, x=float(state[0]), y=float(state[1]), heading=float(state[2]),
+                                          speed=float(state[3]), acceleration=float(applied[0]),
+                                          steering=float(applied[1]))
+                started = time.perf_counter()
+                wanted = driver.act(now, first + elapsed)
+                computing += time.perf_counter() - started
+                plans.append(driver.last_plan)
+                # held until the next plan: the rate limits reach over the planner's step
+                plant.command(wanted, hold=planner.parameters.dt)
+            applied = plant.applied
+            state = plant.step(state)
         k += 1
         times.append(k)
         states.append(state)
@@ -191,4 +200,5 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
                          road=driver.road, desired_speed=float(driver.desired_speed), goal_reached=reached,
                          goal_time_step=goal_step, collision=hit, collision_time_step=hit_step, min_gap=min_gap,
                          end_time_step=end, ego_size=(length, width), wheelbase=vehicle.wheelbase, lr=vehicle.lr,
-                         computation_time=computing)
+                         computation_time=computing, has_goal=bool(problem.goal.state_list),
+                         left_out=driver.left_out)
