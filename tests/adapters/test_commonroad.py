@@ -129,6 +129,11 @@ def test_what_a_road_cannot_represent_is_refused_naming_the_lanelet():
                         [100.0, 1.25]]), np.zeros((3, 2)) + [[0.0, 0.0], [50.0, 0.0], [100.0, 0.0]], 5)
     with pytest.raises(ValueError, match="lanelet 5: width 2.50 m strays more than WIDTH_TOLERANCE"):
         adapter.road_from_lanelets(_network(narrowing), [5])
+    # the message names the lanelet whose width it quotes: the worst, not the first that strays
+    with pytest.raises(ValueError, match="lanelet 42: width 6.00 m strays"):
+        adapter.road_from_lanelets(_network(_strip(40, 0.0, 3.5, successor=[41]),
+                                            _strip(41, 0.0, 4.1, x0=100.0, predecessor=[40], successor=[42]),
+                                            _strip(42, 0.0, 6.0, x0=200.0, predecessor=[41])), [40, 41, 42])
     with pytest.raises(ValueError, match="lanelet 31 is not a successor of lanelet 30"):
         adapter.road_from_lanelets(_network(_strip(30, 0.0, 3.5), _strip(31, 0.0, 3.5, x0=100.0)), [30, 31])
     with pytest.raises(ValueError, match="lanelet 7: not in the lanelet network"):
@@ -234,7 +239,7 @@ def test_the_planner_drives_the_curved_cut_in_to_its_goal_without_a_collision(ru
     # the ego makes room for car 1002 cutting in on the curve: never closer than 5 m to it
     assert run.min_gap > 5.0
     assert not {"error", "non_finite", "defect"} & {plan.status for plan in run.plans}
-    assert run.desired_speed == 25.0 and 15.0 <= run.states[-1, 3] <= 30.0  # the goal's velocity interval
+    assert run.desired_speed == 25.0 and set(run.desired_speeds) == {25.0} and 15.0 <= run.states[-1, 3] <= 30.0  # the goal's velocity interval
     _, d = run.road.to_frame(run.states[:, 0], run.states[:, 1])
     assert np.max(np.abs(d)) < 0.5  # kept its lane round the curve
     assert len(run.states) == len(run.steering) == run.steps + 1 == len(run.controls) + 1 == len(run.plans) + 1
@@ -373,6 +378,90 @@ def test_the_ego_s_own_recording_is_left_out_and_any_other_car_on_it_is_a_collis
     # nor is a car on the ego's start facing the other way
     pair = _with(adapter.load(adapter.shipped_scenarios()[STOPPED]), recording=(10.0, 0.0, math.pi, 0.0))
     assert adapter.CommonRoadDriver(planner, pair[0], _problem(pair)).left_out == ()
+
+
+def _speed_scene(*, limit=None, goal=None, start=(10.0, 1.75, 10.0)):
+    """A straight lane of three 100 m lanelets (1 → 2 → 3) along +x, a speed limit sign on
+    lanelet 2 (``limit`` [m/s]), the ego at ``start`` (x, y, speed) and the goal state
+    ``goal`` (CustomState fields); returns the DesiredSpeed and the road."""
+    from commonroad.planning.goal import GoalRegion
+    from commonroad.planning.planning_problem import PlanningProblem
+    from commonroad.scenario.scenario import Scenario, ScenarioID
+    from commonroad.scenario.traffic_sign import TrafficSign, TrafficSignElement, TrafficSignIDZamunda
+
+    network = _network(_strip(1, 0.0, 3.5, successor=[2]), _strip(2, 0.0, 3.5, x0=100.0, predecessor=[1], successor=[3]),
+                       _strip(3, 0.0, 3.5, x0=200.0, predecessor=[2]))
+    if limit is not None:
+        sign = TrafficSign(50, [TrafficSignElement(TrafficSignIDZamunda.MAX_SPEED, [str(limit)])], {2},
+                           np.array([100.0, -1.0]))
+        network.add_traffic_sign(sign, {2})
+    scenario = Scenario(0.1, ScenarioID(country_id="ZAM", map_name="Speed", map_id=1))
+    scenario.add_objects(network)
+    x, y, v = start
+    initial = InitialState(time_step=0, position=np.array([x, y]), orientation=0.0, velocity=v, acceleration=0.0,
+                           yaw_rate=0.0, slip_angle=0.0)
+    problem = PlanningProblem(1, initial, GoalRegion([CustomState(**goal)] if goal else []))
+    route = (1, 2, 3)
+    road = adapter.road_from_lanelets(network, route)
+    return adapter.DesiredSpeed(scenario, problem, route, road, max_speed=40.0), road
+
+
+def _ego(x, speed):
+    from react_mpc import EgoState
+
+    return EgoState(x=x, y=1.75, heading=0.0, speed=speed)
+
+
+def test_the_desired_speed_keeps_the_limit_ahead_and_keeps_up_with_traffic():
+    from react_mpc import Participant
+
+    desired, _ = _speed_scene(limit=13.89)
+    assert desired.limits == ((100.0, 200.0, 13.89),)  # commonroad-io's interpreter: the sign on lanelet 2
+    assert desired(_ego(10.0, 10.0), 0) == 10.0  # no limit yet (none on lanelet 1): the initial speed
+    # at 20 m/s the 13.89 m/s limit counts from 20 + (20² − 13.89²)/3 = 89 m before it: x > 11
+    assert desired(_ego(5.0, 20.0), 0) == 10.0 and desired(_ego(15.0, 20.0), 0) == pytest.approx(13.89)
+    assert desired(_ego(150.0, 13.0), 0) == pytest.approx(13.89)  # on lanelet 2 at any speed
+    # no limit: the faster of the initial speed and the traffic around (moving the road's way)
+    desired, _ = _speed_scene()
+    traffic = [Participant(kind="car", x=40.0, y=1.75, heading=0.0, speed=15.0),
+               Participant(kind="car", x=60.0, y=1.75, heading=0.0, speed=17.0),
+               Participant(kind="car", x=50.0, y=1.75, heading=math.pi, speed=30.0),  # the other way
+               Participant(kind="car", x=200.0, y=1.75, heading=0.0, speed=30.0)]  # beyond 60 m
+    assert desired(_ego(10.0, 10.0), 0, traffic) == pytest.approx(16.0)
+    assert desired(_ego(10.0, 10.0), 0, traffic[2:]) == 10.0
+    desired, _ = _speed_scene(limit=13.89)
+    assert desired(_ego(150.0, 10.0), 0, traffic) == pytest.approx(13.89)  # never above the limit
+
+
+def test_the_desired_speed_reaches_the_goal_in_its_window_and_velocity_interval():
+    from commonroad.common.util import Interval
+    import shapely
+    from commonroad.geometry.occupancy.rect_occupancy import RectOccupancy
+
+    area = RectOccupancy(shapely.Point(255.0, 1.75), width=3.5, length=10.0, orientation=0.0)  # x 250 … 260 m
+    # a window from 10 to 12 s, 240 m ahead: at least 240 / (0.85 · 12 s) = 23.5 m/s at first
+    desired, _ = _speed_scene(goal=dict(time_step=Interval(100, 120), position=area))
+    assert desired.goal.entry == pytest.approx(250.0) and desired.goal.exit == pytest.approx(260.0)
+    assert desired(_ego(10.0, 10.0), 0) == pytest.approx(240.0 / (0.85 * 12.0))
+    # … and never so fast that it leaves the area before the window opens: 10 m in 2 s
+    assert desired(_ego(240.0, 20.0), 80) == pytest.approx(20.0 / 2.0)
+    # a velocity interval of [−5, 5] m/s (any speed up to 5) is 0.5 … 4.5 m/s once the goal is near
+    desired, _ = _speed_scene(goal=dict(time_step=Interval(0, 300), position=area, velocity=Interval(-5.0, 5.0)))
+    assert desired.goal.velocity == (0.0, 5.0)
+    assert desired(_ego(10.0, 10.0), 0) == 10.0  # 240 m ahead: on at its speed
+    # within (10² − 4.5²)/3 + 10 = 36.6 m of the goal: 4.5 m/s
+    assert desired(_ego(200.0, 10.0), 0) == 10.0 and desired(_ego(220.0, 10.0), 0) == pytest.approx(4.5)
+    # without a position the interval holds from the start; a symmetric [−40, 40] is 4 … 36 m/s
+    desired, _ = _speed_scene(goal=dict(time_step=Interval(0, 300), velocity=Interval(-40.0, 40.0)),
+                              start=(10.0, 1.75, 25.0))
+    assert desired.goal.entry is None and desired(_ego(10.0, 25.0), 0) == 25.0
+    desired, _ = _speed_scene(goal=dict(time_step=Interval(0, 300), velocity=Interval(15.0, 20.0)))
+    assert desired(_ego(10.0, 10.0), 0) == pytest.approx(15.5)
+    # a goal asking for more than the limit (highD's do): the limit until the goal is near, then the interval
+    desired, _ = _speed_scene(limit=13.89, goal=dict(time_step=Interval(0, 300), position=area,
+                                                      velocity=Interval(20.0, 25.0)))
+    assert desired(_ego(100.0, 13.0), 0) == pytest.approx(13.89)  # 150 m before the goal
+    assert desired(_ego(150.0, 13.0), 0) == pytest.approx(20.5)  # within (20.5² − 13²)/3 + 20.5 = 104 m
 
 
 # --- the runner -------------------------------------------------------------------------------

@@ -83,9 +83,11 @@ predictions are sampled a planner step apart. States, collisions and the goal ar
 at the file's time steps. The loop runs from the planning problem's initial time step until
 the goal is reached, a collision, or the end of the goal's time interval; a planning problem
 without a goal state drives the route until the last recorded obstacle state, at least
-:data:`NO_GOAL_DURATION`. The desired speed is the initial speed if it lies in the middle
-half of a goal velocity interval, else the middle of the first such interval, else the
-initial speed.
+:data:`NO_GOAL_DURATION`. The desired speed follows the route and the goal at each step
+(:class:`DesiredSpeed`): the lanelets' speed limits (commonroad-io's
+``TrafficSignInterpreter``), else the faster of the initial speed and the traffic around;
+fast enough to reach the goal's positions before its time window closes and slow enough to
+be in them when it opens; within the goal's velocity interval once the goal is near.
 
 **The ego's own recording.** Files of criticality data sets keep the ego among the
 obstacles. An obstacle whose occupancy at the initial time step covers more than
@@ -103,14 +105,15 @@ so the states are consistent with the KS model of the planner's wheelbase.
 
 **Modules.** ``reading`` (the shipped scenarios, the file reader), ``obstacles``
 (:class:`ObstacleTracks`), ``road`` (:func:`route_of`, :func:`road_from_lanelets`),
-``driver`` (the ego, :class:`CommonRoadDriver`), ``run`` (:func:`run_scenario`),
+``driver`` (the ego, :class:`CommonRoadDriver`), ``speed`` (:class:`DesiredSpeed`), ``run`` (:func:`run_scenario`),
 ``solution`` (:func:`solution_of`, :func:`write_solution`) and ``cli`` (the command line);
 every public name is imported from the package itself.
 """
 
 from .cli import DEFAULT_SCENARIO, main
 from .driver import (NO_GOAL_DURATION, OWN_RECORDING_HEADING, OWN_RECORDING_SHARE, SENSOR_RANGE, VEHICLE_TYPE,
-                     CommonRoadDriver, desired_speed_of, initial_ego, own_recordings)
+                     CommonRoadDriver, initial_ego, own_recordings)
+from .speed import DesiredSpeed, Goal, goal_of, speed_limits
 from .obstacles import OBSTACLE_KINDS, TRACK, ObstacleTracks, Track, track_of
 from .reading import REVERSE_TOLERANCE, load, shipped_scenarios
 from .road import (LINE_MARKINGS, LOOKAHEAD, MAX_ROUTE, MAX_ROUTE_LENGTH, MIN_VERTEX_GAP, OFFSET_TOLERANCE, PATH_SPACINGS,
@@ -118,9 +121,10 @@ from .road import (LINE_MARKINGS, LOOKAHEAD, MAX_ROUTE, MAX_ROUTE_LENGTH, MIN_VE
 from .run import CommonRoadRun, run_scenario
 from .solution import COST_FUNCTION, solution_of, write_solution
 
-__all__ = ["COST_FUNCTION", "CommonRoadDriver", "CommonRoadRun", "DEFAULT_SCENARIO", "LINE_MARKINGS", "LOOKAHEAD",
-           "MAX_ROUTE", "MAX_ROUTE_LENGTH", "MIN_VERTEX_GAP", "NO_GOAL_DURATION", "OBSTACLE_KINDS", "OFFSET_TOLERANCE",
-           "OWN_RECORDING_HEADING", "OWN_RECORDING_SHARE", "ObstacleTracks",
+__all__ = ["COST_FUNCTION", "CommonRoadDriver", "CommonRoadRun", "DEFAULT_SCENARIO", "DesiredSpeed", "Goal",
+           "LINE_MARKINGS", "LOOKAHEAD", "MAX_ROUTE", "MAX_ROUTE_LENGTH", "MIN_VERTEX_GAP", "NO_GOAL_DURATION",
+           "OBSTACLE_KINDS", "OFFSET_TOLERANCE", "OWN_RECORDING_HEADING", "OWN_RECORDING_SHARE", "ObstacleTracks",
            "PATH_SPACINGS", "PATH_TOLERANCE", "REVERSE_TOLERANCE", "SENSOR_RANGE", "TRACK", "Track", "VEHICLE_TYPE",
-           "WIDTH_TOLERANCE", "desired_speed_of", "initial_ego", "load", "main", "reference_path", "road_from_lanelets",
-           "own_recordings", "route_of", "run_scenario", "shipped_scenarios", "solution_of", "track_of", "write_solution"]
+           "WIDTH_TOLERANCE", "goal_of", "initial_ego", "load", "main", "own_recordings", "reference_path",
+           "road_from_lanelets", "route_of", "run_scenario", "shipped_scenarios", "solution_of", "speed_limits",
+           "track_of", "write_solution"]

@@ -17,6 +17,11 @@ from .solution import COST_FUNCTION, solution_of, write_solution
 DEFAULT_SCENARIO = "ZAM_ReactCurvedCutIn-1_1_T-1"
 
 
+def _speeds(speeds) -> str:
+    low, high = min(speeds), max(speeds)
+    return f"{low:.1f}" if round(low, 1) == round(high, 1) else f"{low:.1f}–{high:.1f}"
+
+
 def _report(run: CommonRoadRun, path: Path | None, benchmark_id: str | None) -> list[str]:
     """The runner's lines: the road, then one line per outcome."""
     road = run.road
@@ -42,7 +47,7 @@ def _report(run: CommonRoadRun, path: Path | None, benchmark_id: str | None) -> 
                           f"obstacle {run.collision} at time step {run.collision_time_step}"),
         f"goal reached: {goal}",
         "min gap: " + ("— (no obstacle)" if not math.isfinite(run.min_gap) else f"{run.min_gap:.2f} m"),
-        f"mean speed: {run.mean_speed:.1f} m/s (desired {run.desired_speed:.1f} m/s)",
+        f"mean speed: {run.mean_speed:.1f} m/s (desired {_speeds(run.desired_speeds or (run.desired_speed,))} m/s)",
         f"REACT levels seen: {', '.join(map(str, sorted(set(run.levels)))) or 'none'} "
         f"({_level_changes(run.levels)})",
     ]

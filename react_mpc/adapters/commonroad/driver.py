@@ -13,6 +13,7 @@ from ...scene import EgoState
 from .obstacles import ObstacleTracks
 from .reading import REVERSE_TOLERANCE, _field, _position, _require
 from .road import LOOKAHEAD, road_from_lanelets, route_of
+from .speed import DesiredSpeed
 
 _log = logging.getLogger(__name__)
 
@@ -68,19 +69,6 @@ def initial_ego(planning_problem, planner: Planner, vehicle_type=VEHICLE_TYPE) -
                         width=width)
     except ValueError as error:
         raise ValueError(f"{where}: {error}") from None
-
-
-def desired_speed_of(planning_problem) -> float:
-    """The desired speed (package docstring, **Time**) of a planning problem [m/s]."""
-    where = f"planning problem {planning_problem.planning_problem_id}"
-    initial = max(_field(planning_problem.initial_state, "velocity", f"{where}: initial state") or 0.0, 0.0)
-    intervals = [(float(s.velocity.start), float(s.velocity.end)) for s in planning_problem.goal.state_list
-                 if getattr(s, "velocity", None) is not None]
-    for low, high in intervals:
-        quarter = (high - low) / 4
-        if low + quarter <= initial <= high - quarter:
-            return initial
-    return max((intervals[0][0] + intervals[0][1]) / 2, 0.0) if intervals else initial
 
 
 def own_recordings(traffic: ObstacleTracks, ego: EgoState, time_step: int) -> tuple[int, ...]:
@@ -158,11 +146,14 @@ class CommonRoadDriver:
         self.route = route_of(scenario.lanelet_network, _position(state, where), heading or 0.0, planning_problem.goal,
                               length=reach)
         self.road = road_from_lanelets(scenario.lanelet_network, self.route)
-        self.desired_speed = desired_speed_of(planning_problem) if desired_speed is None else desired_speed
         number = (int, float, np.integer, np.floating)
-        if isinstance(self.desired_speed, bool) or not isinstance(self.desired_speed, number) \
-                or not 0.0 <= self.desired_speed < math.inf:
-            raise ValueError(f"desired_speed must be a finite speed >= 0 [m/s], got {self.desired_speed!r}")
+        if desired_speed is not None and (isinstance(desired_speed, bool) or not isinstance(desired_speed, number)
+                                          or not 0.0 <= desired_speed < math.inf):
+            raise ValueError(f"desired_speed must be a finite speed >= 0 [m/s], got {desired_speed!r}")
+        #: the desired speed at each step: the given one, or the route's and the goal's (DesiredSpeed)
+        self.desired = DesiredSpeed(scenario, planning_problem, self.route, self.road, planner.vehicle.max_speed) \
+            if desired_speed is None else (lambda ego, time_step, participants: float(desired_speed))
+        self.desired_speed: float | None = None  # the last step's
         if isinstance(sensor_range, bool) or not isinstance(sensor_range, number) or not sensor_range > 0.0:
             raise ValueError(f"sensor_range must be > 0 [m] (inf: every obstacle), got {sensor_range!r}")
         self.sensor_range = float(sensor_range)
@@ -178,6 +169,7 @@ class CommonRoadDriver:
         near = (ego.x, ego.y)
         others = self.traffic.participants(time_step, near, self.sensor_range)
         predictions = self.traffic.predictions(time_step, self.planner.horizon, self.stride, near, self.sensor_range)
+        self.desired_speed = self.desired(ego, time_step, others)
         plan = self.planner.step(ego, others, self.road, desired_speed=self.desired_speed, predictions=predictions)
         self.last_plan = plan
         return float(plan.controls[0][0]), float(plan.controls[0][1])

@@ -214,17 +214,16 @@ def road_from_lanelets(network, route: Sequence[int]) -> Road:
     count = len(columns[0])
     widths = []
     for j in range(count):
-        samples = np.concatenate([np.hypot(*(np.asarray(c[j].left_vertices) - np.asarray(c[j].right_vertices)).T)
-                                  for c in columns])
+        per_lanelet = [np.hypot(*(np.asarray(c[j].left_vertices) - np.asarray(c[j].right_vertices)).T)
+                       for c in columns]
+        samples = np.concatenate(per_lanelet)
+        owners = np.concatenate([np.full(len(w), c[j].lanelet_id) for w, c in zip(per_lanelet, columns)])
         median = float(np.median(samples))
         worst = int(np.argmax(np.abs(samples - median)))
-        if abs(samples[worst] - median) > WIDTH_TOLERANCE:
-            offender = next(c[j].lanelet_id for c in columns
-                            if np.any(np.abs(np.hypot(*(np.asarray(c[j].left_vertices)
-                                                        - np.asarray(c[j].right_vertices)).T) - median)
-                                      > WIDTH_TOLERANCE))
-            raise ValueError(f"lanelet {offender}: width {samples[worst]:.2f} m strays more than WIDTH_TOLERANCE = "
-                             f"{WIDTH_TOLERANCE} m from its lane's median {median:.2f} m along the route")
+        if abs(samples[worst] - median) > WIDTH_TOLERANCE:  # named: the lanelet of that width
+            raise ValueError(f"lanelet {int(owners[worst])}: width {samples[worst]:.2f} m strays more than "
+                             f"WIDTH_TOLERANCE = {WIDTH_TOLERANCE} m from its lane's median {median:.2f} m along the "
+                             "route")
         widths.append(median)
     try:
         path = reference_path(_centre_line(lanelets))

@@ -38,7 +38,7 @@ class CommonRoadRun:
     plans: tuple
     route: tuple[int, ...]
     road: Road
-    desired_speed: float
+    desired_speed: float  # at the first plan (DesiredSpeed: it follows the route's limits and the goal)
     goal_reached: bool
     goal_time_step: int | None
     collision: int | None  # the obstacle id hit
@@ -51,6 +51,7 @@ class CommonRoadRun:
     computation_time: float  # the planner's time over the run [s]
     has_goal: bool = True  # False: the planning problem has no goal state (the ego drove the route)
     left_out: tuple[int, ...] = ()  # obstacles left out as the ego's own recording
+    desired_speeds: tuple[float, ...] = ()  # the desired speed of each plan [m/s]
 
     @property
     def steps(self) -> int:
@@ -156,7 +157,7 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
     # first sub-step at or after each of the planner's instants (package docstring, **Time**)
     substeps = max(1, math.ceil(dt / planner.parameters.dt - 1e-9))
     plant = Plant(vehicle, dt / substeps, applied)
-    times, states, steering, controls, plans = [first], [state], [0.0], [], []
+    times, states, steering, controls, plans, desired = [first], [state], [0.0], [], [], []
     hit, min_gap = check(first, state)
     reached = bool(problem.goal.is_reached(ks_state(first, state, 0.0)))
     goal_step = first if reached else None
@@ -175,6 +176,7 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
                 wanted = driver.act(now, first + elapsed)
                 computing += time.perf_counter() - started
                 plans.append(driver.last_plan)
+                desired.append(driver.desired_speed)
                 # held until the next plan: the rate limits reach over the planner's step
                 plant.command(wanted, hold=planner.parameters.dt)
             applied = plant.applied
@@ -197,8 +199,9 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
                          planning_problem_id=int(problem.planning_problem_id),
                          dt=dt, time_steps=np.array(times), states=np.array(states), steering=np.array(steering),
                          controls=np.array(controls).reshape(-1, 2), plans=tuple(plans), route=driver.route,
-                         road=driver.road, desired_speed=float(driver.desired_speed), goal_reached=reached,
+                         road=driver.road, goal_reached=reached,
+                         desired_speed=desired[0] if desired else driver.desired(ego, first, []),
                          goal_time_step=goal_step, collision=hit, collision_time_step=hit_step, min_gap=min_gap,
                          end_time_step=end, ego_size=(length, width), wheelbase=vehicle.wheelbase, lr=vehicle.lr,
                          computation_time=computing, has_goal=bool(problem.goal.state_list),
-                         left_out=driver.left_out)
+                         left_out=driver.left_out, desired_speeds=tuple(desired))
