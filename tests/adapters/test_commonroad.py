@@ -125,15 +125,19 @@ def test_what_a_road_cannot_represent_is_refused_naming_the_lanelet():
             _strip(11, 0.0, 3.5, successor=[12], adjacent_left=21, adjacent_left_same_direction=True),
             _strip(21, 3.5, 3.5, adjacent_right=11, adjacent_right_same_direction=True),
             _strip(12, 0.0, 3.5, x0=100.0, predecessor=[11])), [11, 12])
+    # a lane is as wide as it is narrowest along the route (the planner keeps within it) …
     narrowing = Lanelet(np.array([[0.0, 3.5], [50.0, 3.5], [100.0, 2.5]]), np.array([[0.0, 1.75], [50.0, 1.75],
                         [100.0, 1.25]]), np.zeros((3, 2)) + [[0.0, 0.0], [50.0, 0.0], [100.0, 0.0]], 5)
-    with pytest.raises(ValueError, match="lanelet 5: width 2.50 m strays more than WIDTH_TOLERANCE"):
-        adapter.road_from_lanelets(_network(narrowing), [5])
-    # the message names the lanelet whose width it quotes: the worst, not the first that strays
-    with pytest.raises(ValueError, match="lanelet 42: width 6.00 m strays"):
-        adapter.road_from_lanelets(_network(_strip(40, 0.0, 3.5, successor=[41]),
-                                            _strip(41, 0.0, 4.1, x0=100.0, predecessor=[40], successor=[42]),
-                                            _strip(42, 0.0, 6.0, x0=200.0, predecessor=[41])), [40, 41, 42])
+    assert [lane.width for lane in adapter.road_from_lanelets(_network(narrowing), [5]).lanes] == [2.5]
+    widening = _network(_strip(40, 0.0, 3.5, successor=[41]), _strip(41, -0.3, 4.1, x0=100.0, predecessor=[40],
+                                                                      successor=[42]),
+                        _strip(42, -1.25, 6.0, x0=200.0, predecessor=[41]))  # a junction's wide lanelet, one centre
+    assert [lane.width for lane in adapter.road_from_lanelets(widening, [40, 41, 42]).lanes] == [3.5]
+    # … and a lane that ends along it (narrower than any lane) is refused, naming the lanelet
+    ending = Lanelet(np.array([[0.0, 3.5], [50.0, 3.5], [100.0, 0.5]]), np.array([[0.0, 1.75], [50.0, 1.75],
+                     [100.0, 0.25]]), np.zeros((3, 2)) + [[0.0, 0.0], [50.0, 0.0], [100.0, 0.0]], 6)
+    with pytest.raises(ValueError, match="lanelet 6: width 0.50 m, narrower than a lane can be"):
+        adapter.road_from_lanelets(_network(ending), [6])
     with pytest.raises(ValueError, match="lanelet 31 is not a successor of lanelet 30"):
         adapter.road_from_lanelets(_network(_strip(30, 0.0, 3.5), _strip(31, 0.0, 3.5, x0=100.0)), [30, 31])
     with pytest.raises(ValueError, match="lanelet 7: not in the lanelet network"):
@@ -378,6 +382,17 @@ def test_the_ego_s_own_recording_is_left_out_and_any_other_car_on_it_is_a_collis
     # nor is a car on the ego's start facing the other way
     pair = _with(adapter.load(adapter.shipped_scenarios()[STOPPED]), recording=(10.0, 0.0, math.pi, 0.0))
     assert adapter.CommonRoadDriver(planner, pair[0], _problem(pair)).left_out == ()
+
+
+def test_a_collision_says_when_a_recorded_obstacle_ran_into_the_ego_from_behind(planner):
+    # recorded obstacles do not react: a car 10 m behind at 30 m/s runs into the ego (20 m/s)
+    pair = _with(adapter.load(adapter.shipped_scenarios()[STOPPED]), recording=(0.0, 0.0, 0.0, 30.0))
+    run = adapter.run_scenario(pair, planner, max_steps=20)
+    assert run.collision == 7 and run.rear_ended and "(from behind)" in repr(run)
+    # the ego running into a car stopped 8 m ahead is no such thing
+    pair = _with(adapter.load(adapter.shipped_scenarios()[STOPPED]), recording=(18.0, 0.0, 0.0, 0.0))
+    run = adapter.run_scenario(pair, planner, max_steps=20)
+    assert run.collision == 7 and not run.rear_ended and "from behind" not in repr(run)
 
 
 def _speed_scene(*, limit=None, goal=None, start=(10.0, 1.75, 10.0)):

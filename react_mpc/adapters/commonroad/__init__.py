@@ -63,9 +63,10 @@ path is the route's centre line (:func:`reference_path`: arcs through points eve
 along its centre vertices, within :data:`PATH_TOLERANCE` of them); its lanes are the route's
 lanelet and the lanelets beside it driving the same way. A :class:`~react_mpc.scene.Road`
 has a constant number of lanes of constant widths, so: the number of lanes beside the route
-must not change up to the goal (beyond it the route stops where it changes); a lane's width
-is the median over the route, and a lane whose width strays more than
-:data:`WIDTH_TOLERANCE` from it, or whose centre line lies more than
+must not change up to the goal (beyond it the route stops where it changes); a lane is as
+wide as it is narrowest along the route (the :data:`WIDTH_QUANTILE` of its vertex widths —
+the planner keeps within that where the lanelet widens, at a junction), and a lane narrower
+than a lane can be (a lane that ends), or whose centre line lies more than
 :data:`OFFSET_TOLERANCE` from where the widths put it, is refused with a ``ValueError``
 naming the lanelet. Markings: CommonRoad's line markings (dashed kinds → dashed, solid kinds
 and solid-dashed → solid, curbs → road edge), the most restrictive along the route; where
@@ -96,6 +97,11 @@ of the ego, is the ego itself (no other road user can be there short of a collis
 the start): it is left out of the scene and of the collision check, with a warning, and
 named in ``run.left_out`` and by the runner.
 
+**Collisions.** A collision is an overlap of the ego's rectangle with an obstacle's exact
+occupancy at a time step, and ends the run; ``run.rear_ended`` says the obstacle ran into
+the ego from behind (behind it, overlapping sideways, heading its way and faster): recorded
+obstacles do not react, so an ego slower than the recording's can be struck.
+
 **Solution.** :func:`solution_of` turns a run into a ``commonroad.common.solution.Solution``
 with one KS trajectory (``position`` the centre of gravity, ``steering_angle`` the angle in
 force, ``velocity`` the rear axle's speed v·cos β, ``orientation`` in (−π, π]); the
@@ -117,7 +123,7 @@ from .speed import DesiredSpeed, Goal, goal_of, speed_limits
 from .obstacles import OBSTACLE_KINDS, TRACK, ObstacleTracks, Track, track_of
 from .reading import REVERSE_TOLERANCE, load, shipped_scenarios
 from .road import (LINE_MARKINGS, LOOKAHEAD, MAX_ROUTE, MAX_ROUTE_LENGTH, MIN_VERTEX_GAP, OFFSET_TOLERANCE, PATH_SPACINGS,
-                   PATH_TOLERANCE, WIDTH_TOLERANCE, reference_path, road_from_lanelets, route_of)
+                   PATH_TOLERANCE, WIDTH_QUANTILE, reference_path, road_from_lanelets, route_of)
 from .run import CommonRoadRun, run_scenario
 from .solution import COST_FUNCTION, solution_of, write_solution
 
@@ -125,6 +131,6 @@ __all__ = ["COST_FUNCTION", "CommonRoadDriver", "CommonRoadRun", "DEFAULT_SCENAR
            "LINE_MARKINGS", "LOOKAHEAD", "MAX_ROUTE", "MAX_ROUTE_LENGTH", "MIN_VERTEX_GAP", "NO_GOAL_DURATION",
            "OBSTACLE_KINDS", "OFFSET_TOLERANCE", "OWN_RECORDING_HEADING", "OWN_RECORDING_SHARE", "ObstacleTracks",
            "PATH_SPACINGS", "PATH_TOLERANCE", "REVERSE_TOLERANCE", "SENSOR_RANGE", "TRACK", "Track", "VEHICLE_TYPE",
-           "WIDTH_TOLERANCE", "goal_of", "initial_ego", "load", "main", "own_recordings", "reference_path",
+           "WIDTH_QUANTILE", "goal_of", "initial_ego", "load", "main", "own_recordings", "reference_path",
            "road_from_lanelets", "route_of", "run_scenario", "shipped_scenarios", "solution_of", "speed_limits",
            "track_of", "write_solution"]

@@ -44,7 +44,9 @@ def _report(run: CommonRoadRun, path: Path | None, benchmark_id: str | None) -> 
         f"steps: {run.steps} × {run.dt:g} s = {run.steps * run.dt:.1f} s, {_plural(len(run.plans), 'plan')} "
         f"({plans or 'none'})",
         "collisions: " + ("none" if run.collision is None else
-                          f"obstacle {run.collision} at time step {run.collision_time_step}"),
+                          f"obstacle {run.collision} at time step {run.collision_time_step}"
+                          + (" (it ran into the ego from behind: recorded obstacles do not react)"
+                             if run.rear_ended else "")),
         f"goal reached: {goal}",
         "min gap: " + ("— (no obstacle)" if not math.isfinite(run.min_gap) else f"{run.min_gap:.2f} m"),
         f"mean speed: {run.mean_speed:.1f} m/s (desired {_speeds(run.desired_speeds or (run.desired_speed,))} m/s)",

@@ -9,11 +9,12 @@ from typing import Sequence
 import numpy as np
 
 from ...lanes import ReferencePath
-from ...scene import MARKINGS, Lane, Road
+from ...scene import MARKINGS, MIN_LANE_WIDTH, Lane, Road
 from .reading import _require
 
-#: A lane's width may stray this far from its median along the route [m].
-WIDTH_TOLERANCE = 0.5
+#: A lane's width along the route is this quantile of its widths at the lanelets' vertices:
+#: nearly the narrowest (one odd vertex does not decide), which the planner keeps within.
+WIDTH_QUANTILE = 0.05
 #: A neighbouring lanelet's centre line may lie this far from where the lane widths put it [m].
 OFFSET_TOLERANCE = 0.5
 #: The route continues this far beyond the goal's lanelet, while its lanes stay the same [m].
@@ -213,18 +214,17 @@ def road_from_lanelets(network, route: Sequence[int]) -> Road:
     n_right = layout[0]
     count = len(columns[0])
     widths = []
-    for j in range(count):
+    for j in range(count):  # a lane's narrowest width along the route: the planner keeps within it
         per_lanelet = [np.hypot(*(np.asarray(c[j].left_vertices) - np.asarray(c[j].right_vertices)).T)
                        for c in columns]
         samples = np.concatenate(per_lanelet)
         owners = np.concatenate([np.full(len(w), c[j].lanelet_id) for w, c in zip(per_lanelet, columns)])
-        median = float(np.median(samples))
-        worst = int(np.argmax(np.abs(samples - median)))
-        if abs(samples[worst] - median) > WIDTH_TOLERANCE:  # named: the lanelet of that width
-            raise ValueError(f"lanelet {int(owners[worst])}: width {samples[worst]:.2f} m strays more than "
-                             f"WIDTH_TOLERANCE = {WIDTH_TOLERANCE} m from its lane's median {median:.2f} m along the "
-                             "route")
-        widths.append(median)
+        narrowest = float(np.quantile(samples, WIDTH_QUANTILE, method="inverted_cdf"))
+        if narrowest < MIN_LANE_WIDTH:  # named: the lanelet of that width
+            where = int(owners[int(np.argmin(np.abs(samples - narrowest)))])
+            raise ValueError(f"lanelet {where}: width {narrowest:.2f} m, narrower than a lane can be "
+                             f"({MIN_LANE_WIDTH} m): a lane that ends or merges along the route")
+        widths.append(narrowest)
     try:
         path = reference_path(_centre_line(lanelets))
     except ValueError as error:

@@ -52,6 +52,7 @@ class CommonRoadRun:
     has_goal: bool = True  # False: the planning problem has no goal state (the ego drove the route)
     left_out: tuple[int, ...] = ()  # obstacles left out as the ego's own recording
     desired_speeds: tuple[float, ...] = ()  # the desired speed of each plan [m/s]
+    rear_ended: bool = False  # the collision: the obstacle ran into the ego from behind (a replay does not react)
 
     @property
     def steps(self) -> int:
@@ -71,7 +72,8 @@ class CommonRoadRun:
         goal = f"goal reached at time step {self.goal_time_step}" if self.goal_reached else \
             "goal not reached" if self.has_goal else "no goal state (drove the route)"
         hit = "no collision" if self.collision is None else \
-            f"collision with obstacle {self.collision} at time step {self.collision_time_step}"
+            f"collision with obstacle {self.collision} at time step {self.collision_time_step}" + \
+            (" (from behind)" if self.rear_ended else "")
         return (f"CommonRoadRun({self.scenario_id!r}, planning problem {self.planning_problem_id}, "
                 f"{_plural(self.steps, 'step')} × {_num(self.dt, 'g')} s,\n  {goal}, {hit}, min gap "
                 f"{_num(self.min_gap, '.2f')} m, mean speed {_num(self.mean_speed, '.1f')} m/s, levels "
@@ -96,6 +98,18 @@ def _planning_problem(problems, planning_problem_id: int | None):
         raise ValueError(f"the file has {len(found)} planning problems {sorted(found)}: choose one with "
                          "planning_problem_id" if found else "the file has no planning problem")
     return next(iter(found.values()))
+
+
+def _from_behind(track, time_step: int, state, width: float) -> bool:
+    """Whether an obstacle that overlaps the ego at ``time_step`` came from behind: its centre
+    behind the ego's, within the two bodies' half widths sideways, heading within 45° of the
+    ego's and faster — a rear-end collision, which a recorded obstacle that does not react
+    inflicts on an ego slower than the recording's."""
+    x, y, heading, speed, *_, other_width = track.row(time_step)
+    c, s = math.cos(state[2]), math.sin(state[2])
+    ahead, aside = c * (x - state[0]) + s * (y - state[1]), -s * (x - state[0]) + c * (y - state[1])
+    return bool(ahead < 0.0 and abs(aside) < (width + other_width) / 2
+                and abs(math.remainder(heading - state[2], 2 * math.pi)) < math.pi / 4 and speed > state[3])
 
 
 def _ks_state(time_step: int, state, steering: float, lr: float, wheelbase: float):
@@ -204,4 +218,6 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
                          goal_time_step=goal_step, collision=hit, collision_time_step=hit_step, min_gap=min_gap,
                          end_time_step=end, ego_size=(length, width), wheelbase=vehicle.wheelbase, lr=vehicle.lr,
                          computation_time=computing, has_goal=bool(problem.goal.state_list),
-                         left_out=driver.left_out, desired_speeds=tuple(desired))
+                         left_out=driver.left_out, desired_speeds=tuple(desired),
+                         rear_ended=hit is not None and _from_behind(
+                             next(t for t in traffic.tracks if t.obstacle_id == hit), hit_step, state, ego.width))
