@@ -73,7 +73,8 @@ def test_installed_wheel_finds_its_models_away_from_the_checkout(wheel, tmp_path
 
 def test_installed_wheel_ships_and_loads_every_scenario(wheel, tmp_path):
     names = set(zipfile.ZipFile(wheel).namelist())
-    for data in list((ROOT / "scenarios").glob("*.toml")) + list((ROOT / "scenarios" / "data").glob("*/*.csv")):
+    for data in list((ROOT / "scenarios").glob("*.toml")) + list((ROOT / "scenarios" / "data").glob("*/*.csv")) + \
+            list((ROOT / "scenarios" / "commonroad" / "published").glob("*")):
         assert f"react_mpc/{data.relative_to(ROOT).as_posix()}" in names
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],

@@ -1,9 +1,11 @@
-"""``python -m react_mpc.bench {latency, calibration, sweep, fuzz, warnings, report}``: see ``--help`` of each."""
+"""``python -m react_mpc.bench {latency, calibration, sweep, fuzz, warnings, commonroad, report}``: see ``--help``
+of each."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import platform
 import sqlite3
@@ -136,6 +138,13 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
     warn.add_argument("--out", type=Path, default=Path("results"), help="folder for the curves' plot")
     warn.add_argument("--json", action="store_true", help="print the whole summary, machine-readable")
     warn.add_argument("--quiet", action="store_true", help="no progress display")
+    cr = sub.add_parser("commonroad", parents=[common],
+                        help="the planner on the CommonRoad files others published (needs the commonroad extra)")
+    cr.add_argument("files", nargs="*", type=Path,
+                    help="CommonRoad files (.xml, .xml.gz) or folders of them (default: the shipped published suite)")
+    cr.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database (resumable)")
+    cr.add_argument("--json", action="store_true", help="print every row and the summary, machine-readable")
+    cr.add_argument("--quiet", action="store_true", help="no progress display")
     rep = sub.add_parser("report", parents=[common],
                       help="summary of a results database")
     rep.add_argument("--db", type=Path, default=Path("results/bench.sqlite"), help="results database")
@@ -154,6 +163,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m react_mpc.bench")
         return _fuzz(args, parser)
     if args.command == "warnings":
         return _warnings(args, parser)
+    if args.command == "commonroad":
+        return _commonroad(args, parser)
     for flag, value in (("--repeats", args.repeats), ("--plan-repeats", args.plan_repeats)):
         if value < 1:
             fail(parser, f"{flag} must be >= 1, got {value}")
@@ -375,6 +386,44 @@ def _fuzz(args, parser) -> int:
         for example in t["examples"][:5]:
             print(f"  e.g. {example}")
     return 0 if result["defects"] == 0 else 1
+
+
+def _commonroad(args, parser) -> int:
+    from ..adapters.commonroad.reading import _INSTALL, _require
+
+    try:
+        _require()
+    except ImportError:
+        fail(parser, _INSTALL)
+    from .commonroad import run_suite, suite, summary, table
+    if not args.verbose:  # commonroad-io's notices of files in older formats (mapped on reading) need -v
+        logging.getLogger("commonroad").setLevel(logging.ERROR)
+
+    if args.db.exists() and not args.db.is_file():
+        fail(parser, f"--db {args.db}: is not a file")
+    try:
+        files = suite(args.files)
+    except ValueError as error:
+        fail(parser, str(error))
+    if not files:
+        fail(parser, f"no CommonRoad files (.xml, .xml.gz) in {', '.join(map(str, args.files))}")
+    try:
+        with Progress("commonroad", unit="files", quiet=args.quiet or args.json) as progress:
+            rows, ran = run_suite(files, args.db, progress=progress)
+    except sqlite3.DatabaseError as error:
+        fail(parser, f"--db {args.db}: not a results database ({error})")
+    result = summary(rows)
+    if args.json:
+        json.dump({"summary": result, "rows": rows, "ran": ran}, sys.stdout, indent=2, default=float)
+        print()
+        return 0
+    print(f"{result['files']} files ({ran} run now, {result['files'] - ran} from {args.db}): {result['driven']} driven, "
+          f"{result['refused']} refused, {result['errors']} errors; goal reached in {result['goal_reached']}, "
+          f"{result['collisions']} collisions ({result['rear_ended']} a recorded obstacle running into the ego from "
+          f"behind), {result['off_road_time']:.1f} s off the road")
+    print()
+    print("\n".join(table(rows)))
+    return 0
 
 
 def _warnings(args, parser) -> int:

@@ -492,7 +492,8 @@ def test_the_runner_prints_the_outcome_and_writes_the_solution(tmp_path, capsys)
     assert lines[6].startswith("REACT levels seen: ")
     assert lines[7] == f"solution file written: {out} (KS2:WX1:{STOPPED}:2020a)" and out.is_file()
     assert adapter.main(["--list"]) == 0
-    assert capsys.readouterr().out.split()[::2] == sorted([CURVED, STOPPED])
+    listed = capsys.readouterr().out.split()[::2]  # the two made here, then the published suite
+    assert sorted(listed) == sorted([CURVED, STOPPED, *adapter.published_scenarios()]) and len(listed) >= 27
 
 
 def test_the_runner_says_when_there_is_no_goal_and_what_it_left_out(tmp_path, capsys):

@@ -121,7 +121,7 @@ from .driver import (NO_GOAL_DURATION, OWN_RECORDING_HEADING, OWN_RECORDING_SHAR
                      CommonRoadDriver, initial_ego, own_recordings)
 from .speed import DesiredSpeed, Goal, goal_of, speed_limits
 from .obstacles import OBSTACLE_KINDS, TRACK, ObstacleTracks, Track, track_of
-from .reading import REVERSE_TOLERANCE, load, shipped_scenarios
+from .reading import REVERSE_TOLERANCE, load, published_scenarios, shipped_scenarios
 from .road import (LINE_MARKINGS, LOOKAHEAD, MAX_ROUTE, MAX_ROUTE_LENGTH, MIN_VERTEX_GAP, OFFSET_TOLERANCE, PATH_SPACINGS,
                    PATH_TOLERANCE, WIDTH_QUANTILE, reference_path, road_from_lanelets, route_of)
 from .run import CommonRoadRun, run_scenario
@@ -131,6 +131,6 @@ __all__ = ["COST_FUNCTION", "CommonRoadDriver", "CommonRoadRun", "DEFAULT_SCENAR
            "LINE_MARKINGS", "LOOKAHEAD", "MAX_ROUTE", "MAX_ROUTE_LENGTH", "MIN_VERTEX_GAP", "NO_GOAL_DURATION",
            "OBSTACLE_KINDS", "OFFSET_TOLERANCE", "OWN_RECORDING_HEADING", "OWN_RECORDING_SHARE", "ObstacleTracks",
            "PATH_SPACINGS", "PATH_TOLERANCE", "REVERSE_TOLERANCE", "SENSOR_RANGE", "TRACK", "Track", "VEHICLE_TYPE",
-           "WIDTH_QUANTILE", "goal_of", "initial_ego", "load", "main", "own_recordings", "reference_path",
-           "road_from_lanelets", "route_of", "run_scenario", "shipped_scenarios", "solution_of", "speed_limits",
-           "track_of", "write_solution"]
+           "WIDTH_QUANTILE", "goal_of", "initial_ego", "load", "main", "own_recordings", "published_scenarios",
+           "reference_path", "road_from_lanelets", "route_of", "run_scenario", "shipped_scenarios", "solution_of",
+           "speed_limits", "track_of", "write_solution"]

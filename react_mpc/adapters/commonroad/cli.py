@@ -3,6 +3,7 @@ write the solution file."""
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 
@@ -10,7 +11,7 @@ from ..._cli import guard_pipe
 from ..._files import safe_stem
 from ..._repr import plural as _plural
 from .driver import VEHICLE_TYPE, _vehicle_type
-from .reading import _INSTALL, _require, load, shipped_scenarios
+from .reading import _INSTALL, _require, load, published_scenarios, shipped_scenarios
 from .run import CommonRoadRun, _level_changes, run_scenario
 from .solution import COST_FUNCTION, solution_of, write_solution
 
@@ -90,7 +91,9 @@ def main(argv: list[str] | None = None) -> int:
         _require()
     except ImportError:
         fail(parser, _INSTALL)
-    shipped = shipped_scenarios()
+    shipped = {**published_scenarios(), **shipped_scenarios()}
+    if not args.verbose:  # commonroad-io's notices of files in older formats (mapped on reading) need -v
+        logging.getLogger("commonroad").setLevel(logging.ERROR)
     if args.list:
         for name, path in shipped.items():
             print(f"{name:<32} {path}")

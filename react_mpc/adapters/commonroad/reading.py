@@ -38,17 +38,36 @@ def shipped_scenarios() -> dict[str, Path]:
     return {path.stem: path for path in sorted(folder.glob("*.xml"))}
 
 
+def published_scenarios() -> dict[str, Path]:
+    """The suite of files others published, shipped in ``scenarios/commonroad/published/``
+    (gzip-compressed; provenance and licences in its README): benchmark id → file."""
+    folder = data_dir("scenarios") / "commonroad" / "published"
+    return {path.name[:-len(".xml.gz")]: path for path in sorted(folder.glob("*.xml.gz"))}
+
+
 def load(path: str | Path):
-    """``(scenario, planning_problem_set)`` of a CommonRoad XML file (``CommonRoadFileReader``)."""
+    """``(scenario, planning_problem_set)`` of a CommonRoad XML file (``CommonRoadFileReader``),
+    or of one compressed with gzip (``.xml.gz``, read through a temporary copy: the reader
+    takes a file name)."""
     _require()
+    import gzip
+    import shutil
+    import tempfile
+
     from commonroad.common.file_reader import CommonRoadFileReader
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such CommonRoad file")
     try:
-        return CommonRoadFileReader(str(path)).open()
-    except Exception as error:  # lxml, assertion and key errors of a malformed file
+        if path.suffix != ".gz":
+            return CommonRoadFileReader(str(path)).open()
+        with tempfile.TemporaryDirectory() as folder:
+            plain = Path(folder) / path.name[:-3]
+            with gzip.open(path, "rb") as source, plain.open("wb") as target:
+                shutil.copyfileobj(source, target)
+            return CommonRoadFileReader(str(plain)).open()
+    except Exception as error:  # lxml, gzip, assertion and key errors of a malformed file
         raise ValueError(f"{path}: not a readable CommonRoad scenario ({type(error).__name__}: {error})") from None
 
 
