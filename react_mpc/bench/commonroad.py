@@ -7,8 +7,9 @@ reached, collision (exact occupancies, commonroad-io's shapes; whether a recorde
 ran into the ego from behind), smallest gap, time off the road, mean speed beside the
 traffic around, comfort (peak jerk, peak lateral acceleration) and the planner's step time.
 Each result is stored as it ends in the benchmark's SQLite database (table
-``commonroad_runs``, keyed by the file's content, the planning problem and the package
-version), so a rerun resumes. Needs the ``commonroad`` extra.
+``commonroad_runs``, keyed by the file's id and content and the package version), so a
+rerun resumes; after changing the code, give another ``--db`` (the version does not change
+between releases). Needs the ``commonroad`` extra.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import sqlite3
 from pathlib import Path
 from typing import Callable
 
@@ -96,28 +96,26 @@ def score(run, scenario) -> dict:
 
 
 def evaluate(path: Path, planner) -> dict:
-    """Drive (or have refused) one file's first planning problem; its :func:`score`, or the
-    refusal's line."""
-    from ..adapters.commonroad import load, run_scenario
+    """Drive (or have refused) one file's first planning problem; its :func:`score`. A refusal
+    is the adapter's one line for what it cannot represent (reading the file, building the
+    route, the road and the ego); anything raised while driving or scoring is a defect, kept
+    as an ``error`` row so that the suite goes on."""
+    from ..adapters.commonroad import CommonRoadDriver, load, run_scenario
 
     try:
         scenario, problems = load(path)
-        first = min(problems.planning_problem_dict) if problems.planning_problem_dict else None
-        run = run_scenario((scenario, problems), planner, planning_problem_id=first)
-    except ValueError as error:  # what the adapter does not support, in one line
+        found = problems.planning_problem_dict
+        if not found:
+            raise ValueError("the file has no planning problem")
+        problem = found[min(found)]
+        CommonRoadDriver(planner, scenario, problem)  # what the adapter refuses, it refuses here
+    except ValueError as error:
         return {"outcome": "refused", "reason": str(error).splitlines()[0]}
+    try:
+        return score(run_scenario((scenario, problems), planner, planning_problem_id=problem.planning_problem_id),
+                     scenario)
     except Exception as error:  # a defect: kept as a result, the suite goes on
         return {"outcome": "error", "reason": f"{type(error).__name__}: {error}".splitlines()[0]}
-    return score(run, scenario)
-
-
-def _connect(database: Path) -> sqlite3.Connection:
-    database = Path(database)
-    database.parent.mkdir(parents=True, exist_ok=True)
-    connection = sqlite3.connect(database)
-    connection.execute("PRAGMA journal_mode=WAL")
-    connection.execute(SCHEMA)
-    return connection
 
 
 def run_suite(files: dict[str, Path], database: Path,
@@ -126,7 +124,9 @@ def run_suite(files: dict[str, Path], database: Path,
     ``database`` read back, the others run and stored as each ends; and how many were run."""
     from ..planner import Planner
 
-    connection = _connect(database)
+    from .sweep import open_table
+
+    connection = open_table(database, SCHEMA)
     try:
         keys = {name: _digest(path) for name, path in files.items()}
         stored = {(r[0], r[1]): json.loads(r[2]) for r in connection.execute(
@@ -135,7 +135,7 @@ def run_suite(files: dict[str, Path], database: Path,
         for i, (name, path) in enumerate(files.items()):
             row = stored.get((name, keys[name]))
             if row is None:
-                planner = Planner() if planner is None else planner
+                planner = Planner() if planner is None else planner  # built once, for the first file run
                 row = evaluate(path, planner)
                 with connection:  # one transaction per finished file
                     connection.execute("INSERT OR REPLACE INTO commonroad_runs VALUES (?, ?, ?, ?)",

@@ -269,12 +269,21 @@ CREATE TABLE IF NOT EXISTS runs (
 """
 
 
-def connect(path: Path) -> sqlite3.Connection:
-    """The results database at ``path`` to write to: created if missing, in WAL mode."""
+def open_table(path: Path, schema: str) -> sqlite3.Connection:
+    """The results database at ``path`` with the table ``schema`` creates: the file created if
+    missing, in WAL mode (a reader may look while a study writes). Each study keeps its own
+    table in the one database (the sweep's ``runs``, the warning study's, the CommonRoad suite's)."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     connection = sqlite3.connect(path)
     connection.execute("PRAGMA journal_mode=WAL")
-    connection.execute(SCHEMA)
+    connection.execute(schema)
+    return connection
+
+
+def connect(path: Path) -> sqlite3.Connection:
+    """The results database at ``path`` to write to: created if missing, in WAL mode."""
+    connection = open_table(path, SCHEMA)
     _check_layout(connection, path)
     return connection
 

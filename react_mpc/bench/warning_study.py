@@ -176,12 +176,9 @@ CREATE TABLE IF NOT EXISTS warning_episodes (
 
 
 def _connect(database: Path) -> sqlite3.Connection:
-    database = Path(database)
-    database.parent.mkdir(parents=True, exist_ok=True)
-    connection = sqlite3.connect(database)
-    connection.execute("PRAGMA journal_mode=WAL")
-    connection.execute(SCHEMA)
-    return connection
+    from .sweep import open_table
+
+    return open_table(database, SCHEMA)
 
 
 def _stored(connection, key: str, seed: int) -> set[str]:

@@ -323,7 +323,7 @@ def test_any_scenario_step_is_driven_and_planned_at_the_planners_step(curved, pl
         assert adapter.CommonRoadDriver(planner, pair[0], _problem(pair)).stride == pytest.approx(0.1 / dt)
         resampled = adapter.run_scenario(pair, planner, max_steps=round(6.0 / dt))  # through the cut-in
         assert resampled.collision is None and resampled.dt == dt and resampled.min_gap > 5.0
-        assert len(resampled.plans) == pytest.approx(resampled.steps * dt / 0.1, abs=2)  # a plan every 0.1 s
+        assert len(resampled.plans) == 60  # one at each 0.1 s instant of the 6 s, none twice
         n = min(len(resampled.states) // common, len(run.states) // round(common * dt / 0.1))
         mine = resampled.states[::common][:n]
         reference = run.states[::round(common * dt / 0.1)][:n]
@@ -395,6 +395,20 @@ def test_a_collision_says_when_a_recorded_obstacle_ran_into_the_ego_from_behind(
     assert run.collision == 7 and not run.rear_ended and "from behind" not in repr(run)
 
 
+def test_a_rear_end_is_contact_at_the_ego_s_rear_not_a_side_swipe():
+    from react_mpc.adapters.commonroad.run import _from_behind
+
+    def car(x, y, speed=25.0, heading=0.0):  # a 4.5 m × 1.8 m car's track row at time step 0
+        rows = np.array([[x, y, heading, speed, 0.0, 0.0, 4.5, 1.8]])
+        return adapter.Track(9, "car", 0, rows, (None,))
+
+    ego = np.array([0.0, 0.0, 0.0, 20.0])  # the ego, 4.5 m long, 1.8 m wide, at 20 m/s
+    assert _from_behind(car(-4.0, 0.2), 0, ego, 4.5, 1.8)  # its front 0.25 m into the ego's rear
+    assert not _from_behind(car(-2.0, 1.7), 0, ego, 4.5, 1.8)  # beside: the ego changing lanes into it
+    assert not _from_behind(car(-4.0, 0.2, speed=15.0), 0, ego, 4.5, 1.8)  # slower: the ego reversed into it?
+    assert not _from_behind(car(-4.0, 0.2, heading=math.pi / 2), 0, ego, 4.5, 1.8)  # across: a side impact
+
+
 def _speed_scene(*, limit=None, goal=None, start=(10.0, 1.75, 10.0)):
     """A straight lane of three 100 m lanelets (1 → 2 → 3) along +x, a speed limit sign on
     lanelet 2 (``limit`` [m/s]), the ego at ``start`` (x, y, speed) and the goal state
@@ -459,7 +473,7 @@ def test_the_desired_speed_reaches_the_goal_in_its_window_and_velocity_interval(
     assert desired.goal.entry == pytest.approx(250.0) and desired.goal.exit == pytest.approx(260.0)
     assert desired(_ego(10.0, 10.0), 0) == pytest.approx(240.0 / (0.85 * 12.0))
     # … and never so fast that it leaves the area before the window opens: 10 m in 2 s
-    assert desired(_ego(240.0, 20.0), 80) == pytest.approx(20.0 / 2.0)
+    assert desired(_ego(245.0, 20.0), 80) == pytest.approx(15.0 / 2.0)  # 15 m to the area's end
     # a velocity interval of [−5, 5] m/s (any speed up to 5) is 0.5 … 4.5 m/s once the goal is near
     desired, _ = _speed_scene(goal=dict(time_step=Interval(0, 300), position=area, velocity=Interval(-5.0, 5.0)))
     assert desired.goal.velocity == (0.0, 5.0)
@@ -477,6 +491,10 @@ def test_the_desired_speed_reaches_the_goal_in_its_window_and_velocity_interval(
                                                       velocity=Interval(20.0, 25.0)))
     assert desired(_ego(100.0, 13.0), 0) == pytest.approx(13.89)  # 150 m before the goal
     assert desired(_ego(150.0, 13.0), 0) == pytest.approx(20.5)  # within (20.5² − 13²)/3 + 20.5 = 104 m
+    # an interval that holds speeds within the limit lifts nothing, however late the ego is
+    desired, _ = _speed_scene(limit=13.89, goal=dict(time_step=Interval(0, 60), position=area,
+                                                      velocity=Interval(10.0, 30.0)))
+    assert desired(_ego(150.0, 13.0), 0) == pytest.approx(13.89)
 
 
 # --- the runner -------------------------------------------------------------------------------
@@ -492,8 +510,8 @@ def test_the_runner_prints_the_outcome_and_writes_the_solution(tmp_path, capsys)
     assert lines[6].startswith("REACT levels seen: ")
     assert lines[7] == f"solution file written: {out} (KS2:WX1:{STOPPED}:2020a)" and out.is_file()
     assert adapter.main(["--list"]) == 0
-    listed = capsys.readouterr().out.split()[::2]  # the two made here, then the published suite
-    assert sorted(listed) == sorted([CURVED, STOPPED, *adapter.published_scenarios()]) and len(listed) >= 27
+    listed = capsys.readouterr().out.split()[::2]  # the published suite and the two made here
+    assert CURVED in listed and STOPPED in listed and "USA_US101-11_4_T-1" in listed and len(listed) == 30
 
 
 def test_the_runner_says_when_there_is_no_goal_and_what_it_left_out(tmp_path, capsys):

@@ -35,22 +35,22 @@ def test_the_suite_holds_published_files_each_with_its_source_and_licence():
 def test_the_suite_scores_each_file_and_a_rerun_resumes(tmp_path, capsys):
     files = [str(adapter.published_scenarios()[name]) for name in QUICK]
     database = tmp_path / "bench.sqlite"
-    assert main(["commonroad", "--db", str(database), "--quiet", *files]) == 0
-    out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith(f"2 files (2 run now, 0 from {database}): 1 driven, 1 refused, 0 errors; goal reached in 1, "
-                             "0 collisions")
-    tutorial = next(line for line in out if line.startswith("ZAM_Tutorial-1_1_T-1"))
-    assert tutorial.split()[1:3] == ["yes", "none"]
-    assert re.search(r"^ZAM_Zip-1_6_T-1 +refused: lanelet 28: .* a Road keeps one number of lanes$", "\n".join(out), re.M)
-    # the rerun reads both from the database, the rows unchanged
     assert main(["commonroad", "--db", str(database), "--json", *files]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert result["ran"] == 0 and result["summary"]["driven"] == 1 and result["summary"]["refused"] == 1
+    assert result["ran"] == 2 and result["summary"]["driven"] == 1 and result["summary"]["refused"] == 1
     row = result["rows"]["ZAM_Tutorial-1_1_T-1"]
     assert row["goal_reached"] and row["collision"] is None and row["steps"] == 35
-    # the ego among traffic at 22.5 m/s keeps up with it (its figures are the run's, scored here)
+    # the ego among traffic at 22.5 m/s keeps up with it
     assert row["traffic_speed"] == pytest.approx(22.5, abs=0.5) and abs(row["mean_speed"] - 22.5) < 0.2 * 22.5
     assert row["off_road_time"] == 0.0 and 0.0 < row["peak_lateral"] < 5.0 and row["step_median_ms"] > 0.0
+    # the rerun reads both from the database and prints the same figures
+    assert main(["commonroad", "--db", str(database), "--quiet", *files]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith(f"2 files (0 run now, 2 from {database}): 1 driven, 1 refused, 0 errors; goal reached in 1, "
+                             "0 collisions")
+    tutorial = next(line for line in out if line.startswith("ZAM_Tutorial-1_1_T-1")).split()
+    assert tutorial[1:4] == ["yes", "none", f"{row['min_gap']:.2f}"]
+    assert re.search(r"^ZAM_Zip-1_6_T-1 +refused: lanelet 28: .* a Road keeps one number of lanes$", "\n".join(out), re.M)
 
 
 def test_the_suite_names_what_it_cannot_read(tmp_path, capsys):

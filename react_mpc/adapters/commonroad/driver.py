@@ -124,14 +124,14 @@ class CommonRoadDriver:
     ``last_plan`` is the plan of the last call."""
 
     def __init__(self, planner: Planner, scenario, planning_problem, *, desired_speed: float | None = None,
-                 sensor_range: float = SENSOR_RANGE):
+                 sensor_range: float = SENSOR_RANGE, vehicle_type=VEHICLE_TYPE):
         _require()
         if not isinstance(planner, Planner):
             raise ValueError(f"planner must be a Planner, got {planner!r}")
         self.planner = planner
         traffic = ObstacleTracks(scenario)
         start = int(planning_problem.initial_state.time_step)
-        self.left_out = own_recordings(traffic, initial_ego(planning_problem, planner), start)
+        self.left_out = own_recordings(traffic, initial_ego(planning_problem, planner, vehicle_type), start)
         if self.left_out:
             _log.warning("obstacle%s %s left out: the ego's own recording (covers the ego at time step %d)",
                          "s" if len(self.left_out) > 1 else "", ", ".join(map(str, self.left_out)), start)
@@ -153,7 +153,8 @@ class CommonRoadDriver:
         #: the desired speed at each step: the given one, or the route's and the goal's (DesiredSpeed)
         self.desired = DesiredSpeed(scenario, planning_problem, self.route, self.road, planner.vehicle.max_speed) \
             if desired_speed is None else (lambda ego, time_step, participants: float(desired_speed))
-        self.desired_speed: float | None = None  # the last step's
+        #: the last plan's desired speed (before the first, the start's)
+        self.desired_speed = self.desired(initial_ego(planning_problem, planner, vehicle_type), start, [])
         if isinstance(sensor_range, bool) or not isinstance(sensor_range, number) or not sensor_range > 0.0:
             raise ValueError(f"sensor_range must be > 0 [m] (inf: every obstacle), got {sensor_range!r}")
         self.sensor_range = float(sensor_range)

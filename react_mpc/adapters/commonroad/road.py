@@ -13,7 +13,8 @@ from ...scene import MARKINGS, MIN_LANE_WIDTH, Lane, Road
 from .reading import _require
 
 #: A lane's width along the route is this quantile of its widths at the lanelets' vertices:
-#: nearly the narrowest (one odd vertex does not decide), which the planner keeps within.
+#: nearly the narrowest (one odd vertex does not decide), which the planner keeps within; a
+#: lane narrower than ``MIN_LANE_WIDTH`` at any vertex ends or merges and is refused.
 WIDTH_QUANTILE = 0.05
 #: A neighbouring lanelet's centre line may lie this far from where the lane widths put it [m].
 OFFSET_TOLERANCE = 0.5
@@ -219,12 +220,11 @@ def road_from_lanelets(network, route: Sequence[int]) -> Road:
                        for c in columns]
         samples = np.concatenate(per_lanelet)
         owners = np.concatenate([np.full(len(w), c[j].lanelet_id) for w, c in zip(per_lanelet, columns)])
-        narrowest = float(np.quantile(samples, WIDTH_QUANTILE, method="inverted_cdf"))
-        if narrowest < MIN_LANE_WIDTH:  # named: the lanelet of that width
-            where = int(owners[int(np.argmin(np.abs(samples - narrowest)))])
-            raise ValueError(f"lanelet {where}: width {narrowest:.2f} m, narrower than a lane can be "
-                             f"({MIN_LANE_WIDTH} m): a lane that ends or merges along the route")
-        widths.append(narrowest)
+        narrowest = int(np.argmin(samples))
+        if samples[narrowest] < MIN_LANE_WIDTH:  # named: the lanelet of that width
+            raise ValueError(f"lanelet {int(owners[narrowest])}: width {samples[narrowest]:.2f} m, narrower than a "
+                             f"lane can be ({MIN_LANE_WIDTH} m): a lane that ends or merges along the route")
+        widths.append(float(np.quantile(samples, WIDTH_QUANTILE, method="inverted_cdf")))
     try:
         path = reference_path(_centre_line(lanelets))
     except ValueError as error:

@@ -100,15 +100,21 @@ def _planning_problem(problems, planning_problem_id: int | None):
     return next(iter(found.values()))
 
 
-def _from_behind(track, time_step: int, state, width: float) -> bool:
-    """Whether an obstacle that overlaps the ego at ``time_step`` came from behind: its centre
-    behind the ego's, within the two bodies' half widths sideways, heading within 45° of the
-    ego's and faster — a rear-end collision, which a recorded obstacle that does not react
-    inflicts on an ego slower than the recording's."""
-    x, y, heading, speed, *_, other_width = track.row(time_step)
+#: A rear-end's contact lies within this depth of the ego's rear bumper [m].
+REAR_CONTACT_DEPTH = 1.0
+
+
+def _from_behind(track, time_step: int, state, length: float, width: float) -> bool:
+    """Whether an obstacle that overlaps the ego at ``time_step`` ran into it from behind:
+    its front within :data:`REAR_CONTACT_DEPTH` past the ego's rear bumper, its centre within
+    the ego's width, heading within 45° of the ego's and faster — a rear-end, which a recorded
+    obstacle that does not react inflicts on an ego slower than the recording's (a side-swipe,
+    as when the ego changes lanes into a car, is not one)."""
+    x, y, heading, speed, _, _, other_length, _ = track.row(time_step)
     c, s = math.cos(state[2]), math.sin(state[2])
     ahead, aside = c * (x - state[0]) + s * (y - state[1]), -s * (x - state[0]) + c * (y - state[1])
-    return bool(ahead < 0.0 and abs(aside) < (width + other_width) / 2
+    front = ahead + other_length / 2  # of the obstacle, in the ego's frame
+    return bool(front < -length / 2 + REAR_CONTACT_DEPTH and abs(aside) < width / 2
                 and abs(math.remainder(heading - state[2], 2 * math.pi)) < math.pi / 4 and speed > state[3])
 
 
@@ -129,8 +135,9 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
                  progress: Callable[[int, int], None] | None = None) -> CommonRoadRun:
     """Drive a planning problem of ``source`` (a CommonRoad file, or ``(scenario,
     planning_problem_set)``) with ``planner`` (default ``Planner()``) in closed loop: the
-    ego a kinematic bicycle stepping every ``scenario.dt`` under the plan's first control
-    (a plan every planner step), the obstacles on their recorded trajectories. Ends when the
+    ego a kinematic bicycle in sub-steps no longer than the planner's step under the plan's
+    first control (a plan at each of the planner's instants: package docstring, **Time**),
+    the obstacles on their recorded trajectories. Ends when the
     goal is reached, at a collision (exact overlap of the ego's rectangle and an obstacle's
     occupancy), at the end of the goal's time interval or after ``max_steps`` steps."""
     _require()
@@ -139,7 +146,8 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
     scenario, problems = load(source) if isinstance(source, (str, Path)) else source
     problem = _planning_problem(problems, planning_problem_id)
     planner = Planner() if planner is None else planner
-    driver = CommonRoadDriver(planner, scenario, problem, desired_speed=desired_speed, sensor_range=sensor_range)
+    driver = CommonRoadDriver(planner, scenario, problem, desired_speed=desired_speed, sensor_range=sensor_range,
+                              vehicle_type=vehicle_type)
     driver.reset()
     ego = initial_ego(problem, planner, vehicle_type)
     traffic, stride, dt = driver.traffic, driver.stride, driver.traffic.dt
@@ -214,10 +222,10 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
                          dt=dt, time_steps=np.array(times), states=np.array(states), steering=np.array(steering),
                          controls=np.array(controls).reshape(-1, 2), plans=tuple(plans), route=driver.route,
                          road=driver.road, goal_reached=reached,
-                         desired_speed=desired[0] if desired else driver.desired(ego, first, []),
+                         desired_speed=desired[0] if desired else driver.desired_speed,
                          goal_time_step=goal_step, collision=hit, collision_time_step=hit_step, min_gap=min_gap,
                          end_time_step=end, ego_size=(length, width), wheelbase=vehicle.wheelbase, lr=vehicle.lr,
                          computation_time=computing, has_goal=bool(problem.goal.state_list),
                          left_out=driver.left_out, desired_speeds=tuple(desired),
                          rear_ended=hit is not None and _from_behind(
-                             next(t for t in traffic.tracks if t.obstacle_id == hit), hit_step, state, ego.width))
+                             next(t for t in traffic.tracks if t.obstacle_id == hit), hit_step, state, ego.length, ego.width))

@@ -119,12 +119,14 @@ def speed_limits(scenario, route: Sequence[int], road: Road) -> tuple[tuple[floa
         section = {int(lanelet_id)}
         for side in ("left", "right"):
             here = lanelet
-            while getattr(here, f"adj_{side}") is not None and getattr(here, f"adj_{side}_same_direction"):
+            while here is not None and getattr(here, f"adj_{side}") is not None \
+                    and getattr(here, f"adj_{side}_same_direction"):
                 neighbour = getattr(here, f"adj_{side}")
                 if neighbour in section:
                     break
-                section.add(int(neighbour))
-                here = network.find_lanelet_by_id(neighbour)
+                here = network.find_lanelet_by_id(neighbour)  # None: a neighbour the file does not hold
+                if here is not None:
+                    section.add(int(neighbour))
         limit = interpreter.speed_limit(frozenset(section))
         if limit is not None and math.isfinite(limit) and limit > 0.0:
             centre = np.asarray(lanelet.center_vertices, float)
@@ -215,8 +217,8 @@ class DesiredSpeed:
                 speed = aim
         if limit is not None:
             ceiling = limit
-            if goal.velocity is not None:  # a task asking for more than the limit lifts it (highD's goals do)
-                ceiling = max(limit, goal.velocity[1] - INTERVAL_MARGIN * (goal.velocity[1] - goal.velocity[0]))
+            if goal.velocity is not None and goal.velocity[0] > limit:  # a task above the limit (highD's are)
+                ceiling = goal.velocity[1] - INTERVAL_MARGIN * (goal.velocity[1] - goal.velocity[0])
             speed = min(speed, ceiling)
         return float(min(max(speed, 0.0), self.max_speed))
 
