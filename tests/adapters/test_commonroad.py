@@ -224,6 +224,30 @@ def test_the_participant_is_the_shapes_centre_and_reversing_faces_the_other_way(
     assert (p.speed, p.heading) == (0.0, pytest.approx(0.3))
 
 
+def test_a_set_based_prediction_is_a_participant_covering_every_occupancy_of_its_set(planner):
+    import shapely
+    from commonroad.geometry.occupancy.rect_occupancy import RectOccupancy
+    from commonroad.prediction.prediction import SetBasedPrediction
+
+    # a car 40 m ahead at 10 m/s whose predicted set grows 0.1 m longer and wider each step
+    shape = RectObstacleShape(length=4.5, width=1.8)
+    initial = InitialState(time_step=0, position=np.array([50.0, 0.0]), orientation=0.0, velocity=10.0,
+                           acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
+    sets = {k: RectOccupancy(shapely.Point(50.0 + k, 0.0), width=1.8 + 0.1 * k, length=4.5 + 0.1 * k, orientation=0.0)
+            for k in range(1, 41)}  # time step → the set occupied then
+    obstacle = DynamicObstacle(12, ObstacleType.CAR, shape, initial, SetBasedPrediction(1, sets))
+    track = adapter.track_of(obstacle, 0.1)
+    p = track.participant(20)
+    assert (p.x, p.y, p.speed, p.heading) == pytest.approx((70.0, 0.0, 10.0, 0.0), abs=1e-6)
+    assert (p.length, p.width) == pytest.approx((8.5, 5.8))  # the last, largest occupancy's
+    assert len(track.rows) == 41 and track.shapes[40].area == pytest.approx(8.5 * 5.8)  # the exact set
+    # in the closed loop: the ego (20 m/s, 40 m behind the set's start) keeps clear of the growing set
+    scenario, problems = adapter.load(adapter.shipped_scenarios()[STOPPED])
+    scenario.add_objects(obstacle)
+    run = adapter.run_scenario((scenario, problems), planner, max_steps=40)
+    assert run.collision is None and run.min_gap > 0.5
+
+
 def test_a_point_mass_trajectory_gets_its_heading_from_its_velocity():
     shape = RectObstacleShape(length=4.0, width=1.8)
     initial = InitialState(time_step=0, position=np.array([0.0, 0.0]), orientation=math.pi / 4, velocity=math.sqrt(2),

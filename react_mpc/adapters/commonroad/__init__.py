@@ -48,7 +48,10 @@ neighbours (accelerations and yaw rates clipped to the scene's bounds). Recorded
 down to −:data:`REVERSE_TOLERANCE` m/s are standstill; an obstacle reversing faster becomes
 a participant facing the other way at the positive speed (the same rectangle and the same
 velocity vector). Obstacles further than :data:`SENSOR_RANGE` from the ego are left out of
-the planner's scene (never out of the collision check); set-based predictions are refused;
+the planner's scene (never out of the collision check). An obstacle with a set-based
+prediction is a participant at the centre of its occupied set, moving as the centres do,
+with the body of the largest set it grows to (so it covers every occupancy); the collision
+check uses the sets themselves;
 environment and phantom obstacles are left out.
 
 **Predictions.** The planner gets each participant's recorded motion: its centre, heading

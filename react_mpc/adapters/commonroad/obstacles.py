@@ -118,7 +118,7 @@ def _body(geometry, position: np.ndarray, heading: float) -> tuple[float, float,
 
 def track_of(obstacle, dt: float) -> Track:
     """The :class:`Track` of a CommonRoad static or dynamic obstacle (see the package docstring)."""
-    from commonroad.prediction.prediction import TrajectoryPrediction
+    from commonroad.prediction.prediction import SetBasedPrediction, TrajectoryPrediction
     from commonroad.scenario.obstacle import ObstacleRole
 
     oid = obstacle.obstacle_id
@@ -126,8 +126,10 @@ def track_of(obstacle, dt: float) -> Track:
     if obstacle.obstacle_role not in (ObstacleRole.STATIC, ObstacleRole.DYNAMIC):
         raise ValueError(f"obstacle {oid}: role {obstacle.obstacle_role.value!r} is not supported")
     prediction = getattr(obstacle, "prediction", None)
-    if prediction is not None and not isinstance(prediction, TrajectoryPrediction):
-        raise ValueError(f"obstacle {oid}: {type(prediction).__name__} is not supported (only TrajectoryPrediction)")
+    set_based = isinstance(prediction, SetBasedPrediction)
+    if prediction is not None and not (set_based or isinstance(prediction, TrajectoryPrediction)):
+        raise ValueError(f"obstacle {oid}: {type(prediction).__name__} is not supported (only TrajectoryPrediction "
+                         "and SetBasedPrediction)")
     first = int(obstacle.initial_state.time_step)
     last = first if static or prediction is None else int(prediction.final_time_step)
     kind = "static_obstacle" if static else OBSTACLE_KINDS.get(obstacle.obstacle_type.value)
@@ -137,11 +139,16 @@ def track_of(obstacle, dt: float) -> Track:
     positions, headings, speeds, accelerations, yaw_rates, shapes = [], [], [], [], [], []
     for k in range(first, last + 1):
         where = f"obstacle {oid} at time step {k}"
-        state = obstacle.state_at_time(k)
         occupancy = obstacle.occupancy_at_time(k)
-        if state is None or occupancy is None:
+        # a set-based prediction has occupancies only: its centre, and the motion from its centres
+        state = obstacle.state_at_time(k) if not (set_based and k > first) else None
+        if occupancy is None or (state is None and not set_based):
             raise ValueError(f"{where}: no recorded state (trajectories must be contiguous)")
-        position, orientation, speed, acceleration, yaw_rate = _kinematics(state, where)
+        if state is None:
+            centre = _area(occupancy).centroid
+            position, orientation, speed, acceleration, yaw_rate = np.array([centre.x, centre.y]), None, None, None, None
+        else:
+            position, orientation, speed, acceleration, yaw_rate = _kinematics(state, where)
         positions.append(position)
         headings.append(np.nan if orientation is None else orientation)
         speeds.append(np.nan if speed is None else (0.0 if static else speed))
@@ -178,6 +185,8 @@ def track_of(obstacle, dt: float) -> Track:
     rows[:, 2], rows[:, 3] = np.unwrap(headings), speeds
     rows[:, 4] = np.clip(accelerations, -MAX_ACCELERATION, MAX_ACCELERATION)
     rows[:, 5] = np.clip(yaw_rates, -MAX_YAW_RATE, MAX_YAW_RATE)
+    if set_based:  # a participant has one body: the largest the set grows to, so that it covers every occupancy
+        rows[:, 6], rows[:, 7] = rows[:, 6].max(), rows[:, 7].max()
     rows.flags.writeable = False
     return Track(oid, kind, first, rows, tuple(shapes), static)
 
