@@ -267,7 +267,8 @@ def test_the_planner_drives_the_curved_cut_in_to_its_goal_without_a_collision(ru
     # the ego makes room for car 1002 cutting in on the curve: never closer than 5 m to it
     assert run.min_gap > 5.0
     assert not {"error", "non_finite", "defect"} & {plan.status for plan in run.plans}
-    assert run.desired_speed == 25.0 and set(run.desired_speeds) == {25.0} and 15.0 <= run.states[-1, 3] <= 30.0  # the goal's velocity interval
+    assert run.desired_speed == 25.0 and set(run.desired_speeds) == {25.0}
+    assert 15.0 <= run.states[-1, 3] <= 30.0  # the goal's velocity interval
     _, d = run.road.to_frame(run.states[:, 0], run.states[:, 1])
     assert np.max(np.abs(d)) < 0.5  # kept its lane round the curve
     assert len(run.states) == len(run.steering) == run.steps + 1 == len(run.controls) + 1 == len(run.plans) + 1
@@ -380,6 +381,15 @@ def _with(pair, *, goal=True, recording=None):
         scenario.add_objects(obstacle)
     region = problem.goal if goal else GoalRegion([])
     return scenario, PlanningProblemSet([PlanningProblem(problem.planning_problem_id, problem.initial_state, region)])
+
+
+def test_a_driver_with_a_held_desired_speed_pickles(planner, curved):
+    import pickle
+
+    driver = adapter.CommonRoadDriver(planner, curved[0], _problem(curved), desired_speed=12.0)
+    assert driver.desired_speed == 12.0
+    copy = pickle.loads(pickle.dumps(driver.desired))
+    assert copy(None, 0) == 12.0
 
 
 def test_a_planning_problem_without_a_goal_state_drives_the_route(planner, capsys):

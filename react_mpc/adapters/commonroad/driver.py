@@ -113,6 +113,17 @@ def _stride(planner: Planner, dt: float) -> float:
     return float(whole) if whole >= 1 and abs(ratio - whole) <= 1e-6 else float(ratio)
 
 
+class _Held:
+    """A desired speed given by the caller, held at every step (a class, not a lambda: the
+    driver pickles)."""
+
+    def __init__(self, speed: float):
+        self.speed = speed
+
+    def __call__(self, ego, time_step, participants=()) -> float:
+        return self.speed
+
+
 class CommonRoadDriver:
     """The planner as the ego of a CommonRoad planning problem, for your own loop::
 
@@ -141,8 +152,9 @@ class CommonRoadDriver:
         where = f"planning problem {planning_problem.planning_problem_id}: initial state"
         heading = _field(state, "orientation", where)
         speed = max(_field(state, "velocity", where) or 0.0, 0.0)
+        # how far the ego can get without a goal lanelet
         reach = LOOKAHEAD + max(speed, planner.vehicle.max_speed / 2) * self.traffic.dt * max(
-            _goal_end(planning_problem, self.traffic) - int(state.time_step), 0)  # how far the ego can get without a goal lanelet
+            _goal_end(planning_problem, self.traffic) - int(state.time_step), 0)
         self.route = route_of(scenario.lanelet_network, _position(state, where), heading or 0.0, planning_problem.goal,
                               length=reach)
         self.road = road_from_lanelets(scenario.lanelet_network, self.route)
@@ -152,7 +164,7 @@ class CommonRoadDriver:
             raise ValueError(f"desired_speed must be a finite speed >= 0 [m/s], got {desired_speed!r}")
         #: the desired speed at each step: the given one, or the route's and the goal's (DesiredSpeed)
         self.desired = DesiredSpeed(scenario, planning_problem, self.route, self.road, planner.vehicle.max_speed) \
-            if desired_speed is None else (lambda ego, time_step, participants: float(desired_speed))
+            if desired_speed is None else _Held(float(desired_speed))
         #: the last plan's desired speed (before the first, the start's)
         self.desired_speed = self.desired(initial_ego(planning_problem, planner, vehicle_type), start, [])
         if isinstance(sensor_range, bool) or not isinstance(sensor_range, number) or not sensor_range > 0.0:

@@ -146,7 +146,8 @@ def track_of(obstacle, dt: float) -> Track:
             raise ValueError(f"{where}: no recorded state (trajectories must be contiguous)")
         if state is None:
             centre = _area(occupancy).centroid
-            position, orientation, speed, acceleration, yaw_rate = np.array([centre.x, centre.y]), None, None, None, None
+            position = np.array([centre.x, centre.y])
+            orientation = speed = acceleration = yaw_rate = None
         else:
             position, orientation, speed, acceleration, yaw_rate = _kinematics(state, where)
         positions.append(position)

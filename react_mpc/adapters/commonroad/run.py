@@ -228,4 +228,5 @@ def run_scenario(source, planner: Planner | None = None, *, planning_problem_id:
                          computation_time=computing, has_goal=bool(problem.goal.state_list),
                          left_out=driver.left_out, desired_speeds=tuple(desired),
                          rear_ended=hit is not None and _from_behind(
-                             next(t for t in traffic.tracks if t.obstacle_id == hit), hit_step, state, ego.length, ego.width))
+                             next(t for t in traffic.tracks if t.obstacle_id == hit), hit_step, state, ego.length,
+                             ego.width))
