@@ -48,17 +48,19 @@ class Track:
         and its last recorded one."""
         return self.static or 0.0 <= time_step - self.first <= len(self.rows) - 1 + 1e-9
 
+    def _between(self, offsets: np.ndarray) -> np.ndarray:
+        """Rows at (possibly fractional) offsets from ``first``, clipped to the recorded ones:
+        linear in time between the two recorded around each (headings are unwrapped)."""
+        last = len(self.rows) - 1
+        inside = np.clip(offsets, 0.0, last)
+        low = np.minimum(np.floor(inside + 1e-9).astype(int), last)
+        w = np.clip(inside - low, 0.0, 1.0)[:, None]
+        return (1.0 - w) * self.rows[low] + w * self.rows[np.minimum(low + 1, last)]
+
     def row(self, time_step: float) -> np.ndarray:
         """The track's row at a (possibly fractional) time step the obstacle exists at: the
-        recorded one, or linear in time between the two recorded around it (heading unwrapped)."""
-        if self.static:
-            return self.rows[0]
-        k = min(max(time_step - self.first, 0.0), len(self.rows) - 1.0)
-        low = int(math.floor(k + 1e-9))
-        if k - low <= 1e-9 or low >= len(self.rows) - 1:
-            return self.rows[min(low, len(self.rows) - 1)]
-        w = k - low
-        return (1.0 - w) * self.rows[low] + w * self.rows[low + 1]
+        recorded one, or linear in time between the two recorded around it."""
+        return self.rows[0] if self.static else self._between(np.array([time_step - self.first]))[0]
 
     def participant(self, time_step: float) -> Participant:
         x, y, heading, speed, acceleration, yaw_rate, length, width = self.row(time_step)
@@ -75,13 +77,8 @@ class Track:
         if self.static:
             return np.repeat(self.rows[:1, :4], horizon + 1, axis=0)
         wanted = time_step - self.first + stride * np.arange(horizon + 1)
-        last = len(self.rows) - 1
-        inside = np.clip(wanted, 0.0, last)
-        low = np.minimum(np.floor(inside + 1e-9).astype(int), last)
-        high = np.minimum(low + 1, last)
-        w = np.clip(inside - low, 0.0, 1.0)[:, None]
-        out = (1.0 - w) * self.rows[low, :4] + w * self.rows[high, :4]
-        beyond = np.maximum(wanted - last, 0.0) * dt
+        out = self._between(wanted)[:, :4]
+        beyond = np.maximum(wanted - (len(self.rows) - 1), 0.0) * dt
         out[:, 0] += out[:, 3] * np.cos(out[:, 2]) * beyond
         out[:, 1] += out[:, 3] * np.sin(out[:, 2]) * beyond
         return out
